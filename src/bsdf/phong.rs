@@ -1,0 +1,148 @@
+//! The modified, energy-conserving Phong BRDF (Lafortune and Willems 1994):
+//! f = kd/π + ks·(n+2)/(2π)·cos^n α, α the angle between ωi and the mirror direction of ωo.
+//! Sampled as a mixture of the cosine lobe and the Phong lobe around the mirror direction,
+//! chosen by luminance; the pdf is the mixture's.
+
+use super::BsdfSample;
+use crate::sampling::{cosine_hemisphere, phong_lobe, phong_lobe_pdf, reflect, Frame};
+use crate::{luminance, Color};
+use glam::Vec3A;
+use std::f32::consts::{FRAC_1_PI, PI};
+
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Phong {
+    pub kd: Color,
+    pub ks: Color,
+    pub exponent: f32,
+    /// Probability of sampling the specular lobe: lum(ks)/(lum(kd)+lum(ks)).
+    ps: f32,
+}
+
+impl Phong {
+    /// The caller guarantees kd + ks ≤ 1 per channel (the scene loader rejects the rest).
+    pub fn new(kd: Color, ks: Color, exponent: f32) -> Phong {
+        let (ld, ls) = (luminance(kd), luminance(ks));
+        let ps = if ld + ls > 0.0 { ls / (ld + ls) } else { 0.0 };
+        Phong { kd, ks, exponent, ps }
+    }
+
+    pub fn eval(&self, n: Vec3A, wo: Vec3A, wi: Vec3A) -> Color {
+        if n.dot(wi) <= 0.0 || n.dot(wo) <= 0.0 {
+            return Color::ZERO;
+        }
+        let cos_a = reflect(wo, n).dot(wi).max(0.0);
+        let spec = (self.exponent + 2.0) / (2.0 * PI) * cos_a.powf(self.exponent);
+        self.kd * FRAC_1_PI + self.ks * spec
+    }
+
+    pub fn pdf(&self, n: Vec3A, wo: Vec3A, wi: Vec3A) -> f32 {
+        let diffuse = n.dot(wi).max(0.0) * FRAC_1_PI;
+        let lobe = phong_lobe_pdf(reflect(wo, n).dot(wi), self.exponent);
+        (1.0 - self.ps) * diffuse + self.ps * lobe
+    }
+
+    pub fn sample(&self, n: Vec3A, wo: Vec3A, u_lobe: f32, u: f32, v: f32) -> BsdfSample {
+        let wi = if u_lobe < self.ps {
+            Frame::new(reflect(wo, n)).to_world(phong_lobe(u, v, self.exponent))
+        } else {
+            Frame::new(n).to_world(cosine_hemisphere(u, v))
+        };
+        let pdf = self.pdf(n, wo, wi);
+        let cos = n.dot(wi);
+        // A lobe sample below the surface contributes nothing; it is not drawn again.
+        let weight = if cos > 0.0 && pdf > 0.0 { self.eval(n, wo, wi) * (cos / pdf) } else { Color::ZERO };
+        BsdfSample { wi, weight, pdf }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::super::chi2::{p_value, sidak};
+    use super::super::Bsdf;
+    use super::*;
+
+    #[test]
+    fn phong_sampling_matches_pdf_chi2() {
+        let mixes = [(0.5, 0.5), (0.1, 0.8), (0.8, 0.15), (0.0, 0.9)];
+        let exponents = [1.0, 10.0, 100.0, 1000.0];
+        let wos = [
+            Vec3A::new(0.0, 0.0, 1.0),
+            Vec3A::new(0.5, 0.3, 0.81).normalize(),
+            Vec3A::new(0.95, 0.0, 0.31).normalize(),
+        ];
+        let tests = mixes.len() * exponents.len() * wos.len();
+        let alpha = sidak(0.01, tests);
+        let mut k = 0;
+        for (kd, ks) in mixes {
+            for n in exponents {
+                for wo in wos {
+                    let bsdf = Bsdf::Phong(Phong::new(Color::splat(kd), Color::splat(ks), n));
+                    let p = p_value(&bsdf, wo, 1_000_000, 1000 + k);
+                    assert!(p > alpha, "kd {kd} ks {ks} n {n} wo {wo}: p = {p:e} < {alpha:e}");
+                    k += 1;
+                }
+            }
+        }
+    }
+
+    #[test]
+    fn phong_chi2_rejects_a_wrong_pdf() {
+        // The test has power: directions drawn with n = 120 fail against the pdf of n = 100,
+        // and a sampler that forgets the diffuse lobe fails against the mixture pdf.
+        use super::super::chi2::p_value_of;
+        let wo = Vec3A::new(0.5, 0.3, 0.81).normalize();
+        let claimed = Phong::new(Color::splat(0.1), Color::splat(0.8), 100.0);
+        let drawn = Phong::new(Color::splat(0.1), Color::splat(0.8), 120.0);
+        let pdf = |w| claimed.pdf(Vec3A::Z, wo, w) as f64;
+        let p =
+            p_value_of(|r| drawn.sample(Vec3A::Z, wo, r.next_f32(), r.next_f32(), r.next_f32()).wi, pdf, 1_000_000, 5);
+        assert!(p < 1e-6, "exponent 120 vs 100: p = {p:e}");
+        let p = p_value_of(|r| claimed.sample(Vec3A::Z, wo, 0.0, r.next_f32(), r.next_f32()).wi, pdf, 1_000_000, 6);
+        assert!(p < 1e-6, "specular lobe only: p = {p:e}");
+    }
+
+    #[test]
+    fn phong_mixture_pdf_integrates_to_one() {
+        // ∫ pdf dω over the whole sphere = 1 for every exponent and outgoing direction, by the
+        // midpoint rule in (θ, φ) around the mirror direction, fine enough for a lobe of
+        // n = 1e4 (about 0.014 rad wide: ~90 steps across it).
+        for n in [1.0, 100.0, 1e4] {
+            for wo in [Vec3A::Z, Vec3A::new(0.95, 0.0, 0.31).normalize()] {
+                let b = Phong::new(Color::splat(0.3), Color::splat(0.6), n);
+                let frame = crate::sampling::Frame::new(reflect(wo, Vec3A::Z));
+                let (nt, np) = (20_000, 400);
+                let (dt, dp) = (std::f64::consts::PI / nt as f64, 2.0 * std::f64::consts::PI / np as f64);
+                let mut sum = 0.0f64;
+                for i in 0..nt {
+                    let theta = (i as f64 + 0.5) * dt;
+                    let (st, ct) = theta.sin_cos();
+                    for j in 0..np {
+                        let (sp, cp) = ((j as f64 + 0.5) * dp).sin_cos();
+                        let w = frame.to_world(Vec3A::new((st * cp) as f32, (st * sp) as f32, ct as f32));
+                        sum += b.pdf(Vec3A::Z, wo, w) as f64 * st;
+                    }
+                }
+                let integral = sum * dt * dp;
+                assert!((integral - 1.0).abs() < 1e-3, "n {n} wo {wo}: {integral}");
+            }
+        }
+    }
+
+    #[test]
+    fn below_surface_lobe_sample_has_zero_weight() {
+        // Grazing wo: the mirror lobe straddles the horizon, so some lobe samples land below.
+        let b = Phong::new(Color::ZERO, Color::splat(1.0), 10.0);
+        let wo = Vec3A::new(0.999, 0.0, 0.0447).normalize();
+        let mut rng = crate::rng::Sampler::for_stream(3, 0, 0);
+        let mut below = 0;
+        for _ in 0..10_000 {
+            let s = b.sample(Vec3A::Z, wo, 0.0, rng.next_f32(), rng.next_f32());
+            assert!(s.weight.is_finite() && s.pdf.is_finite());
+            if s.wi.z <= 0.0 {
+                below += 1;
+                assert_eq!(s.weight, Color::ZERO);
+            }
+        }
+        assert!(below > 1000, "{below}");
+    }
+}

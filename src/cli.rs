@@ -1,0 +1,213 @@
+//! The `radiant` command line: argument definitions and the commands behind them.
+
+use anyhow::Result;
+use clap::{Args, Parser, Subcommand};
+use radiant::accel::{self, Backend};
+use radiant::image_io;
+use radiant::light::Lights;
+use radiant::render::{self, RenderOptions};
+use radiant::scene::{Scene, SceneError, CORNELL_BOX_NAME};
+use std::io::IsTerminal;
+use std::path::{Path, PathBuf};
+use std::time::Instant;
+
+#[derive(Parser)]
+#[command(
+    name = "radiant",
+    version,
+    about = "A Monte Carlo path tracer: physically based global illumination on the CPU"
+)]
+pub struct Cli {
+    #[command(subcommand)]
+    pub command: Command,
+}
+
+#[derive(Subcommand)]
+pub enum Command {
+    /// Render a scene to a multi-layer EXR and a PNG preview.
+    Render(RenderArgs),
+    /// Compare two EXR images layer by layer (B is the reference).
+    Compare(CompareArgs),
+    /// Print a scene's primitive counts, bounds and the available backends.
+    Info(InfoArgs),
+}
+
+#[derive(Args)]
+pub struct RenderArgs {
+    /// Scene file (TOML); without one, the built-in Cornell box.
+    pub scene: Option<PathBuf>,
+    /// Samples per pixel [default: the scene's, else 64].
+    #[arg(long, value_name = "N", value_parser = clap::value_parser!(u32).range(1..))]
+    pub spp: Option<u32>,
+    /// Seed of the image's random streams [default: the scene's, else 0].
+    #[arg(long, value_name = "S")]
+    pub seed: Option<u64>,
+    /// Worker threads; 0 = one per core. The image does not depend on it.
+    #[arg(long, value_name = "N", default_value_t = 0)]
+    pub threads: usize,
+    /// Maximum scattering events per path; 0 = unbounded (Russian roulette ends paths).
+    #[arg(long, value_name = "D")]
+    pub max_depth: Option<u32>,
+    /// Image size, e.g. 512x512 [default: the scene's].
+    #[arg(long, value_name = "WxH", value_parser = parse_resolution)]
+    pub resolution: Option<(u32, u32)>,
+    /// Ray intersection backend.
+    #[arg(long, value_enum, default_value_t = Backend::Bvh)]
+    pub backend: Backend,
+    /// Output EXR [default: <scene name>.exr in the current folder].
+    #[arg(short = 'o', long = "output", value_name = "OUT.exr")]
+    pub output: Option<PathBuf>,
+    /// Output PNG preview [default: the EXR path with .png].
+    #[arg(long, value_name = "OUT.png")]
+    pub png: Option<PathBuf>,
+}
+
+#[derive(Args)]
+pub struct CompareArgs {
+    pub a: PathBuf,
+    /// The reference.
+    pub b: PathBuf,
+    /// Print JSON instead of a table.
+    #[arg(long)]
+    pub json: bool,
+}
+
+#[derive(Args)]
+pub struct InfoArgs {
+    /// Scene file (TOML); without one, the built-in Cornell box.
+    pub scene: Option<PathBuf>,
+}
+
+/// An error in what the user gave us (exit code 2), as opposed to a failure while working.
+#[derive(Debug, thiserror::Error)]
+#[error("{0}")]
+pub struct InputError(pub String);
+
+fn parse_resolution(s: &str) -> Result<(u32, u32), String> {
+    let (w, h) = s.split_once(['x', 'X']).ok_or_else(|| format!("'{s}' is not WxH (e.g. 512x512)"))?;
+    let parse = |v: &str| v.trim().parse::<u32>().map_err(|_| format!("'{s}' is not WxH (e.g. 512x512)"));
+    let (w, h) = (parse(w)?, parse(h)?);
+    if w == 0 || h == 0 {
+        return Err(format!("{w}x{h} has a zero side"));
+    }
+    Ok((w, h))
+}
+
+fn load_scene(path: Option<&Path>) -> Result<Scene> {
+    let scene = match path {
+        None => Scene::cornell_box(),
+        Some(p) => Scene::load(p)?,
+    };
+    for w in &scene.warnings {
+        eprintln!("warning: {w}");
+    }
+    Ok(scene)
+}
+
+fn scene_stem(path: Option<&Path>) -> String {
+    path.and_then(|p| p.file_stem()).map_or("cornell_box".into(), |s| s.to_string_lossy().into_owned())
+}
+
+pub fn render(args: RenderArgs) -> Result<()> {
+    let scene = load_scene(args.scene.as_deref())?;
+    let s = scene.settings;
+    let (width, height) = args.resolution.unwrap_or((s.width, s.height));
+    let opts = RenderOptions {
+        width,
+        height,
+        spp: args.spp.unwrap_or(s.spp),
+        seed: args.seed.unwrap_or(s.seed),
+        max_depth: args.max_depth.unwrap_or(s.max_depth),
+        threads: args.threads,
+        progress: std::io::stderr().is_terminal(),
+    };
+    let exr = args.output.unwrap_or_else(|| PathBuf::from(format!("{}.exr", scene_stem(args.scene.as_deref()))));
+    let png = args.png.unwrap_or_else(|| exr.with_extension("png"));
+
+    let t0 = Instant::now();
+    let accel = accel::build(&scene, args.backend);
+    let build_s = t0.elapsed().as_secs_f64();
+    let t1 = Instant::now();
+    let film = render::render(&scene, accel.as_ref(), &opts)?;
+    let secs = t1.elapsed().as_secs_f64();
+
+    let meta = [
+        ("spp", film.spp.to_string()),
+        ("seed", opts.seed.to_string()),
+        ("max_depth", opts.max_depth.to_string()),
+        ("scene", scene.source.clone()),
+        ("backend", accel.name().to_string()),
+        ("discarded_samples", film.discarded.to_string()),
+        ("version", env!("CARGO_PKG_VERSION").to_string()),
+    ];
+    image_io::write_exr(&exr, &film, &meta)?;
+    image_io::write_png(&png, &film)?;
+    let samples = width as f64 * height as f64 * film.spp as f64;
+    eprintln!(
+        "rendered {} at {width}x{height}, {} spp in {secs:.2} s ({:.3} M samples/s, {} backend, build {:.1} ms): {}, {}",
+        scene.source,
+        film.spp,
+        samples / secs / 1e6,
+        accel.name(),
+        build_s * 1e3,
+        exr.display(),
+        png.display()
+    );
+    if film.discarded > 0 {
+        eprintln!("warning: {} samples were NaN or infinite and were dropped (counted as black)", film.discarded);
+    }
+    Ok(())
+}
+
+pub fn compare(args: CompareArgs) -> Result<()> {
+    let read = |p: &Path| image_io::read_exr(p).map_err(|e| InputError(format!("{e:#}")));
+    let (a, b) = (read(&args.a)?, read(&args.b)?);
+    let diffs = image_io::compare(&a, &b)
+        .map_err(|e| InputError(format!("{} vs {}: {e:#}", args.a.display(), args.b.display())))?;
+    if args.json {
+        println!("{}", serde_json::to_string_pretty(&diffs)?);
+    } else {
+        println!("{:<10} {:>12} {:>12}  {:<30}  {:<30}", "layer", "rmse", "relmse", "mean A (rgb)", "mean B (rgb)");
+        for d in &diffs {
+            let m = |v: [f64; 3]| format!("{:.5} {:.5} {:.5}", v[0], v[1], v[2]);
+            println!(
+                "{:<10} {:>12.5e} {:>12.5e}  {:<30}  {:<30}",
+                d.layer,
+                d.rmse,
+                d.rel_mse,
+                m(d.mean_a),
+                m(d.mean_b)
+            );
+        }
+    }
+    Ok(())
+}
+
+pub fn info(args: InfoArgs) -> Result<()> {
+    let scene = load_scene(args.scene.as_deref())?;
+    let lights = Lights::new(&scene);
+    let b = scene.bounds();
+    let name = if args.scene.is_none() { CORNELL_BOX_NAME.to_string() } else { scene.source.clone() };
+    println!("scene:      {name}");
+    println!("quads:      {}", scene.quads.len());
+    println!("triangles:  {}", scene.triangles.len());
+    println!("lights:     {} emitting primitives", lights.emitters().len());
+    println!("materials:  {}", scene.materials.len());
+    println!(
+        "bounds:     [{:.6}, {:.6}, {:.6}] to [{:.6}, {:.6}, {:.6}]",
+        b.min.x, b.min.y, b.min.z, b.max.x, b.max.y, b.max.z
+    );
+    let s = scene.settings;
+    println!("render:     {}x{}, {} spp, max depth {}, seed {}", s.width, s.height, s.spp, s.max_depth, s.seed);
+    println!("backends:   bvh (radiant's own BVH, pure Rust)");
+    Ok(())
+}
+
+/// Exit code for an error: 2 for bad input, 1 for failures while working.
+pub fn exit_code(e: &anyhow::Error) -> i32 {
+    if e.chain().any(|c| c.is::<SceneError>() || c.is::<InputError>()) {
+        2
+    } else {
+        1
+    }
+}

@@ -1,0 +1,377 @@
+//! Planar convex quadrilaterals and the Lagae–Dutré (2005) ray–quad test, "An efficient
+//! ray-quadrilateral intersection test", JGT 10(4).
+//!
+//! Vertices go around the quad: `V00, V10, V11, V01`. The geometric normal is
+//! (V10−V00)×(V01−V00), so a counter-clockwise loop seen from the front faces the viewer.
+
+use super::{Aabb, Triangle};
+use glam::{DVec3, Vec3A};
+
+/// Determinants below this fraction of |E01||E03| (unit ray) are rays in the quad's plane;
+/// relative, so the test behaves the same for a quad of size 1e-4 as for one of size 1e5.
+const PARALLEL_EPS: f32 = 1e-7;
+/// Tolerance on α11, β11 = 1 (the quad is a parallelogram along that axis).
+const BILINEAR_EPS: f32 = 1e-6;
+/// A quad whose vertices deviate from their best plane by more than this fraction of its
+/// longest diagonal is not planar. Float rounding of real data is ~1e-7; the measured Cornell
+/// red wall (3.2 mm over 780 mm) is 4e-3.
+pub const PLANARITY_TOL: f64 = 1e-5;
+
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Quad {
+    pub v00: Vec3A,
+    pub v10: Vec3A,
+    pub v11: Vec3A,
+    pub v01: Vec3A,
+    /// Coordinates of V11 in the frame (V00; E01, E03): V11 = V00 + α11·E01 + β11·E03.
+    alpha11: f32,
+    beta11: f32,
+}
+
+/// What a four-vertex polygon is, as the scene loader must know before it keeps it as a quad.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum QuadClass {
+    /// Planar and strictly convex: stays a quad.
+    Convex,
+    /// Off its plane by `deviation` (fraction of the diagonal): split into two triangles.
+    NonPlanar { deviation: f64 },
+    /// Planar but with a reflex vertex at `reflex` (0..4): split through that vertex.
+    Concave { reflex: usize },
+    /// Zero (or numerically zero) area, or a non-finite coordinate.
+    Degenerate,
+}
+
+fn dv(v: Vec3A) -> DVec3 {
+    DVec3::new(v.x as f64, v.y as f64, v.z as f64)
+}
+
+/// Classifies a polygon loop `p[0..4]` (in double precision, once, at load time).
+pub fn classify(p: [Vec3A; 4]) -> QuadClass {
+    if p.iter().any(|v| !v.is_finite()) {
+        return QuadClass::Degenerate;
+    }
+    let q = p.map(dv);
+    let n = (q[2] - q[0]).cross(q[3] - q[1]);
+    let diag = (q[2] - q[0]).length().max((q[3] - q[1]).length());
+    // |n| is twice the (projected) area; compare against the diagonal squared so the test is
+    // independent of the quad's scale.
+    if diag == 0.0 || n.length() <= 1e-10 * diag * diag {
+        return QuadClass::Degenerate;
+    }
+    let nn = n.normalize();
+    let c = (q[0] + q[1] + q[2] + q[3]) * 0.25;
+    let deviation = q.iter().map(|v| (*v - c).dot(nn).abs()).fold(0.0, f64::max) / diag;
+    if deviation > PLANARITY_TOL {
+        return QuadClass::NonPlanar { deviation };
+    }
+    let mut reflex = None;
+    for i in 0..4 {
+        let prev = q[(i + 3) % 4];
+        let next = q[(i + 1) % 4];
+        let turn = (q[i] - prev).cross(next - q[i]).dot(nn);
+        // Strict convexity: three collinear vertices make a triangle, not a quad.
+        let scale = (q[i] - prev).length() * (next - q[i]).length();
+        if turn <= 1e-9 * scale {
+            if reflex.is_some() {
+                return QuadClass::Degenerate;
+            }
+            reflex = Some(i);
+        }
+    }
+    match reflex {
+        None => QuadClass::Convex,
+        Some(r) => QuadClass::Concave { reflex: r },
+    }
+}
+
+/// Two triangles covering the loop, split along the diagonal through vertex `at`.
+pub fn split(p: [Vec3A; 4], at: usize) -> [Triangle; 2] {
+    let v = |k: usize| p[(at + k) % 4];
+    [Triangle::new(v(0), v(1), v(2)), Triangle::new(v(0), v(2), v(3))]
+}
+
+impl Quad {
+    /// A quad from a loop that `classify` called `Convex`.
+    pub fn new(p: [Vec3A; 4]) -> Quad {
+        let [v00, v10, v11, v01] = p.map(dv);
+        let e01 = v10 - v00;
+        let e03 = v01 - v00;
+        let n = e01.cross(e03);
+        let w = v11 - v00;
+        let nn = n.length_squared();
+        let alpha11 = w.cross(e03).dot(n) / nn;
+        let beta11 = e01.cross(w).dot(n) / nn;
+        Quad { v00: p[0], v10: p[1], v11: p[2], v01: p[3], alpha11: alpha11 as f32, beta11: beta11 as f32 }
+    }
+
+    pub fn vertices(&self) -> [Vec3A; 4] {
+        [self.v00, self.v10, self.v11, self.v01]
+    }
+
+    /// Unnormalised normal from the diagonals; its length is twice the area of a planar quad,
+    /// and it is well conditioned even when one corner triangle is a sliver.
+    pub fn normal_raw(&self) -> Vec3A {
+        (self.v11 - self.v00).cross(self.v01 - self.v10)
+    }
+
+    pub fn area(&self) -> f32 {
+        0.5 * self.normal_raw().length()
+    }
+
+    pub fn bounds(&self) -> Aabb {
+        Aabb::from_points(&self.vertices())
+    }
+
+    /// The two triangles (V00 V10 V11) and (V00 V11 V01) used for uniform area sampling.
+    pub fn triangles(&self) -> [Triangle; 2] {
+        split(self.vertices(), 0)
+    }
+
+    /// Closest hit in (tmin, tmax) as `(t, u, v)`, with (u, v) the bilinear coordinates.
+    /// Two-sided; `d` should be unit length (the parallel test is relative to it).
+    #[inline]
+    pub fn intersect(&self, o: Vec3A, d: Vec3A, tmin: f32, tmax: f32) -> Option<(f32, f32, f32)> {
+        // Step 1: the triangle V00 V10 V01 (Möller–Trumbore).
+        let e01 = self.v10 - self.v00;
+        let e03 = self.v01 - self.v00;
+        let p = d.cross(e03);
+        let det = e01.dot(p);
+        if det.abs() <= PARALLEL_EPS * e01.length() * e03.length() {
+            return None;
+        }
+        let inv_det = 1.0 / det;
+        let tv = o - self.v00;
+        let alpha = tv.dot(p) * inv_det;
+        if alpha < 0.0 {
+            return None;
+        }
+        let q = tv.cross(e01);
+        let beta = d.dot(q) * inv_det;
+        if beta < 0.0 {
+            return None;
+        }
+        // A convex quad lies inside α ≤ max(1, α11), β ≤ max(1, β11). Checking this rejects
+        // the garbage that nearly parallel rays produce in the second triangle's rounding.
+        if alpha > self.alpha11.max(1.0) || beta > self.beta11.max(1.0) {
+            return None;
+        }
+        let t = if alpha + beta > 1.0 {
+            // Step 2: past the diagonal; the hit must lie in the triangle V11 V01 V10.
+            let e23 = self.v01 - self.v11;
+            let e21 = self.v10 - self.v11;
+            let p2 = d.cross(e21);
+            let det2 = e23.dot(p2);
+            if det2.abs() <= PARALLEL_EPS * e23.length() * e21.length() {
+                return None;
+            }
+            let inv2 = 1.0 / det2;
+            let t2 = o - self.v11;
+            let a2 = t2.dot(p2) * inv2;
+            if a2 < 0.0 {
+                return None;
+            }
+            let q2 = t2.cross(e23);
+            if d.dot(q2) * inv2 < 0.0 {
+                return None;
+            }
+            // t from the triangle that holds the hit: the published test takes it from the
+            // first, which is badly conditioned when V00 V10 V01 is a sliver (DESIGN §7).
+            e21.dot(q2) * inv2
+        } else {
+            e03.dot(q) * inv_det
+        };
+        if !(t > tmin && t < tmax) {
+            return None;
+        }
+        let (u, v) = self.bilinear(alpha, beta);
+        Some((t, u, v))
+    }
+
+    /// Bilinear coordinates from the barycentrics (α, β) of the first triangle (paper, §3.3).
+    #[inline]
+    fn bilinear(&self, alpha: f32, beta: f32) -> (f32, f32) {
+        let (a11, b11) = (self.alpha11 - 1.0, self.beta11 - 1.0);
+        if a11.abs() < BILINEAR_EPS {
+            let u = alpha;
+            let v = if b11.abs() < BILINEAR_EPS { beta } else { beta / (u * b11 + 1.0) };
+            (u, v)
+        } else if b11.abs() < BILINEAR_EPS {
+            let v = beta;
+            (alpha / (v * a11 + 1.0), v)
+        } else {
+            let a = -b11;
+            let b = alpha * b11 - beta * a11 - 1.0;
+            let c = alpha;
+            let disc = (b * b - 4.0 * a * c).max(0.0);
+            let qq = -0.5 * (b + b.signum() * disc.sqrt());
+            let mut u = qq / a;
+            if !(0.0..=1.0).contains(&u) {
+                u = c / qq;
+            }
+            (u, beta / (u * b11 + 1.0))
+        }
+    }
+
+    /// Bilinear interpolation of the corners at (u, v).
+    pub fn point(&self, u: f32, v: f32) -> Vec3A {
+        (1.0 - u) * (1.0 - v) * self.v00 + u * (1.0 - v) * self.v10 + u * v * self.v11 + (1.0 - u) * v * self.v01
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::rng::Sampler;
+
+    /// Brute-force reference in f64: intersect the plane, then test the point against each
+    /// edge. Returns (t, distance from the nearest edge relative to the quad's size).
+    fn reference(p: [Vec3A; 4], o: Vec3A, d: Vec3A) -> Option<(f64, f64)> {
+        let q = p.map(dv);
+        let (o, d) = (dv(o), dv(d));
+        let n = (q[2] - q[0]).cross(q[3] - q[1]).normalize();
+        let dn = d.dot(n);
+        if dn == 0.0 {
+            return None;
+        }
+        let t = (q[0] - o).dot(n) / dn;
+        if t <= 0.0 {
+            return None;
+        }
+        let x = o + t * d;
+        let size = (q[2] - q[0]).length();
+        let mut margin = f64::INFINITY;
+        for i in 0..4 {
+            let e = q[(i + 1) % 4] - q[i];
+            let s = e.cross(x - q[i]).dot(n) / e.length();
+            if s < 0.0 {
+                // Outside: the (negative) margin is how far beyond this edge the point lies.
+                return Some((t, s / size));
+            }
+            margin = margin.min(s / size);
+        }
+        Some((t, margin))
+    }
+
+    fn shapes() -> Vec<(&'static str, [Vec3A; 4])> {
+        let v = Vec3A::new;
+        vec![
+            ("square", [v(0., 0., 0.), v(1., 0., 0.), v(1., 1., 0.), v(0., 1., 0.)]),
+            ("parallelogram", [v(0., 0., 0.), v(2., 0., 0.5), v(2.7, 1., 1.5), v(0.7, 1., 1.)]),
+            ("trapezium", [v(-1., 0., 2.), v(1., 0., 2.), v(0.4, 1., 2.), v(-0.4, 1., 2.)]),
+            ("general convex", [v(0., 0., 0.), v(3., 0.2, 0.), v(2.5, 2.0, 0.), v(-0.3, 1.1, 0.)]),
+            // V00 nearly on the diagonal V10–V01: the first triangle is a sliver.
+            ("near-sliver", [v(0.495, 0.495, 0.), v(1., 0., 0.), v(1., 1., 0.), v(0., 1., 0.)]),
+        ]
+    }
+
+    /// Rays from random origins toward random points of the quad's bounding region: hits,
+    /// misses, and rays that pass near edges, compared with the brute-force reference.
+    #[test]
+    fn lagae_dutre_matches_brute_force() {
+        let mut rng = Sampler::for_stream(11, 0, 0);
+        for (name, p) in shapes() {
+            assert_eq!(classify(p), QuadClass::Convex, "{name}");
+            let quad = Quad::new(p);
+            let b = quad.bounds();
+            let centre = b.centroid();
+            let size = b.extent().length();
+            let (mut hits, mut checked) = (0, 0);
+            for _ in 0..100_000 {
+                let dir = crate::sampling::cosine_hemisphere(rng.next_f32(), rng.next_f32());
+                let side = if rng.next_f32() < 0.5 { 1.0 } else { -1.0 };
+                let n = quad.normal_raw().normalize();
+                let frame = crate::sampling::Frame::new(n * side);
+                let o = centre + frame.to_world(dir) * size * 2.0;
+                let target = b.min + (b.max - b.min) * Vec3A::new(rng.next_f32(), rng.next_f32(), rng.next_f32());
+                let target = target * 1.4 - centre * 0.4;
+                let d = (target - o).normalize();
+                let got = quad.intersect(o, d, 0.0, f32::INFINITY);
+                match reference(p, o, d) {
+                    // Within 1e-5 of an edge the answer is rounding; everywhere else it must agree.
+                    Some((_, m)) if m.abs() < 1e-5 => continue,
+                    Some((t, m)) if m > 0.0 => {
+                        let (tq, u, v) = got.unwrap_or_else(|| panic!("{name}: missed a hit (margin {m})"));
+                        assert!(((tq as f64 - t) / t).abs() < 1e-5, "{name}: t {tq} vs {t}");
+                        let x = o + tq * d;
+                        assert!((quad.point(u, v) - x).length() < 1e-3 * size, "{name}: (u,v) = ({u},{v})");
+                        hits += 1;
+                    }
+                    _ => assert!(got.is_none(), "{name}: hit outside the quad"),
+                }
+                checked += 1;
+            }
+            assert!(checked > 90_000 && hits > 10_000, "{name}: {checked} checked, {hits} hits");
+        }
+    }
+
+    #[test]
+    fn rays_at_vertices_and_edges_hit_or_miss_consistently() {
+        // A ray aimed at a point just inside an edge or vertex hits; just outside misses.
+        for (name, p) in shapes() {
+            let quad = Quad::new(p);
+            let n = quad.normal_raw().normalize();
+            let c = (p[0] + p[1] + p[2] + p[3]) * 0.25;
+            for i in 0..4 {
+                let a = p[i];
+                let b = p[(i + 1) % 4];
+                for s in [0.0f32, 0.25, 0.5, 0.999] {
+                    let on_edge = a + (b - a) * s;
+                    for (shrink, expect) in [(1e-3f32, true), (-1e-3, false)] {
+                        let target = on_edge + (c - on_edge) * shrink;
+                        let o = target + n * 3.0 + (c - on_edge) * 0.5;
+                        let d = (target - o).normalize();
+                        let got = quad.intersect(o, d, 0.0, f32::INFINITY);
+                        assert_eq!(got.is_some(), expect, "{name}: edge {i} at {s}, shrink {shrink}");
+                    }
+                }
+            }
+        }
+    }
+
+    #[test]
+    fn grazing_rays_do_not_produce_garbage() {
+        let quad = Quad::new(shapes()[3].1);
+        // In-plane and nearly in-plane rays: either a miss or a finite hit on the quad.
+        for k in 0..2000 {
+            let eps = 10f32.powi(-(k % 8)) * if k % 2 == 0 { 1.0 } else { -1.0 };
+            let o = Vec3A::new(-1.0, 0.5, eps);
+            let d = Vec3A::new(1.0, 0.01 * (k as f32 / 2000.0), -eps * 0.5).normalize();
+            if let Some((t, u, v)) = quad.intersect(o, d, 0.0, f32::INFINITY) {
+                assert!(t.is_finite() && u.is_finite() && v.is_finite());
+                assert!((o + t * d).z.abs() < 1e-3);
+            }
+        }
+        let o = Vec3A::new(-1.0, 0.5, 0.0);
+        assert!(quad.intersect(o, Vec3A::X, 0.0, f32::INFINITY).is_none(), "ray in the plane");
+    }
+
+    #[test]
+    fn classify_finds_nonplanar_concave_and_degenerate() {
+        let v = Vec3A::new;
+        let sq = [v(0., 0., 0.), v(1., 0., 0.), v(1., 1., 0.), v(0., 1., 0.)];
+        assert_eq!(classify(sq), QuadClass::Convex);
+        let mut bent = sq;
+        bent[2].z = 0.01;
+        assert!(matches!(classify(bent), QuadClass::NonPlanar { .. }));
+        let dart = [v(0., 0., 0.), v(2., 0., 0.), v(0.5, 0.5, 0.), v(0., 2., 0.)];
+        assert_eq!(classify(dart), QuadClass::Concave { reflex: 2 });
+        let flat = [v(0., 0., 0.), v(1., 0., 0.), v(2., 0., 0.), v(3., 0., 0.)];
+        assert_eq!(classify(flat), QuadClass::Degenerate);
+        let tiny = sq.map(|p| p * 1e-4);
+        assert_eq!(classify(tiny), QuadClass::Convex, "classification is scale-invariant");
+        let nan = [v(f32::NAN, 0., 0.), v(1., 0., 0.), v(1., 1., 0.), v(0., 1., 0.)];
+        assert_eq!(classify(nan), QuadClass::Degenerate);
+    }
+
+    #[test]
+    fn concave_split_covers_the_polygon() {
+        let v = Vec3A::new;
+        let dart = [v(0., 0., 0.), v(2., 0., 0.), v(0.5, 0.5, 0.), v(0., 2., 0.)];
+        let tris = split(dart, 2);
+        let area: f32 = tris.iter().map(|t| t.area()).sum();
+        // Shoelace area of the dart.
+        let shoelace =
+            0.5 * (0..4).map(|i| dart[i].x * dart[(i + 1) % 4].y - dart[(i + 1) % 4].x * dart[i].y).sum::<f32>();
+        assert!((area - shoelace.abs()).abs() < 1e-5);
+    }
+}

@@ -1,0 +1,166 @@
+//! EXR and PNG writing (atomically: a temporary file renamed into place, so a failed write
+//! never leaves a partial image at the final path), EXR reading, and image comparison.
+
+use crate::film::Film;
+use crate::integrator::LAYERS;
+use crate::Color;
+use anyhow::{bail, Context, Result};
+use exr::prelude::*;
+use std::collections::BTreeMap;
+use std::path::{Path, PathBuf};
+
+/// Writes through a temporary file beside `path`, then renames it over `path`.
+fn atomically(path: &Path, write: impl FnOnce(&Path) -> Result<()>) -> Result<()> {
+    let name = path.file_name().with_context(|| format!("{}: not a file path", path.display()))?;
+    let tmp: PathBuf = path.with_file_name(format!(".{}.{}.tmp", name.to_string_lossy(), std::process::id()));
+    let result = write(&tmp).and_then(|_| {
+        std::fs::File::open(&tmp)?.sync_all()?;
+        std::fs::rename(&tmp, path)?;
+        Ok(())
+    });
+    if result.is_err() {
+        let _ = std::fs::remove_file(&tmp);
+    }
+    result.with_context(|| format!("{}: cannot write", path.display()))
+}
+
+/// Writes the film as one EXR part: beauty as `R,G,B` and each layer as `<layer>.R` etc.,
+/// with `metadata` (sample count, seed, scene) as string attributes in the header.
+pub fn write_exr(path: &Path, film: &Film, metadata: &[(&str, String)]) -> Result<()> {
+    let mut channels: SmallVec<[AnyChannel<FlatSamples>; 4]> = SmallVec::new();
+    let mut push = |prefix: &str, pixels: Vec<Color>| {
+        for (c, name) in ["R", "G", "B"].iter().enumerate() {
+            let data: Vec<f32> = pixels.iter().map(|p| p[c]).collect();
+            channels.push(AnyChannel::new(format!("{prefix}{name}").as_str(), FlatSamples::F32(data)));
+        }
+    };
+    push("", film.beauty());
+    for (k, name) in LAYERS.iter().enumerate() {
+        push(&format!("{name}."), film.layer(k));
+    }
+    let mut attrs = LayerAttributes { software_name: Some(Text::from("radiant")), ..LayerAttributes::default() };
+    for (k, v) in metadata {
+        attrs.other.insert(Text::from(format!("radiant:{k}").as_str()), AttributeValue::Text(Text::from(v.as_str())));
+    }
+    let layer = Layer::new(
+        (film.width as usize, film.height as usize),
+        attrs,
+        Encoding::FAST_LOSSLESS,
+        AnyChannels::sort(channels),
+    );
+    atomically(path, |tmp| Ok(Image::from_layer(layer).write().to_file(tmp)?))
+}
+
+/// Writes the beauty image as 8-bit sRGB: clamped to [0, 1], then the sRGB transfer curve.
+pub fn write_png(path: &Path, film: &Film) -> Result<()> {
+    let mut buf = image::RgbImage::new(film.width, film.height);
+    for (px, c) in buf.pixels_mut().zip(film.beauty()) {
+        *px = image::Rgb([0, 1, 2].map(|i| (srgb_encode(c[i]) * 255.0 + 0.5) as u8));
+    }
+    atomically(path, |tmp| Ok(buf.save_with_format(tmp, image::ImageFormat::Png)?))
+}
+
+/// The sRGB transfer function of a linear value, after clamping to [0, 1].
+pub fn srgb_encode(x: f32) -> f32 {
+    let x = if x.is_nan() { 0.0 } else { x.clamp(0.0, 1.0) };
+    if x <= 0.003_130_8 {
+        12.92 * x
+    } else {
+        1.055 * x.powf(1.0 / 2.4) - 0.055
+    }
+}
+
+/// An EXR read back: channels by name, row by row from the top, and its string attributes.
+pub struct ExrImage {
+    pub width: usize,
+    pub height: usize,
+    pub channels: BTreeMap<String, Vec<f32>>,
+    pub attributes: BTreeMap<String, String>,
+}
+
+impl ExrImage {
+    /// The RGB layers present: "" for the beauty (`R,G,B`), else the prefix before `.R`.
+    pub fn layers(&self) -> Vec<String> {
+        self.channels
+            .keys()
+            .filter_map(|k| k.strip_suffix('R'))
+            .filter(|p| p.is_empty() || p.ends_with('.'))
+            .map(|p| p.trim_end_matches('.').to_string())
+            .collect()
+    }
+
+    fn rgb(&self, layer: &str) -> Option<[&Vec<f32>; 3]> {
+        let prefix = if layer.is_empty() { String::new() } else { format!("{layer}.") };
+        let get = |c: &str| self.channels.get(&format!("{prefix}{c}"));
+        Some([get("R")?, get("G")?, get("B")?])
+    }
+}
+
+pub fn read_exr(path: &Path) -> Result<ExrImage> {
+    let image = read_all_flat_layers_from_file(path).with_context(|| format!("{}: cannot read EXR", path.display()))?;
+    let Some(layer) = image.layer_data.first() else { bail!("{}: EXR has no image data", path.display()) };
+    let mut channels = BTreeMap::new();
+    for ch in &layer.channel_data.list {
+        let data: Vec<f32> = match &ch.sample_data {
+            FlatSamples::F16(v) => v.iter().map(|h| h.to_f32()).collect(),
+            FlatSamples::F32(v) => v.clone(),
+            FlatSamples::U32(v) => v.iter().map(|&u| u as f32).collect(),
+        };
+        channels.insert(ch.name.to_string(), data);
+    }
+    let mut attributes = BTreeMap::new();
+    for (k, v) in layer.attributes.other.iter().chain(image.attributes.other.iter()) {
+        if let AttributeValue::Text(t) = v {
+            attributes.insert(k.to_string(), t.to_string());
+        }
+    }
+    Ok(ExrImage { width: layer.size.width(), height: layer.size.height(), channels, attributes })
+}
+
+/// Differences of one RGB layer between two images.
+#[derive(Debug, Clone, serde::Serialize)]
+pub struct LayerDiff {
+    pub layer: String,
+    pub rmse: f64,
+    /// mean((a − b)² / (b² + 0.01)) over pixels and channels, b the reference.
+    pub rel_mse: f64,
+    pub mean_a: [f64; 3],
+    pub mean_b: [f64; 3],
+}
+
+/// Compares every RGB layer present in both images (b is the reference).
+pub fn compare(a: &ExrImage, b: &ExrImage) -> Result<Vec<LayerDiff>> {
+    if (a.width, a.height) != (b.width, b.height) {
+        bail!("images differ in size: {}x{} against {}x{}", a.width, a.height, b.width, b.height);
+    }
+    let mut out = Vec::new();
+    for layer in a.layers() {
+        let (Some(ca), Some(cb)) = (a.rgb(&layer), b.rgb(&layer)) else { continue };
+        let (mut se, mut rel) = (0.0f64, 0.0f64);
+        let (mut ma, mut mb) = ([0.0f64; 3], [0.0f64; 3]);
+        let n = a.width * a.height;
+        for c in 0..3 {
+            for i in 0..n {
+                let (x, y) = (ca[c][i] as f64, cb[c][i] as f64);
+                se += (x - y) * (x - y);
+                rel += (x - y) * (x - y) / (y * y + 0.01);
+                ma[c] += x;
+                mb[c] += y;
+            }
+            ma[c] /= n as f64;
+            mb[c] /= n as f64;
+        }
+        let m = (3 * n) as f64;
+        out.push(LayerDiff {
+            layer: if layer.is_empty() { "beauty".into() } else { layer },
+            rmse: (se / m).sqrt(),
+            rel_mse: rel / m,
+            mean_a: ma,
+            mean_b: mb,
+        });
+    }
+    if out.is_empty() {
+        bail!("the images share no RGB layer");
+    }
+    Ok(out)
+}

@@ -1,0 +1,122 @@
+//! The path tracer and its split estimators.
+//!
+//! One camera path is traced with next-event estimation at every vertex, combined with BRDF
+//! sampling by the power heuristic. Each contribution goes to the layer given by the number
+//! of scattering events on its path: `emitted` (0: the camera sees an emitter), `direct` (1)
+//! and `indirect` (≥ 2). The beauty image is their sum, sample by sample.
+
+use crate::accel::Intersector;
+use crate::geometry::{offset_origin, Ray};
+use crate::light::Lights;
+use crate::rng::Sampler;
+use crate::sampling::power_heuristic;
+use crate::scene::Scene;
+use crate::Color;
+
+/// The three layers of one sample, in the order `LAYERS` names them.
+pub type Layers = [Color; 3];
+pub const LAYERS: [&str; 3] = ["emitted", "direct", "indirect"];
+
+/// Which layer a path with `scatters` scattering events belongs to.
+#[inline]
+fn layer(scatters: u32) -> usize {
+    scatters.min(2) as usize
+}
+
+#[derive(Clone, Copy, Debug)]
+pub struct PathTracer {
+    /// Maximum number of scattering events on a path; 0 = unbounded.
+    pub max_depth: u32,
+    /// Russian roulette starts once a path has this many scattering events.
+    pub rr_min_depth: u32,
+}
+
+impl PathTracer {
+    pub fn new(max_depth: u32) -> PathTracer {
+        PathTracer { max_depth, rr_min_depth: 3 }
+    }
+
+    /// Radiance along a camera ray, split into layers.
+    pub fn li(
+        &self,
+        scene: &Scene,
+        lights: &Lights,
+        accel: &dyn Intersector,
+        mut ray: Ray,
+        rng: &mut Sampler,
+    ) -> Layers {
+        let mut out = [Color::ZERO; 3];
+        let mut beta = Color::ONE;
+        let mut scatters = 0u32;
+        // BRDF-sampling density of the direction that reached the current vertex, and where
+        // it left from: the MIS weight of an emitter hit needs both.
+        let mut prev_pdf = 0.0f32;
+        let mut prev_x = ray.o;
+        let Some(mut hit) = accel.intersect(&ray, 0.0, f32::INFINITY) else {
+            return out;
+        };
+        loop {
+            let x = ray.o + ray.d * hit.t;
+            let ng = scene.normal_raw(hit.prim).normalize();
+            let wo = -ray.d;
+            let mat = scene.material(hit.prim);
+            let front = ng.dot(wo) > 0.0;
+
+            // Emission, one-sided. A BRDF-sampled hit is weighted against light sampling.
+            if front && mat.emission.max_element() > 0.0 {
+                let w = if scatters == 0 { 1.0 } else { power_heuristic(prev_pdf, lights.pdf(hit.prim, prev_x, x)) };
+                out[layer(scatters)] += beta * mat.emission * w;
+            }
+            if self.max_depth != 0 && scatters >= self.max_depth {
+                break;
+            }
+
+            // Shading is two-sided: the normal faces the viewer, and every ray leaving x
+            // leaves on that side, from a point offset off the surface.
+            let n = if front { ng } else { -ng };
+            let origin = offset_origin(x, n);
+
+            // Next-event estimation: a path with one more scattering event.
+            let (u_sel, (u, v)) = (rng.next_f32(), rng.next_2d());
+            if let Some(ls) = lights.sample(x, u_sel, u, v) {
+                let cos = n.dot(ls.wi);
+                let f = mat.bsdf.eval(n, wo, ls.wi);
+                if cos > 0.0 && f.max_element() > 0.0 {
+                    // Aim at a point just off the light, on the side facing x.
+                    let target = offset_origin(ls.p, ls.n);
+                    let to = target - origin;
+                    let dist = to.length();
+                    let shadow = Ray { o: origin, d: to / dist };
+                    if !accel.occluded(&shadow, 0.0, dist) {
+                        let w = power_heuristic(ls.pdf, mat.bsdf.pdf(n, wo, ls.wi));
+                        out[layer(scatters + 1)] += beta * f * ls.le * (cos * w / ls.pdf);
+                    }
+                }
+            }
+
+            // BRDF sampling continues the path.
+            let (u_lobe, (u, v)) = (rng.next_f32(), rng.next_2d());
+            let s = mat.bsdf.sample(n, wo, u_lobe, u, v);
+            if s.weight.max_element() <= 0.0 {
+                break;
+            }
+            beta *= s.weight;
+            scatters += 1;
+            if scatters >= self.rr_min_depth {
+                let q = beta.max_element().min(1.0);
+                if rng.next_f32() >= q {
+                    break;
+                }
+                beta /= q;
+            }
+            prev_pdf = s.pdf;
+            prev_x = x;
+            ray = Ray { o: origin, d: s.wi };
+            match accel.intersect(&ray, 0.0, f32::INFINITY) {
+                Some(h) => hit = h,
+                None => break,
+            }
+        }
+        out
+    }
+}

@@ -1,0 +1,194 @@
+//! Area lights: emitting quads and triangles, one-sided (they emit on the side of their
+//! geometric normal), chosen by power and sampled uniformly by area.
+
+use crate::geometry::{Quad, Triangle};
+use crate::sampling::uniform_triangle;
+use crate::scene::{Scene, Shape};
+use crate::{luminance, Color};
+use glam::Vec3A;
+
+/// One emitting primitive.
+#[derive(Clone, Copy, Debug)]
+pub struct Emitter {
+    pub prim: u32,
+    pub shape: Shape,
+    pub le: Color,
+    pub area: f32,
+    pub normal: Vec3A,
+}
+
+/// A point on a light seen from a shading point `x`.
+#[derive(Clone, Copy, Debug)]
+pub struct LightSample {
+    pub p: Vec3A,
+    pub n: Vec3A,
+    pub le: Color,
+    /// Unit direction from `x` to `p`, and the distance.
+    pub wi: Vec3A,
+    pub dist: f32,
+    /// Solid-angle density at `x`, including the choice of this light.
+    pub pdf: f32,
+}
+
+pub struct Lights {
+    emitters: Vec<Emitter>,
+    /// Selection probability by power, and its running sum for inversion.
+    pmf: Vec<f32>,
+    cdf: Vec<f32>,
+    /// Index into `emitters` per primitive, or `u32::MAX`.
+    of_prim: Vec<u32>,
+}
+
+impl Lights {
+    pub fn new(scene: &Scene) -> Lights {
+        let mut emitters = Vec::new();
+        let mut of_prim = vec![u32::MAX; scene.prim_count()];
+        for prim in 0..scene.prim_count() as u32 {
+            let le = scene.material(prim).emission;
+            if le.max_element() <= 0.0 {
+                continue;
+            }
+            let shape = scene.shape(prim);
+            of_prim[prim as usize] = emitters.len() as u32;
+            emitters.push(Emitter { prim, shape, le, area: shape.area(), normal: shape.normal() });
+        }
+        let power: Vec<f64> = emitters.iter().map(|e| luminance(e.le) as f64 * e.area as f64).collect();
+        let total: f64 = power.iter().sum();
+        let pmf: Vec<f32> = power.iter().map(|p| (p / total) as f32).collect();
+        let mut acc = 0.0f64;
+        let cdf = power
+            .iter()
+            .map(|p| {
+                acc += p / total;
+                acc as f32
+            })
+            .collect();
+        Lights { emitters, pmf, cdf, of_prim }
+    }
+
+    pub fn is_empty(&self) -> bool {
+        self.emitters.is_empty()
+    }
+
+    pub fn emitters(&self) -> &[Emitter] {
+        &self.emitters
+    }
+
+    /// Chooses a light by power with `u_sel` and a point on it with (u, v). `None` when the
+    /// point faces away from `x` (the light is one-sided).
+    #[inline]
+    pub fn sample(&self, x: Vec3A, u_sel: f32, u: f32, v: f32) -> Option<LightSample> {
+        if self.emitters.is_empty() {
+            return None;
+        }
+        let i = self.cdf.partition_point(|&c| c <= u_sel).min(self.emitters.len() - 1);
+        let e = &self.emitters[i];
+        let p = e.shape.sample_point(u, v);
+        let to = p - x;
+        let d2 = to.length_squared();
+        let dist = d2.sqrt();
+        let wi = to / dist;
+        let cos_l = -e.normal.dot(wi);
+        if cos_l <= 0.0 || dist == 0.0 {
+            return None;
+        }
+        let pdf = self.pmf[i] / e.area * d2 / cos_l;
+        if !pdf.is_finite() {
+            return None;
+        }
+        Some(LightSample { p, n: e.normal, le: e.le, wi, dist, pdf })
+    }
+
+    /// Solid-angle density with which `sample` from `x` picks the point `p` on `prim`.
+    #[inline]
+    pub fn pdf(&self, prim: u32, x: Vec3A, p: Vec3A) -> f32 {
+        let i = self.of_prim[prim as usize];
+        if i == u32::MAX {
+            return 0.0;
+        }
+        let e = &self.emitters[i as usize];
+        let to = p - x;
+        let d2 = to.length_squared();
+        let cos_l = -e.normal.dot(to) / d2.sqrt();
+        if cos_l <= 0.0 {
+            return 0.0;
+        }
+        self.pmf[i as usize] / e.area * d2 / cos_l
+    }
+}
+
+impl Shape {
+    pub fn area(&self) -> f32 {
+        match self {
+            Shape::Quad(q) => q.area(),
+            Shape::Triangle(t) => t.area(),
+        }
+    }
+
+    /// Unit geometric normal.
+    pub fn normal(&self) -> Vec3A {
+        match self {
+            Shape::Quad(q) => q.normal_raw().normalize(),
+            Shape::Triangle(t) => t.normal_raw().normalize(),
+        }
+    }
+
+    /// A point uniformly distributed by area.
+    pub fn sample_point(&self, u: f32, v: f32) -> Vec3A {
+        match self {
+            Shape::Triangle(t) => point_on(t, u, v),
+            Shape::Quad(q) => sample_quad(q, u, v),
+        }
+    }
+}
+
+fn point_on(t: &Triangle, u: f32, v: f32) -> Vec3A {
+    let (b1, b2) = uniform_triangle(u, v);
+    t.point(b1, b2)
+}
+
+/// Uniform by area over a convex quad: pick one of its two triangles by area, reusing `u`.
+fn sample_quad(q: &Quad, u: f32, v: f32) -> Vec3A {
+    let [a, b] = q.triangles();
+    let (aa, ab) = (a.area(), b.area());
+    let pa = aa / (aa + ab);
+    if u < pa {
+        point_on(&a, (u / pa).min(1.0), v)
+    } else {
+        point_on(&b, ((u - pa) / (1.0 - pa)).min(1.0), v)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::rng::Sampler;
+
+    #[test]
+    fn quad_area_sampling_is_uniform() {
+        // A trapezium: compare the fraction of samples in its left half with the area ratio.
+        let v = Vec3A::new;
+        let q = Quad::new([v(0., 0., 0.), v(4., 0., 0.), v(3., 1., 0.), v(0., 1., 0.)]);
+        let mut rng = Sampler::for_stream(9, 0, 0);
+        let n = 400_000;
+        let left = (0..n).filter(|_| sample_quad(&q, rng.next_f32(), rng.next_f32()).x < 1.0).count();
+        // Area with x < 1 is 1 of the total 3.5: p = 2/7, σ = sqrt(p(1-p)/n) ≈ 7e-4; 5σ bound.
+        let frac = left as f64 / n as f64;
+        assert!((frac - 2.0 / 7.0).abs() < 5.0 * 7.2e-4, "{frac}");
+    }
+
+    #[test]
+    fn light_pdf_matches_sample_pdf() {
+        let scene = Scene::cornell_box();
+        let lights = Lights::new(&scene);
+        let x = Vec3A::new(200.0, 10.0, 300.0);
+        let mut rng = Sampler::for_stream(4, 0, 0);
+        for _ in 0..1000 {
+            if let Some(s) = lights.sample(x, rng.next_f32(), rng.next_f32(), rng.next_f32()) {
+                let prim = lights.emitters()[0].prim;
+                let pdf = lights.pdf(prim, x, s.p);
+                assert!((pdf - s.pdf).abs() <= 1e-4 * s.pdf, "{pdf} vs {}", s.pdf);
+            }
+        }
+    }
+}

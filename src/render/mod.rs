@@ -1,0 +1,87 @@
+//! The tile scheduler: rayon over 16×16 tiles, in passes of `BLOCK` samples per pixel. Each
+//! (tile, block) draws from its own MT19937 stream seeded from (image seed, tile, block), and
+//! the film adds the blocks in order, so the image is bit-identical for any thread count.
+
+use crate::accel::Intersector;
+use crate::camera::Camera;
+use crate::film::{Film, TileSums};
+use crate::integrator::PathTracer;
+use crate::light::Lights;
+use crate::rng::Sampler;
+use crate::scene::Scene;
+use indicatif::{ProgressBar, ProgressDrawTarget, ProgressStyle};
+use rayon::prelude::*;
+
+pub const TILE: u32 = 16;
+/// Samples per pixel in one pass; the unit of the random streams.
+pub const BLOCK: u32 = 16;
+
+#[derive(Clone, Copy, Debug)]
+pub struct RenderOptions {
+    pub width: u32,
+    pub height: u32,
+    pub spp: u32,
+    pub seed: u64,
+    pub max_depth: u32,
+    /// Worker threads; 0 = one per core.
+    pub threads: usize,
+    /// Show a progress bar on stderr (hidden anyway when stderr is not a terminal).
+    pub progress: bool,
+}
+
+pub fn render(scene: &Scene, accel: &dyn Intersector, opts: &RenderOptions) -> anyhow::Result<Film> {
+    let pool = rayon::ThreadPoolBuilder::new().num_threads(opts.threads).build()?;
+    let camera = Camera::new(&scene.camera, opts.width, opts.height);
+    let lights = Lights::new(scene);
+    let tracer = PathTracer::new(opts.max_depth);
+    let tiles: Vec<(u32, u32)> = (0..opts.height.div_ceil(TILE))
+        .flat_map(|ty| (0..opts.width.div_ceil(TILE)).map(move |tx| (tx * TILE, ty * TILE)))
+        .collect();
+    let total = opts.width as u64 * opts.height as u64 * opts.spp as u64;
+    let bar = if opts.progress {
+        ProgressBar::with_draw_target(Some(total), ProgressDrawTarget::stderr())
+    } else {
+        ProgressBar::hidden()
+    };
+    bar.set_style(
+        ProgressStyle::with_template(
+            "{bar:30} {percent:>3}% {human_pos}/{human_len} samples, {per_sec}, {elapsed} elapsed, {eta} left",
+        )
+        .expect("valid template"),
+    );
+
+    let mut film = Film::new(opts.width, opts.height);
+    pool.install(|| {
+        for block in 0..opts.spp.div_ceil(BLOCK) {
+            let first = block * BLOCK;
+            let count = BLOCK.min(opts.spp - first);
+            let parts: Vec<TileSums> = tiles
+                .par_iter()
+                .enumerate()
+                .map(|(ti, &(x0, y0))| {
+                    let (w, h) = (TILE.min(opts.width - x0), TILE.min(opts.height - y0));
+                    let mut sums = TileSums::new(x0, y0, w, h);
+                    let mut rng = Sampler::for_stream(opts.seed, ti as u32, block);
+                    for y in 0..h {
+                        for x in 0..w {
+                            for _ in 0..count {
+                                let (jx, jy) = rng.next_2d();
+                                let ray = camera.ray((x0 + x) as f32 + jx, (y0 + y) as f32 + jy);
+                                let l = tracer.li(scene, &lights, accel, ray, &mut rng);
+                                sums.add((y * w + x) as usize, &l);
+                            }
+                        }
+                    }
+                    bar.inc((w * h * count) as u64);
+                    sums
+                })
+                .collect();
+            for p in &parts {
+                film.merge(p);
+            }
+            film.spp += count;
+        }
+    });
+    bar.finish_and_clear();
+    Ok(film)
+}

@@ -1,0 +1,133 @@
+//! Sampling warps, orthonormal frames and MIS heuristics.
+
+use glam::Vec3A;
+use std::f32::consts::PI;
+
+/// An orthonormal frame around a unit normal `n` (local z).
+#[derive(Clone, Copy, Debug)]
+pub struct Frame {
+    pub s: Vec3A,
+    pub t: Vec3A,
+    pub n: Vec3A,
+}
+
+impl Frame {
+    /// Duff et al. 2017, "Building an orthonormal basis, revisited": branchless and continuous
+    /// except at n.z = -1 exactly.
+    pub fn new(n: Vec3A) -> Frame {
+        let sign = 1.0f32.copysign(n.z);
+        let a = -1.0 / (sign + n.z);
+        let b = n.x * n.y * a;
+        let s = Vec3A::new(1.0 + sign * n.x * n.x * a, sign * b, -sign * n.x);
+        let t = Vec3A::new(b, sign + n.y * n.y * a, -n.y);
+        Frame { s, t, n }
+    }
+
+    pub fn to_world(&self, v: Vec3A) -> Vec3A {
+        self.s * v.x + self.t * v.y + self.n * v.z
+    }
+
+    pub fn to_local(&self, v: Vec3A) -> Vec3A {
+        Vec3A::new(v.dot(self.s), v.dot(self.t), v.dot(self.n))
+    }
+}
+
+/// Cosine-weighted hemisphere around +z: cosθ = sqrt(1−u), φ = 2πv; pdf = cosθ/π.
+pub fn cosine_hemisphere(u: f32, v: f32) -> Vec3A {
+    let cos_theta = (1.0 - u).max(0.0).sqrt();
+    let sin_theta = u.max(0.0).sqrt();
+    let phi = 2.0 * PI * v;
+    Vec3A::new(sin_theta * phi.cos(), sin_theta * phi.sin(), cos_theta)
+}
+
+/// Phong lobe around +z: cosα = u^(1/(n+1)), φ = 2πv; pdf = (n+1)/(2π)·cos^n α.
+pub fn phong_lobe(u: f32, v: f32, exponent: f32) -> Vec3A {
+    // exp(ln u / (n+1)) stays accurate for exponents up to 1e4 and beyond.
+    let cos_a = if u > 0.0 { (u.ln() / (exponent + 1.0)).exp() } else { 0.0 };
+    let sin_a = (1.0 - cos_a * cos_a).max(0.0).sqrt();
+    let phi = 2.0 * PI * v;
+    Vec3A::new(sin_a * phi.cos(), sin_a * phi.sin(), cos_a)
+}
+
+/// Density of `phong_lobe` for a direction at cosine `cos_a` from the lobe axis.
+pub fn phong_lobe_pdf(cos_a: f32, exponent: f32) -> f32 {
+    if cos_a <= 0.0 {
+        0.0
+    } else {
+        (exponent + 1.0) / (2.0 * PI) * cos_a.powf(exponent)
+    }
+}
+
+/// Uniform point on a triangle, as barycentrics (b1, b2) of the second and third vertex.
+pub fn uniform_triangle(u: f32, v: f32) -> (f32, f32) {
+    // Heitz 2019's low-distortion square-to-triangle map would also do; this is the classic
+    // square-root warp, exact in area.
+    let su = u.sqrt();
+    (su * (1.0 - v), su * v)
+}
+
+/// Veach's power heuristic (β = 2) for the technique with density `a` against `b`.
+pub fn power_heuristic(a: f32, b: f32) -> f32 {
+    // As 1/(1 + (b/a)²): squaring tiny densities (1e-30) would underflow to 0/0.
+    if a <= 0.0 {
+        return 0.0;
+    }
+    let r = b / a;
+    if r.is_nan() {
+        0.5
+    } else {
+        1.0 / (1.0 + r * r)
+    }
+}
+
+/// Reflect `wo` about `n`: r = 2(n·ωo)n − ωo.
+pub fn reflect(wo: Vec3A, n: Vec3A) -> Vec3A {
+    2.0 * n.dot(wo) * n - wo
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn frame_is_orthonormal_for_every_axis_sign() {
+        for n in [
+            Vec3A::Z,
+            -Vec3A::Z,
+            Vec3A::X,
+            -Vec3A::Y,
+            Vec3A::new(0.3, -0.4, 0.866).normalize(),
+            Vec3A::new(1e-4, 0.0, -1.0).normalize(),
+        ] {
+            let f = Frame::new(n);
+            assert!((f.s.length() - 1.0).abs() < 1e-5);
+            assert!((f.t.length() - 1.0).abs() < 1e-5);
+            assert!(f.s.dot(f.t).abs() < 1e-5 && f.s.dot(n).abs() < 1e-5 && f.t.dot(n).abs() < 1e-5);
+            let v = Vec3A::new(0.2, -0.7, 0.3);
+            assert!((f.to_local(f.to_world(v)) - v).length() < 1e-5);
+        }
+    }
+
+    #[test]
+    fn phong_lobe_pdf_integrates_to_one() {
+        // Midpoint quadrature over cos α in [0, 1]: ∫ pdf dω = 2π ∫ pdf dcosα.
+        for n in [1.0f32, 10.0, 100.0, 1000.0, 1e4] {
+            let steps = 200_000;
+            let mut sum = 0.0f64;
+            for i in 0..steps {
+                let c = (i as f64 + 0.5) / steps as f64;
+                sum += phong_lobe_pdf(c as f32, n) as f64;
+            }
+            let integral = 2.0 * std::f64::consts::PI * sum / steps as f64;
+            assert!((integral - 1.0).abs() < 2e-3, "n={n}: {integral}");
+        }
+    }
+
+    #[test]
+    fn power_heuristic_weights_sum_to_one() {
+        for (a, b) in [(1.0, 2.0), (0.0, 3.0), (1e-30, 1e-30), (5.0, 0.0)] {
+            let s = power_heuristic(a, b) + power_heuristic(b, a);
+            assert!((s - 1.0).abs() < 1e-6, "{a} {b}: {s}");
+        }
+    }
+}

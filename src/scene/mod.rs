@@ -1,0 +1,237 @@
+//! The scene: camera, render settings, materials and primitives (quads first, then
+//! triangles, in one global primitive index), loaded from TOML files with OBJ/MTL meshes.
+
+mod file;
+mod obj;
+
+use crate::bsdf::Bsdf;
+use crate::camera::CameraDesc;
+use crate::geometry::quad::{self, QuadClass};
+use crate::geometry::{Aabb, Quad, Triangle};
+use crate::Color;
+use glam::Vec3A;
+use std::path::Path;
+
+/// The built-in default scene: the Cornell box, from the same file as scenes/cornell_box.toml
+/// so the two cannot drift apart.
+pub const CORNELL_BOX_TOML: &str = include_str!("../../scenes/cornell_box.toml");
+pub const CORNELL_BOX_NAME: &str = "built-in Cornell box";
+
+/// Bad scene input. Every message names the file and the item, and the line where known.
+#[derive(Debug, thiserror::Error)]
+pub enum SceneError {
+    #[error("{path}: cannot read: {source}")]
+    Io { path: String, source: std::io::Error },
+    #[error("{path}:{line}:{column}: {message}")]
+    Syntax { path: String, line: usize, column: usize, message: String },
+    #[error("{path}: {item}: {message}")]
+    Invalid { path: String, item: String, message: String },
+}
+
+#[derive(Clone, Debug, PartialEq)]
+pub struct Material {
+    pub name: String,
+    pub bsdf: Bsdf,
+    /// Radiance emitted on the front side; zero for non-emitters.
+    pub emission: Color,
+}
+
+/// Defaults for a render; command-line flags override them.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct RenderSettings {
+    pub width: u32,
+    pub height: u32,
+    pub spp: u32,
+    /// Maximum number of scattering events; 0 = unbounded (Russian roulette ends paths).
+    pub max_depth: u32,
+    pub seed: u64,
+}
+
+impl Default for RenderSettings {
+    fn default() -> Self {
+        RenderSettings { width: 512, height: 512, spp: 64, max_depth: 0, seed: 0 }
+    }
+}
+
+/// One primitive's geometry.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum Shape {
+    Quad(Quad),
+    Triangle(Triangle),
+}
+
+#[derive(Clone, Debug)]
+pub struct Scene {
+    /// The file it came from, or `CORNELL_BOX_NAME`.
+    pub source: String,
+    pub camera: CameraDesc,
+    pub settings: RenderSettings,
+    pub materials: Vec<Material>,
+    pub quads: Vec<Quad>,
+    pub quad_materials: Vec<u32>,
+    pub triangles: Vec<Triangle>,
+    pub triangle_materials: Vec<u32>,
+    /// Non-fatal notes from loading (split non-planar or concave quads), shown to the user.
+    pub warnings: Vec<String>,
+}
+
+impl Scene {
+    pub fn cornell_box() -> Scene {
+        file::parse(CORNELL_BOX_TOML, CORNELL_BOX_NAME, Path::new(".")).expect("the built-in Cornell box parses")
+    }
+
+    /// Loads a TOML scene file (and the meshes it names, relative to its folder).
+    pub fn load(path: &Path) -> Result<Scene, SceneError> {
+        let shown = path.display().to_string();
+        let text = std::fs::read_to_string(path).map_err(|source| SceneError::Io { path: shown.clone(), source })?;
+        let dir = path.parent().unwrap_or(Path::new("."));
+        file::parse(&text, &shown, dir)
+    }
+
+    pub fn prim_count(&self) -> usize {
+        self.quads.len() + self.triangles.len()
+    }
+
+    #[inline]
+    pub fn shape(&self, prim: u32) -> Shape {
+        let p = prim as usize;
+        if p < self.quads.len() {
+            Shape::Quad(self.quads[p])
+        } else {
+            Shape::Triangle(self.triangles[p - self.quads.len()])
+        }
+    }
+
+    #[inline]
+    pub fn material(&self, prim: u32) -> &Material {
+        let p = prim as usize;
+        let m =
+            if p < self.quads.len() { self.quad_materials[p] } else { self.triangle_materials[p - self.quads.len()] };
+        &self.materials[m as usize]
+    }
+
+    /// Unnormalised geometric normal of a primitive (constant over flat primitives).
+    #[inline]
+    pub fn normal_raw(&self, prim: u32) -> Vec3A {
+        let p = prim as usize;
+        if p < self.quads.len() {
+            self.quads[p].normal_raw()
+        } else {
+            self.triangles[p - self.quads.len()].normal_raw()
+        }
+    }
+
+    pub fn bounds(&self) -> Aabb {
+        let q = self.quads.iter().fold(Aabb::EMPTY, |b, q| b.union(q.bounds()));
+        self.triangles.iter().fold(q, |b, t| b.union(t.bounds()))
+    }
+
+    /// Adds a polygon of 3 or 4 vertices (or more, fan-triangulated): convex planar quads stay
+    /// quads, non-planar and concave ones are split into two triangles with a warning, and
+    /// zero-area ones are an error naming `item`.
+    pub(crate) fn add_polygon(&mut self, v: &[Vec3A], material: u32, path: &str, item: &str) -> Result<(), SceneError> {
+        let invalid = |message: String| SceneError::Invalid { path: path.to_string(), item: item.to_string(), message };
+        if let Some(bad) = v.iter().find(|p| !p.is_finite()) {
+            return Err(invalid(format!("vertex {bad} is not finite")));
+        }
+        match v.len() {
+            3 => self.add_triangle(Triangle::new(v[0], v[1], v[2]), material).map_err(invalid),
+            4 => {
+                let p = [v[0], v[1], v[2], v[3]];
+                match quad::classify(p) {
+                    QuadClass::Convex => {
+                        self.quads.push(Quad::new(p));
+                        self.quad_materials.push(material);
+                        Ok(())
+                    }
+                    QuadClass::NonPlanar { deviation } => {
+                        self.warnings.push(format!(
+                            "{path}: {item}: quad is not planar (off its plane by {:.1e} of its diagonal); split into two triangles",
+                            deviation
+                        ));
+                        self.add_split(p, 0, material).map_err(invalid)
+                    }
+                    QuadClass::Concave { reflex } => {
+                        self.warnings.push(format!(
+                            "{path}: {item}: quad is concave at vertex {reflex}; split into two triangles"
+                        ));
+                        self.add_split(p, reflex, material).map_err(invalid)
+                    }
+                    QuadClass::Degenerate => Err(invalid("degenerate quad (zero area or collinear vertices)".into())),
+                }
+            }
+            n if n > 4 => {
+                for i in 1..n - 1 {
+                    self.add_triangle(Triangle::new(v[0], v[i], v[i + 1]), material).map_err(invalid)?;
+                }
+                Ok(())
+            }
+            n => Err(invalid(format!("a polygon needs at least 3 vertices, found {n}"))),
+        }
+    }
+
+    fn add_split(&mut self, p: [Vec3A; 4], at: usize, material: u32) -> Result<(), String> {
+        for t in quad::split(p, at) {
+            self.add_triangle(t, material)?;
+        }
+        Ok(())
+    }
+
+    fn add_triangle(&mut self, t: Triangle, material: u32) -> Result<(), String> {
+        let longest = (0..3).map(|i| (t.v[i] - t.v[(i + 1) % 3]).length_squared()).fold(0.0, f32::max);
+        // Twice the area against the longest edge squared: a scale-free sliver measure.
+        let twice_area = t.normal_raw().length();
+        if twice_area.is_nan() || twice_area <= 1e-7 * longest {
+            return Err("degenerate triangle (zero area)".into());
+        }
+        self.triangles.push(t);
+        self.triangle_materials.push(material);
+        Ok(())
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn cornell_box_is_all_quads_with_one_light() {
+        let s = Scene::cornell_box();
+        assert!(s.warnings.is_empty(), "{:?}", s.warnings);
+        assert_eq!(s.triangles.len(), 0);
+        // 5 walls, 1 light, 5 + 5 block faces.
+        assert_eq!(s.quads.len(), 16);
+        let lights: Vec<u32> =
+            (0..s.prim_count() as u32).filter(|&p| s.material(p).emission.max_element() > 0.0).collect();
+        assert_eq!(lights.len(), 1);
+        // The light faces down into the box.
+        assert!(s.normal_raw(lights[0]).normalize().dot(-Vec3A::Y) > 0.999);
+        assert_eq!(s.camera.position, Vec3A::new(278.0, 273.0, -800.0));
+    }
+
+    #[test]
+    fn shipped_cornell_file_is_the_built_in_scene() {
+        let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("scenes/cornell_box.toml");
+        let from_file = Scene::load(&path).unwrap();
+        let built_in = Scene::cornell_box();
+        assert_eq!(from_file.quads, built_in.quads);
+        assert_eq!(from_file.materials, built_in.materials);
+        assert_eq!(from_file.camera, built_in.camera);
+        assert_eq!(from_file.settings, built_in.settings);
+    }
+
+    #[test]
+    fn every_shipped_scene_loads() {
+        let dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("scenes");
+        let mut n = 0;
+        for entry in std::fs::read_dir(dir).unwrap() {
+            let path = entry.unwrap().path();
+            if path.extension().is_some_and(|e| e == "toml") {
+                let s = Scene::load(&path).unwrap_or_else(|e| panic!("{e}"));
+                assert!(s.prim_count() > 0 && !crate::light::Lights::new(&s).is_empty(), "{}", path.display());
+                n += 1;
+            }
+        }
+        assert!(n >= 3);
+    }
+}

@@ -1,0 +1,90 @@
+//! OBJ/MTL meshes through tobj: Kd→kd, Ks→ks, Ns→Phong exponent, Ke→emission. Four-vertex
+//! faces stay quads when planar and convex; every other face is triangulated.
+
+use super::{file::make_material, Scene, SceneError};
+use crate::Color;
+use glam::{Affine3A, Vec3A};
+use std::path::Path;
+
+pub(super) fn load(
+    scene: &mut Scene,
+    path: &Path,
+    transform: Affine3A,
+    material: Option<u32>,
+) -> Result<(), SceneError> {
+    let shown = path.display().to_string();
+    // Read it ourselves first: tobj's own open error does not say why.
+    std::fs::metadata(path).map_err(|source| SceneError::Io { path: shown.clone(), source })?;
+    let invalid = |item: String, message: String| SceneError::Invalid { path: shown.clone(), item, message };
+    let opts = tobj::LoadOptions { triangulate: false, single_index: false, ignore_points: true, ignore_lines: true };
+    let (models, mtl) = tobj::load_obj(path, &opts).map_err(|e| invalid("OBJ".into(), format!("cannot parse: {e}")))?;
+
+    // MTL materials become scene materials named "file.obj:name", created only when used.
+    let mut mtl_index: Vec<Option<u32>> = Vec::new();
+    let mtl = if material.is_none() && models.iter().any(|m| m.mesh.material_id.is_some()) {
+        mtl.map_err(|e| invalid("MTL".into(), format!("cannot load the material library: {e}")))?
+    } else {
+        mtl.unwrap_or_default()
+    };
+    mtl_index.resize(mtl.len(), None);
+    let file_name = path.file_name().map(|f| f.to_string_lossy().into_owned()).unwrap_or_default();
+
+    let mut face_no = 0usize;
+    for model in &models {
+        let mesh = &model.mesh;
+        let m = match (material, mesh.material_id) {
+            (Some(m), _) => m,
+            (None, Some(id)) => {
+                let Some(src) = mtl.get(id) else {
+                    return Err(invalid(
+                        format!("object '{}'", model.name),
+                        format!("material #{id} is not in the MTL file"),
+                    ));
+                };
+                match mtl_index[id] {
+                    Some(m) => m,
+                    None => {
+                        let name = format!("{file_name}:{}", src.name);
+                        let kd = Color::from(src.diffuse.unwrap_or([0.0; 3]));
+                        let ks = src.specular.map(Color::from).filter(|ks| ks.max_element() > 0.0);
+                        let exponent = ks.map(|_| src.shininess.unwrap_or(1.0));
+                        let ke = Color::from(src.emissive.unwrap_or([0.0; 3]));
+                        let mat = make_material(&name, kd, ks, exponent, ke)
+                            .map_err(|msg| invalid(format!("material '{}'", src.name), msg))?;
+                        let idx = scene.materials.len() as u32;
+                        scene.materials.push(mat);
+                        mtl_index[id] = Some(idx);
+                        idx
+                    }
+                }
+            }
+            (None, None) => {
+                return Err(invalid(
+                    format!("object '{}'", model.name),
+                    "has no material: add usemtl and an MTL file, or set material in the scene".into(),
+                ))
+            }
+        };
+        let pos = |i: u32| -> Vec3A {
+            let i = i as usize * 3;
+            transform.transform_point3a(Vec3A::new(mesh.positions[i], mesh.positions[i + 1], mesh.positions[i + 2]))
+        };
+        let arities: Vec<u32> =
+            if mesh.face_arities.is_empty() { vec![3; mesh.indices.len() / 3] } else { mesh.face_arities.clone() };
+        let mut start = 0usize;
+        for arity in arities {
+            face_no += 1;
+            let idx = &mesh.indices[start..start + arity as usize];
+            start += arity as usize;
+            if let Some(&bad) = idx.iter().find(|&&i| i as usize * 3 + 2 >= mesh.positions.len()) {
+                return Err(invalid(format!("face {face_no}"), format!("vertex index {} out of range", bad + 1)));
+            }
+            let verts: Vec<Vec3A> = idx.iter().map(|&i| pos(i)).collect();
+            scene.add_polygon(&verts, m, &shown, &format!("face {face_no} (object '{}')", model.name))?;
+        }
+    }
+    if face_no == 0 {
+        return Err(invalid("OBJ".into(), "has no faces".into()));
+    }
+    Ok(())
+}
