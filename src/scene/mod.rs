@@ -80,6 +80,12 @@ impl Scene {
         file::parse(CORNELL_BOX_TOML, CORNELL_BOX_NAME, Path::new(".")).expect("the built-in Cornell box parses")
     }
 
+    /// Parses a scene from TOML text; `name` stands for the file in messages, and meshes are
+    /// found relative to the current folder.
+    pub fn from_toml(src: &str, name: &str) -> Result<Scene, SceneError> {
+        file::parse(src, name, Path::new("."))
+    }
+
     /// Loads a TOML scene file (and the meshes it names, relative to its folder).
     pub fn load(path: &Path) -> Result<Scene, SceneError> {
         let shown = path.display().to_string();

@@ -1,0 +1,180 @@
+//! The command line: bad input gets one clear line naming the file and the item, exit code
+//! 2, no panic and no output file; good input renders and compares.
+
+use std::path::{Path, PathBuf};
+use std::process::Command;
+
+fn radiant() -> Command {
+    Command::new(env!("CARGO_BIN_EXE_radiant"))
+}
+
+const GOOD: &str = r#"[camera]
+position = [0, 1, 5]
+look_at = [0, 0, 0]
+fov_y = 40
+[materials.white]
+type = "lambert"
+kd = [0.5, 0.5, 0.5]
+[materials.lamp]
+type = "lambert"
+emission = [4, 4, 4]
+[[quads]]
+name = "floor"
+material = "white"
+vertices = [[-2, 0, -2], [-2, 0, 2], [2, 0, 2], [2, 0, -2]]
+[[triangles]]
+name = "lamp"
+material = "lamp"
+vertices = [[-1, 2, -1], [1, 2, -1], [0, 2, 1]]
+"#;
+
+/// Runs `radiant render` on a scene file holding `src` (plus `extra` args) in a fresh
+/// folder; returns (exit code, stderr, folder).
+fn render_src(src: &str, extra: &[&str]) -> (i32, String, tempfile::TempDir) {
+    let dir = tempfile::tempdir().unwrap();
+    let scene = dir.path().join("scene.toml");
+    std::fs::write(&scene, src).unwrap();
+    run_render(&scene, extra, dir)
+}
+
+fn run_render(scene: &Path, extra: &[&str], dir: tempfile::TempDir) -> (i32, String, tempfile::TempDir) {
+    let out = dir.path().join("out.exr");
+    let o = radiant()
+        .arg("render")
+        .arg(scene)
+        .args(["--resolution", "8x8", "--spp", "2", "-o"])
+        .arg(&out)
+        .args(extra)
+        .output()
+        .unwrap();
+    (o.status.code().unwrap_or(-1), String::from_utf8_lossy(&o.stderr).into_owned(), dir)
+}
+
+fn assert_rejected(src: &str, extra: &[&str], must_contain: &[&str]) {
+    let (code, err, dir) = render_src(src, extra);
+    assert_eq!(code, 2, "exit code for {must_contain:?}: {err}");
+    let lines: Vec<&str> = err.lines().collect();
+    assert_eq!(lines.len(), 1, "one line: {err}");
+    assert!(lines[0].starts_with("error: ") && !err.contains("panicked"), "{err}");
+    for s in must_contain {
+        assert!(err.contains(s), "'{s}' missing from: {err}");
+    }
+    let left: Vec<PathBuf> = std::fs::read_dir(dir.path()).unwrap().map(|e| e.unwrap().path()).collect();
+    assert_eq!(left, vec![dir.path().join("scene.toml")], "no output may be left behind");
+}
+
+#[test]
+fn good_scene_renders_exr_and_png() {
+    let (code, err, dir) = render_src(GOOD, &[]);
+    assert_eq!(code, 0, "{err}");
+    assert!(dir.path().join("out.exr").exists() && dir.path().join("out.png").exists());
+}
+
+#[test]
+fn missing_scene_file() {
+    let dir = tempfile::tempdir().unwrap();
+    let (code, err, _) = run_render(&dir.path().join("nope.toml"), &[], dir);
+    assert_eq!(code, 2, "{err}");
+    assert!(err.contains("nope.toml: cannot read") && err.lines().count() == 1, "{err}");
+}
+
+#[test]
+fn unreadable_scene_file() {
+    // A folder where the file should be: reading it fails even for root.
+    let dir = tempfile::tempdir().unwrap();
+    let sub = dir.path().join("folder.toml");
+    std::fs::create_dir(&sub).unwrap();
+    let (code, err, _) = run_render(&sub, &[], dir);
+    assert_eq!(code, 2, "{err}");
+    assert!(err.contains("folder.toml: cannot read"), "{err}");
+}
+
+#[test]
+fn toml_syntax_error_names_line_and_column() {
+    assert_rejected(&GOOD.replace("fov_y = 40", "fov_y = = 40"), &[], &["scene.toml:4:"]);
+}
+
+#[test]
+fn unknown_key() {
+    assert_rejected(&GOOD.replace("fov_y = 40", "fov_y = 40\naperture = 2"), &[], &["scene.toml:5:1", "aperture"]);
+}
+
+#[test]
+fn unknown_material() {
+    assert_rejected(
+        &GOOD.replace("material = \"white\"", "material = \"whte\""),
+        &[],
+        &["quads[0] 'floor'", "line 13", "'whte'"],
+    );
+}
+
+#[test]
+fn nan_and_infinite_numbers() {
+    assert_rejected(&GOOD.replace("[2, 0, 2]", "[nan, 0, 2]"), &[], &["quads[0] 'floor'", "not a finite number"]);
+    assert_rejected(
+        &GOOD.replace("kd = [0.5, 0.5, 0.5]", "kd = [0.5, inf, 0.5]"),
+        &[],
+        &["materials.white", "not a finite"],
+    );
+    assert_rejected(&GOOD.replace("fov_y = 40", "fov_y = -inf"), &[], &["camera.fov_y", "not a finite"]);
+}
+
+#[test]
+fn degenerate_quad_and_triangle() {
+    assert_rejected(
+        &GOOD.replace("[2, 0, 2], [2, 0, -2]", "[-2, 0, 2], [-2, 0, -2]"),
+        &[],
+        &["quads[0] 'floor'", "degenerate quad"],
+    );
+    assert_rejected(&GOOD.replace("[0, 2, 1]", "[0, 2, -1]"), &[], &["triangles[0] 'lamp'", "degenerate triangle"]);
+}
+
+#[test]
+fn phong_kd_plus_ks_above_one() {
+    let src = GOOD.replace(
+        "type = \"lambert\"\nkd = [0.5, 0.5, 0.5]",
+        "type = \"phong\"\nkd = [0.5, 0.5, 0.5]\nks = [0.2, 0.6, 0.2]\nexponent = 50",
+    );
+    assert_rejected(&src, &[], &["materials.white", "kd + ks", "green channel"]);
+}
+
+#[test]
+fn zero_spp_and_zero_resolution() {
+    assert_rejected(&format!("{GOOD}[render]\nspp = 0\n"), &[], &["render.spp"]);
+    assert_rejected(&format!("{GOOD}[render]\nresolution = [64, 0]\n"), &[], &["render.resolution", "zero side"]);
+    // On the command line clap reports these (also exit code 2).
+    let (code, err, _) = render_src(GOOD, &["--spp", "0"]);
+    assert!(code == 2 && err.contains("--spp"), "{err}");
+    let o = radiant().args(["render", "--resolution", "0x10"]).output().unwrap();
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(o.status.code() == Some(2) && err.contains("zero side"), "{err}");
+}
+
+#[test]
+fn missing_and_broken_obj() {
+    let with_mesh = |file: &str| format!("{GOOD}[[meshes]]\nfile = \"{file}\"\nmaterial = \"white\"\n");
+    assert_rejected(&with_mesh("missing.obj"), &[], &["missing.obj: cannot read"]);
+    // A face with a zero-area triangle in an OBJ of our own.
+    let dir = tempfile::tempdir().unwrap();
+    std::fs::write(dir.path().join("flat.obj"), "v 0 0 0\nv 1 0 0\nv 2 0 0\nf 1 2 3\n").unwrap();
+    std::fs::write(dir.path().join("scene.toml"), with_mesh("flat.obj")).unwrap();
+    let (code, err, _) = run_render(&dir.path().join("scene.toml"), &[], dir);
+    assert_eq!(code, 2, "{err}");
+    assert!(err.contains("flat.obj: face 1") && err.contains("degenerate triangle"), "{err}");
+}
+
+#[test]
+fn compare_reports_every_layer_and_json() {
+    let (code, err, dir) = render_src(GOOD, &[]);
+    assert_eq!(code, 0, "{err}");
+    let exr = dir.path().join("out.exr");
+    let o = radiant().arg("compare").arg(&exr).arg(&exr).arg("--json").output().unwrap();
+    assert!(o.status.success());
+    let v: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
+    let layers: Vec<&str> = v.as_array().unwrap().iter().map(|d| d["layer"].as_str().unwrap()).collect();
+    assert_eq!(layers, ["beauty", "direct", "emitted", "indirect"]);
+    assert!(v.as_array().unwrap().iter().all(|d| d["rmse"].as_f64() == Some(0.0)));
+    let o = radiant().arg("compare").arg(&exr).arg(dir.path().join("none.exr")).output().unwrap();
+    assert_eq!(o.status.code(), Some(2));
+    assert!(String::from_utf8_lossy(&o.stderr).contains("none.exr"));
+}

@@ -1,0 +1,89 @@
+//! Analytic scenes: the furnace and a rectangle light over a diffuse floor.
+
+mod common;
+use common::{closed_box_toml, render_scene};
+use radiant::scene::Scene;
+
+const INSIDE_CAMERA: &str = "[camera]\nposition = [0.5, 0.5, 0.5]\nlook_at = [0.9, 0.3, 0.1]\nfov_y = 120\n";
+
+/// A closed box whose walls all emit Le with albedo ρ has radiance Le/(1−ρ) everywhere.
+#[test]
+fn furnace_returns_le_over_one_minus_albedo() {
+    let material = "[materials.wall]\ntype = \"lambert\"\nkd = [0.5, 0.5, 0.5]\nemission = [1, 1, 1]\n";
+    let scene = Scene::from_toml(&closed_box_toml(1.0, material, INSIDE_CAMERA), "furnace").unwrap();
+    let film = render_scene(&scene, 6, 6, 40960, 1, 0, 0);
+    let beauty = film.beauty();
+    let mean: f64 =
+        beauty.iter().map(|c| c.x as f64 + c.y as f64 + c.z as f64).sum::<f64>() / (3 * beauty.len()) as f64;
+    assert!((mean - 2.0).abs() < 0.01 * 2.0, "image mean {mean}, expected 2");
+    // Every pixel within 1%: one path has σ ≈ 0.8 (measured: 1.25% per pixel at 1024 spp), so
+    // 40960 paths give σ ≈ 0.2% per pixel and 1% is a 5σ bound.
+    for (i, c) in beauty.iter().enumerate() {
+        assert!((c.x - 2.0).abs() < 0.02 && c.x == c.y && c.y == c.z, "pixel {i}: {c}");
+    }
+    assert_eq!(film.discarded, 0);
+}
+
+/// With ρ = 0 the furnace shows only the walls' own emission: the direct and indirect layers
+/// are exactly zero and the emitted layer is Le.
+#[test]
+fn black_furnace_is_emission_only() {
+    let material = "[materials.wall]\ntype = \"lambert\"\nkd = [0, 0, 0]\nemission = [0.7, 0.7, 0.7]\n";
+    let scene = Scene::from_toml(&closed_box_toml(1.0, material, INSIDE_CAMERA), "black furnace").unwrap();
+    let film = render_scene(&scene, 8, 8, 16, 1, 0, 0);
+    assert!(film.layer(0).iter().all(|c| (c.x - 0.7).abs() < 1e-6));
+    assert!(film.layer(1).iter().chain(film.layer(2).iter()).all(|c| c.max_element() == 0.0));
+}
+
+/// Irradiance at a point below the corner of a parallel a×b rectangle at height h, from a
+/// Lambertian emitter of radiance Le: E = Le·π·F with the corner form factor
+/// F = 1/(2π)·[A/√(1+A²)·atan(B/√(1+A²)) + B/√(1+B²)·atan(A/√(1+B²))], A = a/h, B = b/h.
+fn corner_irradiance(le: f64, a: f64, b: f64, h: f64) -> f64 {
+    let (x, y) = (a / h, b / h);
+    let f = (x / (1.0 + x * x).sqrt() * (y / (1.0 + x * x).sqrt()).atan()
+        + y / (1.0 + y * y).sqrt() * (x / (1.0 + y * y).sqrt()).atan())
+        / (2.0 * std::f64::consts::PI);
+    le * std::f64::consts::PI * f
+}
+
+/// The direct layer of a diffuse floor under a rectangle light equals ρ/π·E at the point the
+/// one-pixel camera sees (a 0.01° field of view), and nothing else lights it.
+#[test]
+fn direct_layer_matches_rectangle_irradiance() {
+    let (w, d, h) = (2.0, 1.0, 1.5);
+    let src = format!(
+        r#"
+[camera]
+position = [3, 0.8, 0]
+look_at = [0, 0, 0]
+fov_y = 0.01
+[materials.floor]
+type = "lambert"
+kd = [0.5, 0.5, 0.5]
+[materials.lamp]
+type = "lambert"
+kd = [0, 0, 0]
+emission = [3, 3, 3]
+[[quads]]
+material = "floor"
+vertices = [[-5, 0, -5], [-5, 0, 5], [5, 0, 5], [5, 0, -5]]
+[[quads]]
+material = "lamp"
+vertices = [[{x0}, {h}, {z0}], [{x1}, {h}, {z0}], [{x1}, {h}, {z1}], [{x0}, {h}, {z1}]]
+"#,
+        x0 = -w / 2.0,
+        x1 = w / 2.0,
+        z0 = -d / 2.0,
+        z1 = d / 2.0,
+        h = h
+    );
+    let scene = Scene::from_toml(&src, "rectangle light").unwrap();
+    let film = render_scene(&scene, 1, 1, 400_000, 3, 0, 0);
+    // The point below the centre sees four corner rectangles of (w/2)×(d/2).
+    let e = 4.0 * corner_irradiance(3.0, w / 2.0, d / 2.0, h);
+    let expected = 0.5 / std::f64::consts::PI * e;
+    let got = film.layer(1)[0].x as f64;
+    // 4e5 samples of a smooth integrand: the standard error is below 0.1%; 0.5% bounds it.
+    assert!((got - expected).abs() < 5e-3 * expected, "direct {got}, analytic {expected}");
+    assert_eq!(film.layer(2)[0].max_element(), 0.0, "nothing bounces back to the floor");
+}

@@ -1,0 +1,80 @@
+//! Properties of whole renders: determinism across thread counts, the layer split, depth.
+
+mod common;
+use common::render_scene;
+use radiant::image_io::{read_exr, write_exr};
+use radiant::scene::Scene;
+
+#[test]
+fn image_is_bit_identical_for_one_and_two_threads() {
+    let scene = Scene::cornell_box();
+    // 20 spp: one full block of 16 and a partial one, over tiles cut by the image edge.
+    let one = render_scene(&scene, 40, 36, 20, 7, 1, 0);
+    let two = render_scene(&scene, 40, 36, 20, 7, 2, 0);
+    assert_eq!(one.sums(), two.sums());
+    let other_seed = render_scene(&scene, 40, 36, 20, 8, 2, 0);
+    assert_ne!(one.sums(), other_seed.sums(), "the seed must change the image");
+}
+
+#[test]
+fn layers_sum_to_beauty_in_the_exr() {
+    let scene = Scene::cornell_box();
+    let film = render_scene(&scene, 32, 32, 8, 1, 0, 0);
+    let dir = tempfile::tempdir().unwrap();
+    let path = dir.path().join("split.exr");
+    write_exr(&path, &film, &[("spp", film.spp.to_string())]).unwrap();
+    let img = read_exr(&path).unwrap();
+    assert_eq!(img.attributes.get("radiant:spp").map(String::as_str), Some("8"));
+    let mut nonzero = [0usize; 3];
+    for c in ["R", "G", "B"] {
+        let beauty = &img.channels[c];
+        let parts: Vec<&Vec<f32>> =
+            ["emitted", "direct", "indirect"].iter().map(|l| &img.channels[&format!("{l}.{c}")]).collect();
+        for i in 0..beauty.len() {
+            let sum = parts[0][i] + parts[1][i] + parts[2][i];
+            // Each layer is rounded to f32 once: the sum agrees to a few ulps of the beauty.
+            assert!((sum - beauty[i]).abs() <= 4.0 * f32::EPSILON * beauty[i].abs().max(1e-30), "pixel {i} {c}");
+            for (k, p) in parts.iter().enumerate() {
+                nonzero[k] += (p[i] > 0.0) as usize;
+            }
+        }
+    }
+    // The camera sees the light (emitted), and every layer carries light somewhere.
+    assert!(nonzero.iter().all(|&n| n > 0), "{nonzero:?}");
+}
+
+#[test]
+fn max_depth_one_leaves_no_indirect_light() {
+    let scene = Scene::cornell_box();
+    let film = render_scene(&scene, 24, 24, 4, 1, 0, 1);
+    assert!(film.layer(2).iter().all(|c| c.max_element() == 0.0));
+    assert!(film.layer(1).iter().any(|c| c.max_element() > 0.0));
+    // And depth 2 adds indirect light without changing how direct light is estimated.
+    let deeper = render_scene(&scene, 24, 24, 4, 1, 0, 2);
+    assert!(deeper.layer(2).iter().any(|c| c.max_element() > 0.0));
+}
+
+#[test]
+fn shipped_scenes_render_without_nan() {
+    let dir = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("scenes");
+    for name in ["cornell_box.toml", "cornell_glossy.toml", "cornell_mesh.toml"] {
+        let scene = Scene::load(&dir.join(name)).unwrap();
+        let film = render_scene(&scene, 32, 32, 16, 1, 0, 0);
+        assert_eq!(film.discarded, 0, "{name}");
+        let mean: f32 = film.beauty().iter().map(|c| c.x + c.y + c.z).sum();
+        assert!(mean.is_finite() && mean > 0.0, "{name}");
+    }
+}
+
+#[test]
+fn mesh_scene_keeps_cube_faces_as_quads() {
+    let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("scenes/cornell_mesh.toml");
+    let scene = Scene::load(&path).unwrap();
+    // 6 walls and light + 6 cube faces; the icosphere is 1280 triangles.
+    assert_eq!(scene.quads.len(), 12);
+    assert_eq!(scene.triangles.len(), 1280);
+    assert!(scene
+        .materials
+        .iter()
+        .any(|m| m.name == "meshes.mtl:glossy_blue" || m.name == "icosphere.obj:glossy_blue"));
+}
