@@ -2,7 +2,8 @@
 
 use anyhow::Result;
 use clap::{Args, Parser, Subcommand};
-use radiant::accel::{self, Backend};
+use radiant::accel::embree::{self, QuadMode};
+use radiant::accel::{self, Backend, BuildOptions};
 use radiant::image_io;
 use radiant::light::Lights;
 use radiant::render::{self, RenderOptions};
@@ -51,9 +52,12 @@ pub struct RenderArgs {
     /// Image size, e.g. 512x512 [default: the scene's].
     #[arg(long, value_name = "WxH", value_parser = parse_resolution)]
     pub resolution: Option<(u32, u32)>,
-    /// Ray intersection backend.
-    #[arg(long, value_enum, default_value_t = Backend::Bvh)]
-    pub backend: Backend,
+    /// Ray intersection backend [default: embree where this build has it, else bvh].
+    #[arg(long, value_enum)]
+    pub backend: Option<Backend>,
+    /// How the embree backend represents quads (native and triangles are for comparison).
+    #[arg(long, value_enum, default_value_t = QuadMode::User)]
+    pub quads: QuadMode,
     /// Output EXR [default: <scene name>.exr in the current folder].
     #[arg(short = 'o', long = "output", value_name = "OUT.exr")]
     pub output: Option<PathBuf>,
@@ -125,7 +129,12 @@ pub fn render(args: RenderArgs) -> Result<()> {
     let png = args.png.unwrap_or_else(|| exr.with_extension("png"));
 
     let t0 = Instant::now();
-    let accel = accel::build(&scene, args.backend);
+    let mut build = BuildOptions::new(args.backend.unwrap_or_else(Backend::default_available));
+    build.embree.quads = args.quads;
+    if !embree::AVAILABLE {
+        eprintln!("note: {}", embree::MISSING);
+    }
+    let (accel, _) = accel::build(&scene, &build)?;
     let build_s = t0.elapsed().as_secs_f64();
     let t1 = Instant::now();
     let film = render::render(&scene, accel.as_ref(), &opts)?;
@@ -199,8 +208,32 @@ pub fn info(args: InfoArgs) -> Result<()> {
     );
     let s = scene.settings;
     println!("render:     {}x{}, {} spp, max depth {}, seed {}", s.width, s.height, s.spp, s.max_depth, s.seed);
-    println!("backends:   bvh (radiant's own BVH, pure Rust)");
+    println!(
+        "backends:   {}bvh (radiant's own BVH, pure Rust)",
+        if embree::AVAILABLE { "embree (default), " } else { "" }
+    );
+    print_embree();
     Ok(())
+}
+
+#[cfg(has_embree)]
+fn print_embree() {
+    match embree::Device::new() {
+        Ok(d) => {
+            let [p4, p8, p16] = d.native_packets();
+            println!(
+                "embree:     {} (ISA {}; native packets 4/8/16: {p4}/{p8}/{p16})",
+                d.version(),
+                embree::selected_isa()
+            );
+        }
+        Err(e) => println!("embree:     unavailable: {e}"),
+    }
+}
+
+#[cfg(not(has_embree))]
+fn print_embree() {
+    println!("embree:     {}", embree::MISSING);
 }
 
 /// Exit code for an error: 2 for bad input, 1 for failures while working.

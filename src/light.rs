@@ -20,6 +20,7 @@ pub struct Emitter {
 /// A point on a light seen from a shading point `x`.
 #[derive(Clone, Copy, Debug)]
 pub struct LightSample {
+    pub prim: u32,
     pub p: Vec3A,
     pub n: Vec3A,
     pub le: Color,
@@ -96,7 +97,7 @@ impl Lights {
         if !pdf.is_finite() {
             return None;
         }
-        Some(LightSample { p, n: e.normal, le: e.le, wi, dist, pdf })
+        Some(LightSample { prim: e.prim, p, n: e.normal, le: e.le, wi, dist, pdf })
     }
 
     /// Solid-angle density with which `sample` from `x` picks the point `p` on `prim`.

@@ -47,14 +47,18 @@ fn corner_irradiance(le: f64, a: f64, b: f64, h: f64) -> f64 {
 }
 
 /// The direct layer of a diffuse floor under a rectangle light equals ρ/π·E at the point the
-/// one-pixel camera sees (a 0.01° field of view), and nothing else lights it.
+/// one-pixel camera sees (a 0.01° field of view), and nothing else lights it. At every scale:
+/// with the floor's corners at 5e3 and the seen point at the world origin, a self-intersection
+/// margin that ignores the primitive's size shadows the floor (acne: 10-40% too dark).
 #[test]
-fn direct_layer_matches_rectangle_irradiance() {
-    let (w, d, h) = (2.0, 1.0, 1.5);
-    let src = format!(
-        r#"
+fn direct_layer_matches_rectangle_irradiance_at_every_scale() {
+    for scale in [1e-3f32, 1.0, 1e3] {
+        let (w, d, h) = (2.0 * scale, 1.0 * scale, 1.5 * scale);
+        let f = 5.0 * scale;
+        let src = format!(
+            r#"
 [camera]
-position = [3, 0.8, 0]
+position = [{cx}, {cy}, 0]
 look_at = [0, 0, 0]
 fov_y = 0.01
 [materials.floor]
@@ -66,24 +70,27 @@ kd = [0, 0, 0]
 emission = [3, 3, 3]
 [[quads]]
 material = "floor"
-vertices = [[-5, 0, -5], [-5, 0, 5], [5, 0, 5], [5, 0, -5]]
+vertices = [[-{f}, 0, -{f}], [-{f}, 0, {f}], [{f}, 0, {f}], [{f}, 0, -{f}]]
 [[quads]]
 material = "lamp"
 vertices = [[{x0}, {h}, {z0}], [{x1}, {h}, {z0}], [{x1}, {h}, {z1}], [{x0}, {h}, {z1}]]
 "#,
-        x0 = -w / 2.0,
-        x1 = w / 2.0,
-        z0 = -d / 2.0,
-        z1 = d / 2.0,
-        h = h
-    );
-    let scene = Scene::from_toml(&src, "rectangle light").unwrap();
-    let film = render_scene(&scene, 1, 1, 400_000, 3, 0, 0);
-    // The point below the centre sees four corner rectangles of (w/2)×(d/2).
-    let e = 4.0 * corner_irradiance(3.0, w / 2.0, d / 2.0, h);
-    let expected = 0.5 / std::f64::consts::PI * e;
-    let got = film.layer(1)[0].x as f64;
-    // 4e5 samples of a smooth integrand: the standard error is below 0.1%; 0.5% bounds it.
-    assert!((got - expected).abs() < 5e-3 * expected, "direct {got}, analytic {expected}");
-    assert_eq!(film.layer(2)[0].max_element(), 0.0, "nothing bounces back to the floor");
+            cx = 3.0 * scale,
+            cy = 0.8 * scale,
+            x0 = -w / 2.0,
+            x1 = w / 2.0,
+            z0 = -d / 2.0,
+            z1 = d / 2.0,
+        );
+        let scene = Scene::from_toml(&src, "rectangle light").unwrap();
+        let film = render_scene(&scene, 1, 1, 400_000, 3, 0, 0);
+        // The point below the centre sees four corner rectangles of (w/2)×(d/2).
+        let (w, d, h) = (w as f64, d as f64, h as f64);
+        let e = 4.0 * corner_irradiance(3.0, w / 2.0, d / 2.0, h);
+        let expected = 0.5 / std::f64::consts::PI * e;
+        let got = film.layer(1)[0].x as f64;
+        // 4e5 samples of a smooth integrand: the standard error is below 0.1%; 0.5% bounds it.
+        assert!((got - expected).abs() < 5e-3 * expected, "scale {scale}: direct {got}, analytic {expected}");
+        assert_eq!(film.layer(2)[0].max_element(), 0.0, "nothing bounces back to the floor");
+    }
 }

@@ -1,8 +1,9 @@
-//! Ray intersection backends behind one trait. `bvh` is radiant's own binned-SAH BVH over the
-//! same triangle and Lagae–Dutré quad tests; it validates the Embree backend and is the
-//! default where Embree is absent.
+//! Ray intersection backends behind one trait: `embree` (Intel Embree 3, the default where
+//! this build has it) and `bvh`, radiant's own binned-SAH BVH over the same triangle and
+//! Lagae–Dutré quad tests, which validates Embree and stands in where Embree is absent.
 
 pub mod bvh;
+pub mod embree;
 
 use crate::geometry::{Hit, Ray};
 use crate::scene::Scene;
@@ -14,6 +15,13 @@ pub trait Intersector: Send + Sync {
     fn intersect(&self, ray: &Ray, tmin: f32, tmax: f32) -> Option<Hit>;
     /// Whether anything lies along the ray with t in (tmin, tmax).
     fn occluded(&self, ray: &Ray, tmin: f32, tmax: f32) -> bool;
+    /// Closest hits (t in (0, ∞)) of coherent rays, such as camera rays through neighbouring
+    /// pixels; a backend with packet traversal overrides this.
+    fn intersect_coherent(&self, rays: &[Ray], hits: &mut [Option<Hit>]) {
+        for (r, h) in rays.iter().zip(hits.iter_mut()) {
+            *h = self.intersect(r, 0.0, f32::INFINITY);
+        }
+    }
     /// The backend's name as `--backend` spells it.
     fn name(&self) -> &'static str;
 }
@@ -21,13 +29,44 @@ pub trait Intersector: Send + Sync {
 /// The backends `--backend` accepts.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, clap::ValueEnum)]
 pub enum Backend {
+    /// Intel Embree 3 (Debian's libembree-dev).
+    Embree,
     /// radiant's own BVH (pure Rust).
     Bvh,
 }
 
-/// Builds the accelerator `backend` names for `scene`.
-pub fn build(scene: &Scene, backend: Backend) -> Box<dyn Intersector> {
-    match backend {
-        Backend::Bvh => Box::new(bvh::Bvh::build(scene)),
+impl Backend {
+    /// Embree where this build has it, else the BVH.
+    pub fn default_available() -> Backend {
+        if embree::AVAILABLE {
+            Backend::Embree
+        } else {
+            Backend::Bvh
+        }
+    }
+}
+
+/// How to build the accelerator; only the Embree backend reads the quad mode.
+#[derive(Clone, Copy, Debug)]
+pub struct BuildOptions {
+    pub backend: Backend,
+    pub embree: embree::EmbreeOptions,
+}
+
+impl BuildOptions {
+    pub fn new(backend: Backend) -> BuildOptions {
+        BuildOptions { backend, embree: embree::EmbreeOptions::default() }
+    }
+}
+
+/// Builds the accelerator for `scene`. Asking for Embree in a build without it falls back to
+/// the BVH and says so in the returned note.
+pub fn build(scene: &Scene, opts: &BuildOptions) -> anyhow::Result<(Box<dyn Intersector>, Option<&'static str>)> {
+    match opts.backend {
+        Backend::Bvh => Ok((Box::new(bvh::Bvh::build(scene)), None)),
+        #[cfg(has_embree)]
+        Backend::Embree => Ok((Box::new(embree::EmbreeAccel::build(scene, opts.embree)?), None)),
+        #[cfg(not(has_embree))]
+        Backend::Embree => Ok((Box::new(bvh::Bvh::build(scene)), Some(embree::MISSING))),
     }
 }

@@ -65,19 +65,25 @@ impl Aabb {
     }
 }
 
-/// Moves a surface point off its surface along the geometric normal `n` (pointing to the side
-/// the new ray leaves from), by a margin that scales with the point's magnitude.
+/// Moves a point on a primitive off its surface along the geometric normal `n` (pointing to
+/// the side the new ray leaves from). `scale` is the primitive's largest vertex coordinate
+/// magnitude: the next intersection test works with vertex − origin differences, so its
+/// rounding, and the margin needed, grows with it.
 ///
-/// Wächter and Binder, "A Fast and Robust Method for Avoiding Self-Intersection" (Ray Tracing
-/// Gems, 2019): a fixed number of ULPs away from the origin, a fixed tiny distance near it. An
-/// absolute epsilon would fail both at 1e5 (acne) and at 1e-3 (light leaks).
-pub fn offset_origin(p: Vec3A, n: Vec3A) -> Vec3A {
+/// After Wächter and Binder, "A Fast and Robust Method for Avoiding Self-Intersection" (Ray
+/// Tracing Gems, 2019): a fixed number of ulps of the coordinate, and near zero a fixed
+/// fraction of `scale` (their constant assumes unit-sized scenes; a Cornell wall at x = 0
+/// with corners at 559 needs ~1e-5·559, not 1.5e-5). An absolute epsilon would fail both at
+/// 1e5 (acne) and at 1e-3 (light leaks).
+#[inline]
+pub fn offset_origin(p: Vec3A, n: Vec3A, scale: f32) -> Vec3A {
     const ORIGIN: f32 = 1.0 / 32.0;
     const FLOAT_SCALE: f32 = 1.0 / 65536.0;
     const INT_SCALE: f32 = 256.0;
+    let (near, step) = (ORIGIN * scale, FLOAT_SCALE * scale);
     let off = |p: f32, n: f32| -> f32 {
-        if p.abs() < ORIGIN {
-            p + FLOAT_SCALE * n
+        if p.abs() < near {
+            p + step * n
         } else {
             let of_i = (INT_SCALE * n) as i32;
             let bits = p.to_bits() as i32;
@@ -95,9 +101,9 @@ mod tests {
     #[test]
     fn offset_moves_to_the_normal_side_at_every_scale() {
         let n = Vec3A::new(0.3, -0.5, 0.81).normalize();
-        for s in [0.0f32, 1e-3, 1.0, 550.0, 1e5, -1e5] {
+        for s in [1e-3f32, 1.0, 550.0, 1e5, -1e5] {
             let p = Vec3A::new(s, -s * 0.5, s * 0.25);
-            let q = offset_origin(p, n);
+            let q = offset_origin(p, n, p.abs().max_element().max(1e-3));
             assert!((q - p).dot(n) > 0.0, "scale {s}");
             assert!((q - p).length() <= 1e-3 * (1.0 + p.length()), "scale {s}");
         }

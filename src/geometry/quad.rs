@@ -26,6 +26,39 @@ pub struct Quad {
     /// Coordinates of V11 in the frame (V00; E01, E03): V11 = V00 + α11·E01 + β11·E03.
     alpha11: f32,
     beta11: f32,
+    /// Precomputed for the lane test, as plain scalars so a loop over ray lanes vectorises:
+    /// the corners and edges of both triangles, the parallel thresholds, and the bounds
+    /// max(1, α11), max(1, β11) of a convex quad's (α, β).
+    pre: LanePre,
+}
+
+#[derive(Clone, Copy, Debug, PartialEq)]
+struct LanePre {
+    a00: [f32; 3],
+    e01: [f32; 3],
+    e03: [f32; 3],
+    a11: [f32; 3],
+    e23: [f32; 3],
+    e21: [f32; 3],
+    eps1: f32,
+    eps2: f32,
+    alpha_max: f32,
+    beta_max: f32,
+}
+
+#[inline(always)]
+fn sub(a: [f32; 3], b: [f32; 3]) -> [f32; 3] {
+    [a[0] - b[0], a[1] - b[1], a[2] - b[2]]
+}
+
+#[inline(always)]
+fn dot(a: [f32; 3], b: [f32; 3]) -> f32 {
+    a[0] * b[0] + a[1] * b[1] + a[2] * b[2]
+}
+
+#[inline(always)]
+fn cross(a: [f32; 3], b: [f32; 3]) -> [f32; 3] {
+    [a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0]]
 }
 
 /// What a four-vertex polygon is, as the scene loader must know before it keeps it as a quad.
@@ -101,7 +134,21 @@ impl Quad {
         let nn = n.length_squared();
         let alpha11 = w.cross(e03).dot(n) / nn;
         let beta11 = e01.cross(w).dot(n) / nn;
-        Quad { v00: p[0], v10: p[1], v11: p[2], v01: p[3], alpha11: alpha11 as f32, beta11: beta11 as f32 }
+        let f = |v: Vec3A| v.to_array();
+        let (e01, e03, e23, e21) = (p[1] - p[0], p[3] - p[0], p[3] - p[2], p[1] - p[2]);
+        let pre = LanePre {
+            a00: f(p[0]),
+            e01: f(e01),
+            e03: f(e03),
+            a11: f(p[2]),
+            e23: f(e23),
+            e21: f(e21),
+            eps1: PARALLEL_EPS * e01.length() * e03.length(),
+            eps2: PARALLEL_EPS * e23.length() * e21.length(),
+            alpha_max: (alpha11 as f32).max(1.0),
+            beta_max: (beta11 as f32).max(1.0),
+        };
+        Quad { v00: p[0], v10: p[1], v11: p[2], v01: p[3], alpha11: alpha11 as f32, beta11: beta11 as f32, pre }
     }
 
     pub fn vertices(&self) -> [Vec3A; 4] {
@@ -131,60 +178,48 @@ impl Quad {
     /// Two-sided; `d` should be unit length (the parallel test is relative to it).
     #[inline]
     pub fn intersect(&self, o: Vec3A, d: Vec3A, tmin: f32, tmax: f32) -> Option<(f32, f32, f32)> {
-        // Step 1: the triangle V00 V10 V01 (Möller–Trumbore).
-        let e01 = self.v10 - self.v00;
-        let e03 = self.v01 - self.v00;
-        let p = d.cross(e03);
-        let det = e01.dot(p);
-        if det.abs() <= PARALLEL_EPS * e01.length() * e03.length() {
-            return None;
-        }
-        let inv_det = 1.0 / det;
-        let tv = o - self.v00;
-        let alpha = tv.dot(p) * inv_det;
-        if alpha < 0.0 {
-            return None;
-        }
-        let q = tv.cross(e01);
-        let beta = d.dot(q) * inv_det;
-        if beta < 0.0 {
-            return None;
-        }
-        // A convex quad lies inside α ≤ max(1, α11), β ≤ max(1, β11). Checking this rejects
-        // the garbage that nearly parallel rays produce in the second triangle's rounding.
-        if alpha > self.alpha11.max(1.0) || beta > self.beta11.max(1.0) {
-            return None;
-        }
-        let t = if alpha + beta > 1.0 {
-            // Step 2: past the diagonal; the hit must lie in the triangle V11 V01 V10.
-            let e23 = self.v01 - self.v11;
-            let e21 = self.v10 - self.v11;
-            let p2 = d.cross(e21);
-            let det2 = e23.dot(p2);
-            if det2.abs() <= PARALLEL_EPS * e23.length() * e21.length() {
-                return None;
-            }
-            let inv2 = 1.0 / det2;
-            let t2 = o - self.v11;
-            let a2 = t2.dot(p2) * inv2;
-            if a2 < 0.0 {
-                return None;
-            }
-            let q2 = t2.cross(e23);
-            if d.dot(q2) * inv2 < 0.0 {
-                return None;
-            }
-            // t from the triangle that holds the hit: the published test takes it from the
-            // first, which is badly conditioned when V00 V10 V01 is a sliver (DESIGN §7).
-            e21.dot(q2) * inv2
-        } else {
-            e03.dot(q) * inv_det
-        };
-        if !(t > tmin && t < tmax) {
-            return None;
-        }
+        let (hit, t, u, v) = self.intersect_lane(o.to_array(), d.to_array(), tmin, tmax);
+        hit.then_some((t, u, v))
+    }
+
+    /// The Lagae–Dutré test for one ray lane, without branches on the ray: both triangles are
+    /// evaluated and the answer is a mask, so a loop of this over structure-of-arrays lanes
+    /// (Embree's packet callbacks) vectorises. Returns (hit, t, u, v); t, u, v are meaningless
+    /// where hit is false.
+    #[inline(always)]
+    pub fn intersect_lane(&self, o: [f32; 3], d: [f32; 3], tmin: f32, tmax: f32) -> (bool, f32, f32, f32) {
+        let q = &self.pre;
+        // Step 1: the triangle V00 V10 V01 (Möller–Trumbore). A zero determinant makes the
+        // quotients NaN or infinite, and every comparison below false.
+        let p = cross(d, q.e03);
+        let det = dot(q.e01, p);
+        let inv = 1.0 / det;
+        let tv = sub(o, q.a00);
+        let alpha = dot(tv, p) * inv;
+        let qv = cross(tv, q.e01);
+        let beta = dot(d, qv) * inv;
+        let t1 = dot(q.e03, qv) * inv;
+        // Step 2: past the diagonal the hit must lie in the triangle V11 V01 V10.
+        let p2 = cross(d, q.e21);
+        let det2 = dot(q.e23, p2);
+        let inv2 = 1.0 / det2;
+        let t2v = sub(o, q.a11);
+        let a2 = dot(t2v, p2) * inv2;
+        let q2 = cross(t2v, q.e23);
+        let b2 = dot(d, q2) * inv2;
+        let t2 = dot(q.e21, q2) * inv2;
+        let second = alpha + beta > 1.0;
+        // A convex quad lies inside α ≤ max(1, α11), β ≤ max(1, β11): this rejects the garbage
+        // that nearly parallel rays produce in the second triangle's rounding.
+        let first_ok =
+            (det.abs() > q.eps1) & (alpha >= 0.0) & (beta >= 0.0) & (alpha <= q.alpha_max) & (beta <= q.beta_max);
+        let second_ok = (det2.abs() > q.eps2) & (a2 >= 0.0) & (b2 >= 0.0);
+        // t from the triangle that holds the hit: the published test takes it from the first,
+        // which is badly conditioned when V00 V10 V01 is a sliver (DESIGN §7).
+        let t = if second { t2 } else { t1 };
+        let hit = first_ok & (!second | second_ok) & (t > tmin) & (t < tmax);
         let (u, v) = self.bilinear(alpha, beta);
-        Some((t, u, v))
+        (hit, t, u, v)
     }
 
     /// Bilinear coordinates from the barycentrics (α, β) of the first triangle (paper, §3.3).
@@ -204,10 +239,8 @@ impl Quad {
             let c = alpha;
             let disc = (b * b - 4.0 * a * c).max(0.0);
             let qq = -0.5 * (b + b.signum() * disc.sqrt());
-            let mut u = qq / a;
-            if !(0.0..=1.0).contains(&u) {
-                u = c / qq;
-            }
+            let u0 = qq / a;
+            let u = if (0.0..=1.0).contains(&u0) { u0 } else { c / qq };
             (u, beta / (u * b11 + 1.0))
         }
     }

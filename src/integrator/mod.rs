@@ -6,7 +6,7 @@
 //! and `indirect` (≥ 2). The beauty image is their sum, sample by sample.
 
 use crate::accel::Intersector;
-use crate::geometry::{offset_origin, Ray};
+use crate::geometry::{offset_origin, Hit, Ray};
 use crate::light::Lights;
 use crate::rng::Sampler;
 use crate::sampling::power_heuristic;
@@ -36,13 +36,15 @@ impl PathTracer {
         PathTracer { max_depth, rr_min_depth: 3 }
     }
 
-    /// Radiance along a camera ray, split into layers.
+    /// Radiance along a camera ray whose closest hit `first` the caller traced, split into
+    /// layers.
     pub fn li(
         &self,
         scene: &Scene,
         lights: &Lights,
         accel: &dyn Intersector,
         mut ray: Ray,
+        first: Option<Hit>,
         rng: &mut Sampler,
     ) -> Layers {
         let mut out = [Color::ZERO; 3];
@@ -52,7 +54,7 @@ impl PathTracer {
         // it left from: the MIS weight of an emitter hit needs both.
         let mut prev_pdf = 0.0f32;
         let mut prev_x = ray.o;
-        let Some(mut hit) = accel.intersect(&ray, 0.0, f32::INFINITY) else {
+        let Some(mut hit) = first else {
             return out;
         };
         loop {
@@ -74,7 +76,7 @@ impl PathTracer {
             // Shading is two-sided: the normal faces the viewer, and every ray leaving x
             // leaves on that side, from a point offset off the surface.
             let n = if front { ng } else { -ng };
-            let origin = offset_origin(x, n);
+            let origin = offset_origin(x, n, scene.prim_scale(hit.prim));
 
             // Next-event estimation: a path with one more scattering event.
             let (u_sel, (u, v)) = (rng.next_f32(), rng.next_2d());
@@ -83,7 +85,7 @@ impl PathTracer {
                 let f = mat.bsdf.eval(n, wo, ls.wi);
                 if cos > 0.0 && f.max_element() > 0.0 {
                     // Aim at a point just off the light, on the side facing x.
-                    let target = offset_origin(ls.p, ls.n);
+                    let target = offset_origin(ls.p, ls.n, scene.prim_scale(ls.prim));
                     let to = target - origin;
                     let dist = to.length();
                     let shadow = Ray { o: origin, d: to / dist };
@@ -111,6 +113,8 @@ impl PathTracer {
             }
             prev_pdf = s.pdf;
             prev_x = x;
+            // Bounce and shadow rays go one at a time: random rays gain nothing from packets
+            // (DESIGN §7: only ~1.5 of 8 lanes stay active; see benches/rays.rs).
             ray = Ray { o: origin, d: s.wi };
             match accel.intersect(&ray, 0.0, f32::INFINITY) {
                 Some(h) => hit = h,

@@ -30,7 +30,12 @@ pub struct RenderOptions {
 }
 
 pub fn render(scene: &Scene, accel: &dyn Intersector, opts: &RenderOptions) -> anyhow::Result<Film> {
-    let pool = rayon::ThreadPoolBuilder::new().num_threads(opts.threads).build()?;
+    // FTZ/DAZ on every rendering thread, as Embree recommends (and for the BVH too, so both
+    // backends shade with the same arithmetic).
+    let pool = rayon::ThreadPoolBuilder::new()
+        .num_threads(opts.threads)
+        .start_handler(|_| crate::accel::embree::enable_ftz_daz())
+        .build()?;
     let camera = Camera::new(&scene.camera, opts.width, opts.height);
     let lights = Lights::new(scene);
     let tracer = PathTracer::new(opts.max_depth);
@@ -62,13 +67,21 @@ pub fn render(scene: &Scene, accel: &dyn Intersector, opts: &RenderOptions) -> a
                     let (w, h) = (TILE.min(opts.width - x0), TILE.min(opts.height - y0));
                     let mut sums = TileSums::new(x0, y0, w, h);
                     let mut rng = Sampler::for_stream(opts.seed, ti as u32, block);
+                    let mut rays = Vec::with_capacity(w as usize);
+                    let mut hits = vec![None; w as usize];
+                    // Camera rays of one tile row go to the backend together (Embree traces
+                    // them as coherent packets); the paths continue one by one.
                     for y in 0..h {
-                        for x in 0..w {
-                            for _ in 0..count {
+                        for _ in 0..count {
+                            rays.clear();
+                            for x in 0..w {
                                 let (jx, jy) = rng.next_2d();
-                                let ray = camera.ray((x0 + x) as f32 + jx, (y0 + y) as f32 + jy);
-                                let l = tracer.li(scene, &lights, accel, ray, &mut rng);
-                                sums.add((y * w + x) as usize, &l);
+                                rays.push(camera.ray((x0 + x) as f32 + jx, (y0 + y) as f32 + jy));
+                            }
+                            accel.intersect_coherent(&rays, &mut hits);
+                            for x in 0..w as usize {
+                                let l = tracer.li(scene, &lights, accel, rays[x], hits[x], &mut rng);
+                                sums.add(y as usize * w as usize + x, &l);
                             }
                         }
                     }

@@ -127,6 +127,19 @@ impl Scene {
         }
     }
 
+    /// The largest vertex coordinate magnitude of a primitive: the scale of the rounding in
+    /// intersection tests against it (see `geometry::offset_origin`).
+    #[inline]
+    pub fn prim_scale(&self, prim: u32) -> f32 {
+        let p = prim as usize;
+        let m = if p < self.quads.len() {
+            self.quads[p].vertices().into_iter().fold(Vec3A::ZERO, |m, v| m.max(v.abs()))
+        } else {
+            self.triangles[p - self.quads.len()].v.into_iter().fold(Vec3A::ZERO, |m, v| m.max(v.abs()))
+        };
+        m.max_element()
+    }
+
     pub fn bounds(&self) -> Aabb {
         let q = self.quads.iter().fold(Aabb::EMPTY, |b, q| b.union(q.bounds()));
         self.triangles.iter().fold(q, |b, t| b.union(t.bounds()))

@@ -15,7 +15,21 @@ pub fn render_scene(
     threads: usize,
     max_depth: u32,
 ) -> Film {
-    let accel = accel::build(scene, Backend::Bvh);
+    render_with(scene, Backend::Bvh, width, height, spp, seed, threads, max_depth)
+}
+
+#[allow(clippy::too_many_arguments)]
+pub fn render_with(
+    scene: &Scene,
+    backend: Backend,
+    width: u32,
+    height: u32,
+    spp: u32,
+    seed: u64,
+    threads: usize,
+    max_depth: u32,
+) -> Film {
+    let (accel, _) = accel::build(scene, &accel::BuildOptions::new(backend)).expect("accelerator");
     let opts = RenderOptions { width, height, spp, seed, max_depth, threads, progress: false };
     render(scene, accel.as_ref(), &opts).expect("render")
 }

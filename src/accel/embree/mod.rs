@@ -1,0 +1,544 @@
+//! The Intel Embree 3 backend (Debian's libembree-dev 3.13): a thin safe layer over our own
+//! FFI (`sys`, generated from the installed headers). Embree builds the BVH and traverses
+//! it; triangles are Embree's native triangles on shared buffers; quads are ONE user geometry
+//! whose callbacks run radiant's Lagae–Dutré test over 1, 4, 8 or 16 lanes (`quads`).
+//!
+//! All of radiant's `unsafe` lives in this module, each block with a `// SAFETY:` line.
+
+#[cfg(has_embree)]
+mod quads;
+#[cfg(has_embree)]
+#[rustfmt::skip]
+mod sys;
+
+#[cfg(has_embree)]
+pub use imp::*;
+
+/// What `render` and `info` print when this build has no Embree.
+pub const MISSING: &str =
+    "Embree is not in this build (libembree-dev was not installed when it was compiled): using the bvh backend; `apt-get install libembree-dev` and rebuild to add it";
+
+/// Whether this binary was built with Embree.
+pub const AVAILABLE: bool = cfg!(has_embree);
+
+/// Sets flush-to-zero and denormals-are-zero in this thread's MXCSR, as Embree recommends
+/// for every thread that traces rays (denormals are slow and never matter for radiance).
+/// Set for both backends so their shading arithmetic is the same.
+pub fn enable_ftz_daz() {
+    #[cfg(target_arch = "x86_64")]
+    {
+        let mut csr: u32 = 0;
+        // SAFETY: stmxcsr/ldmxcsr read and write this thread's SSE control register through a
+        // valid pointer to a local; setting FTZ (bit 15) and DAZ (bit 6) changes only how
+        // denormals round, never memory safety.
+        unsafe {
+            std::arch::asm!("stmxcsr [{}]", in(reg) &mut csr, options(nostack));
+            csr |= (1 << 15) | (1 << 6);
+            std::arch::asm!("ldmxcsr [{}]", in(reg) &csr, options(nostack, readonly));
+        }
+    }
+}
+
+/// The widest ISA Embree's runtime dispatch selects on this CPU (Debian's build carries
+/// SSE2, SSE4.2, AVX, AVX2 and AVX-512 kernels); mirrors Embree's own feature tests.
+pub fn selected_isa() -> &'static str {
+    #[cfg(target_arch = "x86_64")]
+    {
+        use std::arch::is_x86_feature_detected as has;
+        if has!("avx512f") && has!("avx512cd") && has!("avx512dq") && has!("avx512bw") && has!("avx512vl") {
+            return "AVX-512 (SKX)";
+        }
+        if has!("avx2") && has!("fma") && has!("bmi1") && has!("bmi2") && has!("lzcnt") && has!("f16c") {
+            return "AVX2";
+        }
+        if has!("avx") {
+            return "AVX";
+        }
+        if has!("sse4.2") {
+            return "SSE4.2";
+        }
+        "SSE2"
+    }
+    #[cfg(not(target_arch = "x86_64"))]
+    "NEON (through Embree's SSE emulation)"
+}
+
+/// How the backend represents quads.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, clap::ValueEnum)]
+pub enum QuadMode {
+    /// One user geometry running radiant's Lagae–Dutré test (the default).
+    User,
+    /// Embree's native quads (for comparison and validation only).
+    Native,
+    /// Each quad as two native triangles (for comparison only).
+    Triangles,
+}
+
+#[derive(Clone, Copy, Debug)]
+pub struct EmbreeOptions {
+    pub quads: QuadMode,
+    /// RTC_SCENE_FLAG_ROBUST: watertight traversal. On by default: the default test lets
+    /// rays escape closed meshes (DESIGN §7: 1–3 per 1M), for a few percent of speed.
+    pub robust: bool,
+    /// Packet width for coherent camera rays: 4, 8 or 16.
+    pub packet: usize,
+}
+
+impl Default for EmbreeOptions {
+    fn default() -> Self {
+        EmbreeOptions { quads: QuadMode::User, robust: true, packet: 16 }
+    }
+}
+
+#[cfg(has_embree)]
+mod imp {
+    use super::quads::{self, QuadSet};
+    use super::sys::*;
+    use super::{EmbreeOptions, QuadMode};
+    use crate::accel::Intersector;
+    use crate::geometry::{Hit, Ray};
+    use crate::scene::Scene;
+    use std::ffi::{c_char, c_void, CStr};
+    use std::sync::{Arc, Mutex};
+
+    const INVALID_ID: u32 = u32::MAX; // RTC_INVALID_GEOMETRY_ID, a macro bindgen skips
+
+    #[derive(Debug, thiserror::Error)]
+    #[error("Embree: {0}")]
+    pub struct EmbreeError(pub String);
+
+    /// An Embree device; errors reported through its callback are collected here.
+    pub struct Device {
+        raw: RTCDevice,
+        errors: Box<Mutex<Vec<String>>>,
+    }
+
+    // SAFETY: an RTCDevice is thread-safe by Embree's contract (all API calls on it may come
+    // from any thread); the error list is behind a Mutex.
+    unsafe impl Send for Device {}
+    // SAFETY: as above.
+    unsafe impl Sync for Device {}
+
+    /// The error callback: never panics (a panic cannot cross the FFI boundary).
+    unsafe extern "C" fn on_error(user: *mut c_void, code: RTCError, msg: *const c_char) {
+        let text = if msg.is_null() {
+            String::new()
+        } else {
+            // SAFETY: Embree passes a NUL-terminated message valid for this call.
+            unsafe { CStr::from_ptr(msg) }.to_string_lossy().into_owned()
+        };
+        // SAFETY: `user` is the Mutex boxed in the Device that registered this callback, which
+        // outlives the device handle.
+        let errors = unsafe { &*(user as *const Mutex<Vec<String>>) };
+        let mut list = errors.lock().unwrap_or_else(|e| e.into_inner());
+        list.push(format!("error {code}: {text}"));
+    }
+
+    impl Device {
+        pub fn new() -> Result<Arc<Device>, EmbreeError> {
+            // SAFETY: a null config string asks for the default configuration.
+            let raw = unsafe { rtcNewDevice(std::ptr::null()) };
+            if raw.is_null() {
+                // SAFETY: rtcGetDeviceError accepts a null device for creation errors.
+                let code = unsafe { rtcGetDeviceError(std::ptr::null_mut()) };
+                return Err(EmbreeError(format!("cannot create a device (error {code})")));
+            }
+            let errors = Box::new(Mutex::new(Vec::new()));
+            let user = &*errors as *const Mutex<Vec<String>> as *mut c_void;
+            // SAFETY: `raw` is a live device; `user` points into a Box owned by the Device and
+            // freed only after rtcReleaseDevice in Drop.
+            unsafe { rtcSetDeviceErrorFunction(raw, Some(on_error), user) };
+            Ok(Arc::new(Device { raw, errors }))
+        }
+
+        pub(super) fn raw_handle(&self) -> RTCDevice {
+            self.raw
+        }
+
+        /// "major.minor.patch" of the loaded library.
+        pub fn version(&self) -> String {
+            // SAFETY: `raw` is a live device; these properties are plain integers.
+            let p = |k| unsafe { rtcGetDeviceProperty(self.raw, k) };
+            format!(
+                "{}.{}.{}",
+                p(RTC_DEVICE_PROPERTY_VERSION_MAJOR),
+                p(RTC_DEVICE_PROPERTY_VERSION_MINOR),
+                p(RTC_DEVICE_PROPERTY_VERSION_PATCH)
+            )
+        }
+
+        /// Whether the library has native 4/8/16-wide packet kernels.
+        pub fn native_packets(&self) -> [bool; 3] {
+            // SAFETY: as in `version`.
+            let p = |k| unsafe { rtcGetDeviceProperty(self.raw, k) } != 0;
+            [
+                p(RTC_DEVICE_PROPERTY_NATIVE_RAY4_SUPPORTED),
+                p(RTC_DEVICE_PROPERTY_NATIVE_RAY8_SUPPORTED),
+                p(RTC_DEVICE_PROPERTY_NATIVE_RAY16_SUPPORTED),
+            ]
+        }
+
+        /// Takes the errors reported since the last call, plus the device's sticky error code.
+        fn check(&self) -> Result<(), EmbreeError> {
+            let mut list = std::mem::take(&mut *self.errors.lock().unwrap_or_else(|e| e.into_inner()));
+            // SAFETY: `raw` is a live device.
+            let code = unsafe { rtcGetDeviceError(self.raw) };
+            if code != RTC_ERROR_NONE && list.is_empty() {
+                list.push(format!("error {code}"));
+            }
+            if list.is_empty() {
+                Ok(())
+            } else {
+                Err(EmbreeError(list.join("; ")))
+            }
+        }
+    }
+
+    impl Drop for Device {
+        fn drop(&mut self) {
+            // SAFETY: the last reference to the device; every scene holds an Arc<Device>, so
+            // all scenes are released before this runs.
+            unsafe { rtcReleaseDevice(self.raw) };
+        }
+    }
+
+    /// A committed Embree scene over a radiant scene, with the buffers it reads.
+    pub struct EmbreeAccel {
+        device: Arc<Device>,
+        scene: RTCScene,
+        quad_geom: u32,
+        tri_geom: u32,
+        quad_mode: QuadMode,
+        nquads: u32,
+        packet: usize,
+        // Buffers Embree reads while the scene lives: never touched after attachment.
+        _quads: Option<Box<QuadSet>>,
+        _buffers: Vec<Box<[u32]>>,
+    }
+
+    // SAFETY: a committed RTCScene may be traversed from any number of threads at once
+    // (Embree's contract); nothing here mutates after `build` returns.
+    unsafe impl Send for EmbreeAccel {}
+    // SAFETY: as above.
+    unsafe impl Sync for EmbreeAccel {}
+
+    /// Whether Embree accepts the ray: Debian's build asserts (aborting the process) on a
+    /// non-finite origin or direction or on tfar < tnear, so such rays never reach it.
+    #[inline]
+    fn valid_ray(ray: &Ray, tmin: f32, tmax: f32) -> bool {
+        const FLT_LARGE: f32 = 1.844e18;
+        ray.o.abs().max_element() <= FLT_LARGE && ray.d.is_finite() && tmin >= 0.0 && tmin <= tmax
+    }
+
+    fn context(flags: RTCIntersectContextFlags) -> RTCIntersectContext {
+        // rtcInitIntersectContext is force-inlined in C, so bindgen cannot bind it.
+        RTCIntersectContext { flags, filter: None, instID: [INVALID_ID] }
+    }
+
+    /// Vertex data as 32-bit words with the 4 bytes of padding Embree reads past the end.
+    fn padded(words: impl Iterator<Item = u32>) -> Box<[u32]> {
+        let mut v: Vec<u32> = words.collect();
+        v.push(0);
+        v.into_boxed_slice()
+    }
+
+    impl EmbreeAccel {
+        pub fn build(scene: &Scene, opts: EmbreeOptions) -> Result<EmbreeAccel, EmbreeError> {
+            if ![4, 8, 16].contains(&opts.packet) {
+                return Err(EmbreeError(format!("packet width {} is not 4, 8 or 16", opts.packet)));
+            }
+            let device = Device::new()?;
+            // SAFETY: a live device.
+            let raw = unsafe { rtcNewScene(device.raw) };
+            let mut accel = EmbreeAccel {
+                device: device.clone(),
+                scene: raw,
+                quad_geom: INVALID_ID,
+                tri_geom: INVALID_ID,
+                quad_mode: opts.quads,
+                nquads: scene.quads.len() as u32,
+                packet: opts.packet,
+                _quads: None,
+                _buffers: Vec::new(),
+            };
+            let flags = if opts.robust { RTC_SCENE_FLAG_ROBUST } else { RTC_SCENE_FLAG_NONE };
+            // SAFETY: a live scene; flags and quality are valid enum values.
+            unsafe {
+                rtcSetSceneFlags(raw, flags);
+                rtcSetSceneBuildQuality(raw, RTC_BUILD_QUALITY_MEDIUM);
+            }
+            let f = |v: glam::Vec3A| [v.x.to_bits(), v.y.to_bits(), v.z.to_bits()];
+            if !scene.quads.is_empty() {
+                accel.quad_geom = match opts.quads {
+                    QuadMode::User => {
+                        let set = Box::new(QuadSet { quads: scene.quads.clone() });
+                        let id = quads::attach(&device, raw, &set);
+                        accel._quads = Some(set);
+                        id
+                    }
+                    QuadMode::Native => {
+                        let verts = padded(scene.quads.iter().flat_map(|q| q.vertices().into_iter().flat_map(f)));
+                        let index = padded(0..4 * scene.quads.len() as u32);
+                        accel.attach_mesh(RTC_GEOMETRY_TYPE_QUAD, verts, index, 4, scene.quads.len())
+                    }
+                    QuadMode::Triangles => {
+                        let tris = scene.quads.iter().flat_map(|q| q.triangles());
+                        let verts = padded(tris.flat_map(|t| t.v.into_iter().flat_map(f)));
+                        let index = padded(0..6 * scene.quads.len() as u32);
+                        accel.attach_mesh(RTC_GEOMETRY_TYPE_TRIANGLE, verts, index, 3, 2 * scene.quads.len())
+                    }
+                };
+            }
+            if !scene.triangles.is_empty() {
+                let verts = padded(scene.triangles.iter().flat_map(|t| t.v.into_iter().flat_map(f)));
+                let index = padded(0..3 * scene.triangles.len() as u32);
+                accel.tri_geom = accel.attach_mesh(RTC_GEOMETRY_TYPE_TRIANGLE, verts, index, 3, scene.triangles.len());
+            }
+            // SAFETY: a live scene whose geometries are committed and whose buffers are owned
+            // by `accel`.
+            unsafe { rtcCommitScene(raw) };
+            device.check()?;
+            Ok(accel)
+        }
+
+        /// Attaches a native triangle or quad mesh on shared buffers (`per` vertices a
+        /// primitive, one vertex per corner) and returns its geometry ID.
+        fn attach_mesh(
+            &mut self,
+            kind: RTCGeometryType,
+            verts: Box<[u32]>,
+            index: Box<[u32]>,
+            per: usize,
+            prims: usize,
+        ) -> u32 {
+            let (vfmt, ifmt) = (RTC_FORMAT_FLOAT3, if per == 4 { RTC_FORMAT_UINT4 } else { RTC_FORMAT_UINT3 });
+            // SAFETY: the device is live; the buffers hold `per * prims` vertices of 12 bytes
+            // (plus 4 bytes of padding) and `prims` index tuples, and are kept in
+            // `self._buffers` (boxed slices never move) for as long as the scene lives.
+            unsafe {
+                let g = rtcNewGeometry(self.device.raw, kind);
+                rtcSetSharedGeometryBuffer(
+                    g,
+                    RTC_BUFFER_TYPE_VERTEX,
+                    0,
+                    vfmt,
+                    verts.as_ptr() as *const c_void,
+                    0,
+                    12,
+                    per * prims,
+                );
+                rtcSetSharedGeometryBuffer(
+                    g,
+                    RTC_BUFFER_TYPE_INDEX,
+                    0,
+                    ifmt,
+                    index.as_ptr() as *const c_void,
+                    0,
+                    4 * per,
+                    prims,
+                );
+                rtcCommitGeometry(g);
+                let id = rtcAttachGeometry(self.scene, g);
+                rtcReleaseGeometry(g);
+                self._buffers.push(verts);
+                self._buffers.push(index);
+                id
+            }
+        }
+
+        pub fn device(&self) -> &Device {
+            &self.device
+        }
+
+        /// Global primitive index of an Embree hit.
+        #[inline]
+        fn prim_of(&self, geom: u32, prim: u32) -> u32 {
+            if geom == self.quad_geom {
+                if self.quad_mode == QuadMode::Triangles {
+                    prim / 2
+                } else {
+                    prim
+                }
+            } else {
+                self.nquads + prim
+            }
+        }
+
+        #[inline]
+        fn hit_of(&self, geom: u32, prim: u32, t: f32, u: f32, v: f32) -> Option<Hit> {
+            (geom != INVALID_ID).then(|| Hit { t, prim: self.prim_of(geom, prim), u, v })
+        }
+
+        /// Closest hits of `rays` traced as packets of `width` (4, 8 or 16) lanes.
+        pub fn intersect_packets(
+            &self,
+            width: usize,
+            rays: &[Ray],
+            tmin: f32,
+            hits: &mut [Option<Hit>],
+            coherent: bool,
+        ) {
+            let flags =
+                if coherent { RTC_INTERSECT_CONTEXT_FLAG_COHERENT } else { RTC_INTERSECT_CONTEXT_FLAG_INCOHERENT };
+            match width {
+                4 => packet!(self, rays, tmin, hits, flags, 4, RTCRayHit4, Valid4, rtcIntersect4),
+                8 => packet!(self, rays, tmin, hits, flags, 8, RTCRayHit8, Valid8, rtcIntersect8),
+                _ => packet!(self, rays, tmin, hits, flags, 16, RTCRayHit16, Valid16, rtcIntersect16),
+            }
+        }
+
+        /// Occlusion of `rays` up to `tmax[i]`, traced as packets of `width` lanes.
+        pub fn occluded_packets(&self, width: usize, rays: &[Ray], tmin: f32, tmax: &[f32], out: &mut [bool]) {
+            match width {
+                4 => occlusion_packet!(self, rays, tmin, tmax, out, 4, RTCRay4, Valid4, rtcOccluded4),
+                8 => occlusion_packet!(self, rays, tmin, tmax, out, 8, RTCRay8, Valid8, rtcOccluded8),
+                _ => occlusion_packet!(self, rays, tmin, tmax, out, 16, RTCRay16, Valid16, rtcOccluded16),
+            }
+        }
+    }
+
+    #[repr(C, align(16))]
+    struct Valid4([i32; 4]);
+    #[repr(C, align(32))]
+    struct Valid8([i32; 8]);
+    #[repr(C, align(64))]
+    struct Valid16([i32; 16]);
+
+    /// Fills lane `i` of a structure-of-arrays ray.
+    macro_rules! set_lane {
+        ($r:expr, $i:expr, $ray:expr, $tmin:expr, $tmax:expr) => {{
+            let (r, i, ray) = (&mut $r, $i, $ray);
+            r.org_x[i] = ray.o.x;
+            r.org_y[i] = ray.o.y;
+            r.org_z[i] = ray.o.z;
+            r.dir_x[i] = ray.d.x;
+            r.dir_y[i] = ray.d.y;
+            r.dir_z[i] = ray.d.z;
+            r.tnear[i] = $tmin;
+            r.tfar[i] = $tmax;
+            r.mask[i] = u32::MAX;
+        }};
+    }
+
+    macro_rules! packet {
+        ($self:ident, $rays:ident, $tmin:ident, $hits:ident, $flags:ident, $n:literal, $rh:ident, $valid:ident, $call:ident) => {{
+            for (rays, hits) in $rays.chunks($n).zip($hits.chunks_mut($n)) {
+                // SAFETY: RTCRayHitN is plain old data (floats and integers): all-zero is valid.
+                let mut rh: $rh = unsafe { std::mem::zeroed() };
+                let mut valid = $valid([0; $n]);
+                for (i, ray) in rays.iter().enumerate() {
+                    set_lane!(rh.ray, i, ray, $tmin, f32::INFINITY);
+                    valid.0[i] = if valid_ray(ray, $tmin, f32::INFINITY) { -1 } else { 0 };
+                }
+                rh.hit.geomID = [INVALID_ID; $n];
+                let mut ctx = context($flags);
+                // SAFETY: `valid` and `rh` have the alignment Embree requires for this width
+                // (repr(align) on both); the scene is committed; lanes past the chunk are
+                // masked off by `valid`.
+                unsafe { $call(valid.0.as_ptr(), $self.scene, &mut ctx, &mut rh) };
+                for (i, h) in hits.iter_mut().enumerate() {
+                    *h = $self.hit_of(rh.hit.geomID[i], rh.hit.primID[i], rh.ray.tfar[i], rh.hit.u[i], rh.hit.v[i]);
+                }
+            }
+        }};
+    }
+
+    macro_rules! occlusion_packet {
+        ($self:ident, $rays:ident, $tmin:ident, $tmax:ident, $out:ident, $n:literal, $r:ident, $valid:ident, $call:ident) => {{
+            for ((rays, tmax), out) in $rays.chunks($n).zip($tmax.chunks($n)).zip($out.chunks_mut($n)) {
+                // SAFETY: RTCRayN is plain old data: all-zero is valid.
+                let mut r: $r = unsafe { std::mem::zeroed() };
+                let mut valid = $valid([0; $n]);
+                for (i, ray) in rays.iter().enumerate() {
+                    set_lane!(r, i, ray, $tmin, tmax[i]);
+                    valid.0[i] = if valid_ray(ray, $tmin, tmax[i]) { -1 } else { 0 };
+                }
+                let mut ctx = context(RTC_INTERSECT_CONTEXT_FLAG_INCOHERENT);
+                // SAFETY: as for the intersection packets.
+                unsafe { $call(valid.0.as_ptr(), $self.scene, &mut ctx, &mut r) };
+                for (i, o) in out.iter_mut().enumerate() {
+                    *o = r.tfar[i] == f32::NEG_INFINITY;
+                }
+            }
+        }};
+    }
+    use {occlusion_packet, packet, set_lane};
+
+    impl Intersector for EmbreeAccel {
+        fn intersect(&self, ray: &Ray, tmin: f32, tmax: f32) -> Option<Hit> {
+            if !valid_ray(ray, tmin, tmax) {
+                return None;
+            }
+            let mut rh = RTCRayHit {
+                ray: RTCRay {
+                    org_x: ray.o.x,
+                    org_y: ray.o.y,
+                    org_z: ray.o.z,
+                    tnear: tmin,
+                    dir_x: ray.d.x,
+                    dir_y: ray.d.y,
+                    dir_z: ray.d.z,
+                    time: 0.0,
+                    tfar: tmax,
+                    mask: u32::MAX,
+                    id: 0,
+                    flags: 0,
+                },
+                hit: RTCHit {
+                    Ng_x: 0.0,
+                    Ng_y: 0.0,
+                    Ng_z: 0.0,
+                    u: 0.0,
+                    v: 0.0,
+                    primID: INVALID_ID,
+                    geomID: INVALID_ID,
+                    instID: [INVALID_ID],
+                },
+            };
+            let mut ctx = context(RTC_INTERSECT_CONTEXT_FLAG_INCOHERENT);
+            // SAFETY: a committed scene and properly initialised, 16-byte-aligned RTCRayHit.
+            unsafe { rtcIntersect1(self.scene, &mut ctx, &mut rh) };
+            self.hit_of(rh.hit.geomID, rh.hit.primID, rh.ray.tfar, rh.hit.u, rh.hit.v)
+        }
+
+        fn occluded(&self, ray: &Ray, tmin: f32, tmax: f32) -> bool {
+            if !valid_ray(ray, tmin, tmax) {
+                return false;
+            }
+            let mut r = RTCRay {
+                org_x: ray.o.x,
+                org_y: ray.o.y,
+                org_z: ray.o.z,
+                tnear: tmin,
+                dir_x: ray.d.x,
+                dir_y: ray.d.y,
+                dir_z: ray.d.z,
+                time: 0.0,
+                tfar: tmax,
+                mask: u32::MAX,
+                id: 0,
+                flags: 0,
+            };
+            let mut ctx = context(RTC_INTERSECT_CONTEXT_FLAG_INCOHERENT);
+            // SAFETY: a committed scene and a properly initialised RTCRay.
+            unsafe { rtcOccluded1(self.scene, &mut ctx, &mut r) };
+            r.tfar == f32::NEG_INFINITY
+        }
+
+        fn intersect_coherent(&self, rays: &[Ray], hits: &mut [Option<Hit>]) {
+            self.intersect_packets(self.packet, rays, 0.0, hits, true);
+        }
+
+        fn name(&self) -> &'static str {
+            "embree"
+        }
+    }
+
+    impl Drop for EmbreeAccel {
+        fn drop(&mut self) {
+            // SAFETY: the scene is released exactly once, before the buffers it reads (fields
+            // drop after this body) and before the device (held by Arc).
+            unsafe { rtcReleaseScene(self.scene) };
+        }
+    }
+}

@@ -1,0 +1,200 @@
+//! The Embree backend against radiant's own BVH: the same hits on random rays, packets that
+//! agree with single rays, and images that agree.
+#![cfg(has_embree)]
+
+mod common;
+use glam::Vec3A;
+use radiant::accel::bvh::Bvh;
+use radiant::accel::embree::{EmbreeAccel, EmbreeOptions, QuadMode};
+use radiant::accel::Intersector;
+use radiant::geometry::{Hit, Ray};
+use radiant::rng::Sampler;
+use radiant::scene::{Scene, Shape};
+
+fn shipped(name: &str) -> Scene {
+    Scene::load(&std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("scenes").join(name)).unwrap()
+}
+
+fn embree(scene: &Scene, quads: QuadMode) -> EmbreeAccel {
+    EmbreeAccel::build(scene, EmbreeOptions { quads, ..EmbreeOptions::default() }).unwrap()
+}
+
+/// Random rays from points inside the scene's bounds in uniformly random directions.
+fn random_rays(scene: &Scene, n: usize, seed: u64) -> Vec<Ray> {
+    let b = scene.bounds();
+    let mut rng = Sampler::for_stream(seed, 0, 0);
+    (0..n)
+        .map(|_| {
+            let o = b.min + (b.max - b.min) * Vec3A::new(rng.next_f32(), rng.next_f32(), rng.next_f32());
+            let z = 1.0 - 2.0 * rng.next_f32();
+            let r = (1.0 - z * z).max(0.0).sqrt();
+            let phi = 2.0 * std::f32::consts::PI * rng.next_f32();
+            Ray { o, d: Vec3A::new(r * phi.cos(), r * phi.sin(), z) }
+        })
+        .collect()
+}
+
+/// Distance from `p` to the nearest edge of a primitive.
+fn edge_distance(shape: &Shape, p: Vec3A) -> f32 {
+    let seg = |a: Vec3A, b: Vec3A| {
+        let t = ((p - a).dot(b - a) / (b - a).length_squared()).clamp(0.0, 1.0);
+        (a + (b - a) * t - p).length()
+    };
+    match shape {
+        Shape::Quad(q) => {
+            let v = q.vertices();
+            (0..4).map(|i| seg(v[i], v[(i + 1) % 4])).fold(f32::INFINITY, f32::min)
+        }
+        Shape::Triangle(t) => (0..3).map(|i| seg(t.v[i], t.v[(i + 1) % 3])).fold(f32::INFINITY, f32::min),
+    }
+}
+
+/// The t tolerance: 1e-4 relative, plus the rounding floor every float test has, a few ulps
+/// of the origin's magnitude (a hit 0.02 from an origin at 300 is known to ~1e-5).
+fn t_tol(r: &Ray, t: f32) -> f32 {
+    1e-4 * t + 64.0 * f32::EPSILON * r.o.abs().max_element()
+}
+
+fn same_hit(r: &Ray, x: &Option<Hit>, y: &Option<Hit>) -> bool {
+    match (x, y) {
+        (None, None) => true,
+        (Some(x), Some(y)) => x.prim == y.prim && (x.t - y.t).abs() <= t_tol(r, y.t),
+        _ => false,
+    }
+}
+
+/// Compares two backends' closest hits; a disagreement counts only where neither hit lies
+/// within `edge_tol` of its primitive's edge (there the answer is rounding).
+fn disagreements(scene: &Scene, rays: &[Ray], a: &[Option<Hit>], b: &[Option<Hit>], edge_tol: f32) -> (usize, usize) {
+    let near_edge =
+        |r: &Ray, h: &Option<Hit>| h.is_some_and(|h| edge_distance(&scene.shape(h.prim), r.o + r.d * h.t) < edge_tol);
+    let (mut bad, mut edge) = (0, 0);
+    for ((r, x), y) in rays.iter().zip(a).zip(b) {
+        if !same_hit(r, x, y) {
+            if near_edge(r, x) || near_edge(r, y) {
+                edge += 1;
+            } else {
+                bad += 1;
+                if bad < 5 {
+                    eprintln!("ray {r:?}: {x:?} vs {y:?}");
+                }
+            }
+        }
+    }
+    (bad, edge)
+}
+
+#[test]
+fn embree_user_native_and_bvh_agree_on_random_rays() {
+    for name in ["cornell_box.toml", "cornell_glossy.toml", "cornell_mesh.toml"] {
+        let scene = shipped(name);
+        let rays = random_rays(&scene, 1_000_000, 1);
+        let trace = |acc: &dyn Intersector| -> Vec<Option<Hit>> {
+            rays.iter().map(|r| acc.intersect(r, 0.0, f32::INFINITY)).collect()
+        };
+        let bvh = Bvh::build(&scene);
+        let reference = trace(&bvh);
+        let tol = 1e-4 * scene.bounds().extent().length();
+        for mode in [QuadMode::User, QuadMode::Native] {
+            let e = embree(&scene, mode);
+            let hits = trace(&e);
+            let (bad, edge) = disagreements(&scene, &rays, &hits, &reference, tol);
+            assert_eq!(bad, 0, "{name} {mode:?}: {bad} disagreements away from edges ({edge} at edges)");
+            assert!(edge < 20, "{name} {mode:?}: {edge} edge disagreements");
+            // Occlusion up to the reference hit (shortened) and beyond it.
+            for (r, h) in rays.iter().zip(&reference).step_by(10) {
+                let t = h.map_or(f32::INFINITY, |h| h.t);
+                assert!(!e.occluded(r, 0.0, t - t_tol(r, t)), "{name} {mode:?}: occluded before the closest hit");
+                if h.is_some() && edge_distance(&scene.shape(h.unwrap().prim), r.o + r.d * t) > tol {
+                    assert!(
+                        e.occluded(r, 0.0, t + t_tol(r, t)),
+                        "{name} {mode:?}: not occluded past the hit {r:?} {h:?}"
+                    );
+                }
+            }
+        }
+    }
+}
+
+#[test]
+fn packets_of_4_8_16_agree_with_single_rays() {
+    let scene = shipped("cornell_mesh.toml");
+    let cam = radiant::camera::Camera::new(&scene.camera, 64, 64);
+    let camera_rays: Vec<Ray> = (0..64 * 64).map(|i| cam.ray((i % 64) as f32 + 0.5, (i / 64) as f32 + 0.5)).collect();
+    let random = random_rays(&scene, 20_000, 2);
+    for mode in [QuadMode::User, QuadMode::Native, QuadMode::Triangles] {
+        let e = embree(&scene, mode);
+        for (kind, rays) in [("camera", &camera_rays), ("random", &random)] {
+            let single: Vec<Option<Hit>> = rays.iter().map(|r| e.intersect(r, 0.0, f32::INFINITY)).collect();
+            let tmax: Vec<f32> =
+                rays.iter().zip(&single).map(|(r, h)| h.map_or(f32::INFINITY, |h| h.t - t_tol(r, h.t))).collect();
+            for width in [4, 8, 16] {
+                for coherent in [true, false] {
+                    let mut hits = vec![None; rays.len()];
+                    e.intersect_packets(width, rays, 0.0, &mut hits, coherent);
+                    // Our quad callback computes every lane as a single ray does: bit-identical.
+                    // Embree's own packet kernels round differently from its single-ray ones.
+                    let bad = if mode == QuadMode::User && kind == "camera" {
+                        hits.iter().zip(&single).filter(|(a, b)| a != b).count()
+                    } else {
+                        rays.iter().zip(hits.iter().zip(&single)).filter(|(r, (a, b))| !same_hit(r, a, b)).count()
+                    };
+                    assert!(bad <= rays.len() / 20_000, "{mode:?} {kind} rays, width {width}: {bad} differ");
+                }
+                let mut occ = vec![true; rays.len()];
+                e.occluded_packets(width, rays, 0.0, &tmax, &mut occ);
+                // Rays shortened before their closest hit see nothing, in packets as alone.
+                let blocked = occ.iter().filter(|&&o| o).count();
+                assert!(blocked <= rays.len() / 20_000, "{mode:?} {kind}: {blocked} occluded before the closest hit");
+                let far: Vec<f32> =
+                    rays.iter().zip(&single).map(|(r, h)| h.map_or(1.0, |h| h.t + t_tol(r, h.t))).collect();
+                e.occluded_packets(width, rays, 0.0, &far, &mut occ);
+                let agree = occ.iter().zip(&single).filter(|(o, h)| **o == h.is_some()).count();
+                assert!(
+                    rays.len() - agree <= rays.len() / 20_000,
+                    "{mode:?} {kind}: occlusion past the hit, width {width}"
+                );
+            }
+        }
+    }
+}
+
+/// Mean over pixels and channels of (a − b)²/(b² + 0.01), as `radiant compare` reports.
+fn rel_mse(a: &[glam::Vec3A], b: &[glam::Vec3A]) -> f64 {
+    let mut s = 0.0;
+    for (x, y) in a.iter().zip(b) {
+        for c in 0..3 {
+            let (x, y) = (x[c] as f64, y[c] as f64);
+            s += (x - y) * (x - y) / (y * y + 0.01);
+        }
+    }
+    s / (3 * a.len()) as f64
+}
+
+#[test]
+fn embree_and_bvh_render_the_same_image() {
+    use common::render_with;
+    use radiant::accel::{Backend, BuildOptions};
+    use radiant::render::{render, RenderOptions};
+    let scene = Scene::cornell_box();
+    let (w, h, spp) = (64, 64, 64);
+    // User-geometry quads run the same Lagae–Dutré code as the BVH: the same hits, the same
+    // paths, the same bits.
+    let bvh = render_with(&scene, Backend::Bvh, w, h, spp, 11, 0, 0);
+    let user = render_with(&scene, Backend::Embree, w, h, spp, 11, 0, 0);
+    assert_eq!(bvh.sums(), user.sums(), "embree (user quads) and bvh differ");
+    // Native quads round differently, so some paths diverge. Statistic: relMSE(native, bvh)
+    // at the same seed against relMSE of two bvh renders with different seeds; it must not
+    // exceed the independent pair's (a missing wall or a light leak raises it far above).
+    let mut opts = BuildOptions::new(Backend::Embree);
+    opts.embree.quads = QuadMode::Native;
+    let (native_accel, _) = radiant::accel::build(&scene, &opts).unwrap();
+    let ro = RenderOptions { width: w, height: h, spp, seed: 11, max_depth: 0, threads: 0, progress: false };
+    let native = render(&scene, native_accel.as_ref(), &ro).unwrap();
+    let other = render_with(&scene, Backend::Bvh, w, h, spp, 13, 0, 0);
+    let independent = rel_mse(&other.beauty(), &bvh.beauty());
+    let got = rel_mse(&native.beauty(), &bvh.beauty());
+    assert!(independent > 0.0);
+    eprintln!("relMSE native vs bvh {got:e}, independent renders {independent:e}");
+    assert!(got < independent, "relMSE native vs bvh {got:e}, independent renders {independent:e}");
+}
