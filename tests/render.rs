@@ -1,25 +1,27 @@
 //! Properties of whole renders: determinism across thread counts, the layer split, depth.
 
 mod common;
-use common::render_scene;
+use common::{backends, render_with};
 use radiant::image_io::{read_exr, write_exr};
 use radiant::scene::Scene;
 
 #[test]
 fn image_is_bit_identical_for_one_and_two_threads() {
     let scene = Scene::cornell_box();
-    // 20 spp: one full block of 16 and a partial one, over tiles cut by the image edge.
-    let one = render_scene(&scene, 40, 36, 20, 7, 1, 0);
-    let two = render_scene(&scene, 40, 36, 20, 7, 2, 0);
-    assert_eq!(one.sums(), two.sums());
-    let other_seed = render_scene(&scene, 40, 36, 20, 8, 2, 0);
-    assert_ne!(one.sums(), other_seed.sums(), "the seed must change the image");
+    for b in backends() {
+        // 20 spp: one full block of 16 and a partial one, over tiles cut by the image edge.
+        let one = render_with(&scene, b, 40, 36, 20, 7, 1, 0);
+        let two = render_with(&scene, b, 40, 36, 20, 7, 2, 0);
+        assert_eq!(one.sums(), two.sums(), "{b:?}");
+        let other_seed = render_with(&scene, b, 40, 36, 20, 8, 2, 0);
+        assert_ne!(one.sums(), other_seed.sums(), "{b:?}: the seed must change the image");
+    }
 }
 
 #[test]
 fn layers_sum_to_beauty_in_the_exr() {
     let scene = Scene::cornell_box();
-    let film = render_scene(&scene, 32, 32, 8, 1, 0, 0);
+    let film = render_with(&scene, *backends().last().unwrap(), 32, 32, 8, 1, 0, 0);
     let dir = tempfile::tempdir().unwrap();
     let path = dir.path().join("split.exr");
     write_exr(&path, &film, &[("spp", film.spp.to_string())]).unwrap();
@@ -46,12 +48,14 @@ fn layers_sum_to_beauty_in_the_exr() {
 #[test]
 fn max_depth_one_leaves_no_indirect_light() {
     let scene = Scene::cornell_box();
-    let film = render_scene(&scene, 24, 24, 4, 1, 0, 1);
-    assert!(film.layer(2).iter().all(|c| c.max_element() == 0.0));
-    assert!(film.layer(1).iter().any(|c| c.max_element() > 0.0));
-    // And depth 2 adds indirect light without changing how direct light is estimated.
-    let deeper = render_scene(&scene, 24, 24, 4, 1, 0, 2);
-    assert!(deeper.layer(2).iter().any(|c| c.max_element() > 0.0));
+    for b in backends() {
+        let film = render_with(&scene, b, 24, 24, 4, 1, 0, 1);
+        assert!(film.layer(2).iter().all(|c| c.max_element() == 0.0), "{b:?}");
+        assert!(film.layer(1).iter().any(|c| c.max_element() > 0.0), "{b:?}");
+        // And depth 2 adds indirect light.
+        let deeper = render_with(&scene, b, 24, 24, 4, 1, 0, 2);
+        assert!(deeper.layer(2).iter().any(|c| c.max_element() > 0.0), "{b:?}");
+    }
 }
 
 #[test]
@@ -59,10 +63,12 @@ fn shipped_scenes_render_without_nan() {
     let dir = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("scenes");
     for name in ["cornell_box.toml", "cornell_glossy.toml", "cornell_mesh.toml"] {
         let scene = Scene::load(&dir.join(name)).unwrap();
-        let film = render_scene(&scene, 32, 32, 16, 1, 0, 0);
-        assert_eq!(film.discarded, 0, "{name}");
-        let mean: f32 = film.beauty().iter().map(|c| c.x + c.y + c.z).sum();
-        assert!(mean.is_finite() && mean > 0.0, "{name}");
+        for b in backends() {
+            let film = render_with(&scene, b, 32, 32, 16, 1, 0, 0);
+            assert_eq!(film.discarded, 0, "{name} {b:?}");
+            let mean: f32 = film.beauty().iter().map(|c| c.x + c.y + c.z).sum();
+            assert!(mean.is_finite() && mean > 0.0, "{name} {b:?}");
+        }
     }
 }
 

@@ -178,14 +178,19 @@ impl Quad {
     /// Two-sided; `d` should be unit length (the parallel test is relative to it).
     #[inline]
     pub fn intersect(&self, o: Vec3A, d: Vec3A, tmin: f32, tmax: f32) -> Option<(f32, f32, f32)> {
-        let (hit, t, u, v) = self.intersect_lane(o.to_array(), d.to_array(), tmin, tmax);
-        hit.then_some((t, u, v))
+        let (hit, t, alpha, beta) = self.intersect_lane(o.to_array(), d.to_array(), tmin, tmax);
+        hit.then(|| {
+            let (u, v) = self.bilinear(alpha, beta);
+            (t, u, v)
+        })
     }
 
     /// The Lagae–Dutré test for one ray lane, without branches on the ray: both triangles are
     /// evaluated and the answer is a mask, so a loop of this over structure-of-arrays lanes
-    /// (Embree's packet callbacks) vectorises. Returns (hit, t, u, v); t, u, v are meaningless
-    /// where hit is false.
+    /// (Embree's packet callbacks) vectorises. Returns (hit, t, α, β): the barycentrics of the
+    /// first triangle, which `bilinear` turns into (u, v) for the lanes that hit (most tests
+    /// miss, so the square root is left out of the common path). Meaningless where hit is
+    /// false.
     #[inline(always)]
     pub fn intersect_lane(&self, o: [f32; 3], d: [f32; 3], tmin: f32, tmax: f32) -> (bool, f32, f32, f32) {
         let q = &self.pre;
@@ -218,13 +223,12 @@ impl Quad {
         // which is badly conditioned when V00 V10 V01 is a sliver (DESIGN §7).
         let t = if second { t2 } else { t1 };
         let hit = first_ok & (!second | second_ok) & (t > tmin) & (t < tmax);
-        let (u, v) = self.bilinear(alpha, beta);
-        (hit, t, u, v)
+        (hit, t, alpha, beta)
     }
 
     /// Bilinear coordinates from the barycentrics (α, β) of the first triangle (paper, §3.3).
     #[inline]
-    fn bilinear(&self, alpha: f32, beta: f32) -> (f32, f32) {
+    pub fn bilinear(&self, alpha: f32, beta: f32) -> (f32, f32) {
         let (a11, b11) = (self.alpha11 - 1.0, self.beta11 - 1.0);
         if a11.abs() < BILINEAR_EPS {
             let u = alpha;

@@ -12,6 +12,7 @@ use crate::rng::Sampler;
 use crate::sampling::power_heuristic;
 use crate::scene::Scene;
 use crate::Color;
+use glam::Vec3A;
 
 /// The three layers of one sample, in the order `LAYERS` names them.
 pub type Layers = [Color; 3];
@@ -23,17 +24,30 @@ fn layer(scatters: u32) -> usize {
     scatters.min(2) as usize
 }
 
+/// What the inner loop needs of a primitive, computed once per render rather than per hit.
 #[derive(Clone, Copy, Debug)]
+struct PrimInfo {
+    /// Unit geometric normal.
+    normal: Vec3A,
+    /// Largest vertex coordinate magnitude, for the self-intersection offset.
+    scale: f32,
+}
+
+#[derive(Clone, Debug)]
 pub struct PathTracer {
     /// Maximum number of scattering events on a path; 0 = unbounded.
     pub max_depth: u32,
     /// Russian roulette starts once a path has this many scattering events.
     pub rr_min_depth: u32,
+    prims: Vec<PrimInfo>,
 }
 
 impl PathTracer {
-    pub fn new(max_depth: u32) -> PathTracer {
-        PathTracer { max_depth, rr_min_depth: 3 }
+    pub fn new(scene: &Scene, max_depth: u32) -> PathTracer {
+        let prims = (0..scene.prim_count() as u32)
+            .map(|p| PrimInfo { normal: scene.normal_raw(p).normalize(), scale: scene.prim_scale(p) })
+            .collect();
+        PathTracer { max_depth, rr_min_depth: 3, prims }
     }
 
     /// Radiance along a camera ray whose closest hit `first` the caller traced, split into
@@ -59,7 +73,8 @@ impl PathTracer {
         };
         loop {
             let x = ray.o + ray.d * hit.t;
-            let ng = scene.normal_raw(hit.prim).normalize();
+            let info = self.prims[hit.prim as usize];
+            let ng = info.normal;
             let wo = -ray.d;
             let mat = scene.material(hit.prim);
             let front = ng.dot(wo) > 0.0;
@@ -76,7 +91,7 @@ impl PathTracer {
             // Shading is two-sided: the normal faces the viewer, and every ray leaving x
             // leaves on that side, from a point offset off the surface.
             let n = if front { ng } else { -ng };
-            let origin = offset_origin(x, n, scene.prim_scale(hit.prim));
+            let origin = offset_origin(x, n, info.scale);
 
             // Next-event estimation: a path with one more scattering event.
             let (u_sel, (u, v)) = (rng.next_f32(), rng.next_2d());
@@ -85,7 +100,7 @@ impl PathTracer {
                 let f = mat.bsdf.eval(n, wo, ls.wi);
                 if cos > 0.0 && f.max_element() > 0.0 {
                     // Aim at a point just off the light, on the side facing x.
-                    let target = offset_origin(ls.p, ls.n, scene.prim_scale(ls.prim));
+                    let target = offset_origin(ls.p, ls.n, self.prims[ls.prim as usize].scale);
                     let to = target - origin;
                     let dist = to.length();
                     let shadow = Ray { o: origin, d: to / dist };

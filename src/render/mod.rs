@@ -38,7 +38,7 @@ pub fn render(scene: &Scene, accel: &dyn Intersector, opts: &RenderOptions) -> a
         .build()?;
     let camera = Camera::new(&scene.camera, opts.width, opts.height);
     let lights = Lights::new(scene);
-    let tracer = PathTracer::new(opts.max_depth);
+    let tracer = PathTracer::new(scene, opts.max_depth);
     let tiles: Vec<(u32, u32)> = (0..opts.height.div_ceil(TILE))
         .flat_map(|ty| (0..opts.width.div_ceil(TILE)).map(move |tx| (tx * TILE, ty * TILE)))
         .collect();

@@ -6,16 +6,13 @@ use radiant::film::Film;
 use radiant::render::{render, RenderOptions};
 use radiant::scene::Scene;
 
-pub fn render_scene(
-    scene: &Scene,
-    width: u32,
-    height: u32,
-    spp: u32,
-    seed: u64,
-    threads: usize,
-    max_depth: u32,
-) -> Film {
-    render_with(scene, Backend::Bvh, width, height, spp, seed, threads, max_depth)
+/// The backends this build has: every render test runs on each.
+pub fn backends() -> Vec<Backend> {
+    let mut b = vec![Backend::Bvh];
+    if accel::embree::AVAILABLE {
+        b.push(Backend::Embree);
+    }
+    b
 }
 
 #[allow(clippy::too_many_arguments)]

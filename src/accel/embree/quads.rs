@@ -74,13 +74,13 @@ unsafe extern "C" fn bounds(args: *const RTCBoundsFunctionArguments) {
 fn lanes<const N: usize>(q: &Quad, valid: &[i32], words: &mut [u32], ids: [u32; 3], occlusion: bool) {
     let f = |w: &[u32], k: usize, i: usize| f32::from_bits(w[k * N + i]);
     let mut hit = [false; N];
-    let (mut t, mut u, mut v) = ([0f32; N], [0f32; N], [0f32; N]);
+    let (mut t, mut alpha, mut beta) = ([0f32; N], [0f32; N], [0f32; N]);
     for i in 0..N {
         let o = [f(words, ORG, i), f(words, ORG + 1, i), f(words, ORG + 2, i)];
         let d = [f(words, DIR, i), f(words, DIR + 1, i), f(words, DIR + 2, i)];
-        let (h, tt, uu, vv) = q.intersect_lane(o, d, f(words, TNEAR, i), f(words, TFAR, i));
+        let (h, tt, a, b) = q.intersect_lane(o, d, f(words, TNEAR, i), f(words, TFAR, i));
         hit[i] = h & (valid[i] == -1);
-        (t[i], u[i], v[i]) = (tt, uu, vv);
+        (t[i], alpha[i], beta[i]) = (tt, a, b);
     }
     let ng = q.normal_raw();
     for i in 0..N {
@@ -91,12 +91,13 @@ fn lanes<const N: usize>(q: &Quad, valid: &[i32], words: &mut [u32], ids: [u32; 
             words[TFAR * N + i] = f32::NEG_INFINITY.to_bits();
             continue;
         }
+        let (u, v) = q.bilinear(alpha[i], beta[i]);
         words[TFAR * N + i] = t[i].to_bits();
         words[NG * N + i] = ng.x.to_bits();
         words[(NG + 1) * N + i] = ng.y.to_bits();
         words[(NG + 2) * N + i] = ng.z.to_bits();
-        words[U * N + i] = u[i].to_bits();
-        words[V * N + i] = v[i].to_bits();
+        words[U * N + i] = u.to_bits();
+        words[V * N + i] = v.to_bits();
         words[PRIM * N + i] = ids[0];
         words[GEOM * N + i] = ids[1];
         words[INST * N + i] = ids[2];

@@ -1,0 +1,157 @@
+//! Ray throughput per backend, quad path and packet width; BVH build time for a 1M-triangle
+//! mesh; samples per second of a full render of the default scene.
+//!
+//! `cargo bench --bench rays` (about 3 minutes on 2 cores). Throughput is rays (or samples)
+//! per second in criterion's "thrpt" line.
+
+use criterion::{criterion_group, criterion_main, BenchmarkId, Criterion, Throughput};
+use glam::Vec3A;
+use radiant::accel::bvh::Bvh;
+use radiant::accel::Intersector;
+use radiant::camera::Camera;
+use radiant::geometry::{Hit, Ray, Triangle};
+use radiant::rng::Sampler;
+use radiant::scene::Scene;
+use std::time::Duration;
+
+const RAYS: usize = 1 << 16;
+
+fn camera_rays(scene: &Scene) -> Vec<Ray> {
+    // 256×256 pixel centres, in 16-pixel rows as the renderer packs them.
+    let cam = Camera::new(&scene.camera, 256, 256);
+    (0..RAYS).map(|i| cam.ray((i % 256) as f32 + 0.5, (i / 256) as f32 + 0.5)).collect()
+}
+
+fn random_rays(scene: &Scene) -> Vec<Ray> {
+    let b = scene.bounds();
+    let mut rng = Sampler::for_stream(5, 0, 0);
+    (0..RAYS)
+        .map(|_| {
+            let o = b.min + (b.max - b.min) * Vec3A::new(rng.next_f32(), rng.next_f32(), rng.next_f32());
+            let z = 1.0 - 2.0 * rng.next_f32();
+            let r = (1.0 - z * z).max(0.0).sqrt();
+            let phi = 2.0 * std::f32::consts::PI * rng.next_f32();
+            Ray { o, d: Vec3A::new(r * phi.cos(), r * phi.sin(), z) }
+        })
+        .collect()
+}
+
+/// A 708×708 height field of 1,002,528 triangles under the Cornell camera's view.
+fn big_mesh() -> Scene {
+    let mut scene = Scene::cornell_box();
+    scene.quads.retain(|q| q.v00.y > 548.0); // keep the light (and ceiling) only
+    scene.quad_materials.truncate(scene.quads.len());
+    let n = 708;
+    let h = |i: usize, j: usize| {
+        let (x, z) = (i as f32 / n as f32, j as f32 / n as f32);
+        Vec3A::new(x * 556.0, 100.0 + 60.0 * (x * 40.0).sin() * (z * 31.0).cos(), z * 559.0)
+    };
+    for i in 0..n {
+        for j in 0..n {
+            let (a, b, c, d) = (h(i, j), h(i + 1, j), h(i + 1, j + 1), h(i, j + 1));
+            scene.triangles.push(Triangle::new(a, b, c));
+            scene.triangles.push(Triangle::new(a, c, d));
+            scene.triangle_materials.extend([0, 0]);
+        }
+    }
+    scene
+}
+
+fn trace_single(acc: &dyn Intersector, rays: &[Ray], hits: &mut [Option<Hit>]) {
+    for (r, h) in rays.iter().zip(hits.iter_mut()) {
+        *h = acc.intersect(r, 0.0, f32::INFINITY);
+    }
+}
+
+#[cfg(has_embree)]
+mod embree_benches {
+    pub use radiant::accel::embree::{EmbreeAccel, EmbreeOptions, QuadMode};
+}
+
+fn bench_scene(c: &mut Criterion, label: &str, scene: &Scene, quad_modes: bool) {
+    let sets = [("coherent", camera_rays(scene)), ("random", random_rays(scene))];
+    let mut g = c.benchmark_group(format!("rays/{label}"));
+    g.throughput(Throughput::Elements(RAYS as u64));
+    let bvh = Bvh::build(scene);
+    let mut hits = vec![None; RAYS];
+    for (kind, rays) in &sets {
+        g.bench_function(BenchmarkId::new(format!("{kind}/bvh"), 1), |b| {
+            b.iter(|| trace_single(&bvh, rays, &mut hits))
+        });
+    }
+    #[cfg(has_embree)]
+    {
+        use embree_benches::*;
+        let modes: &[QuadMode] =
+            if quad_modes { &[QuadMode::User, QuadMode::Native, QuadMode::Triangles] } else { &[QuadMode::User] };
+        for &mode in modes {
+            let e = EmbreeAccel::build(scene, EmbreeOptions { quads: mode, ..Default::default() }).unwrap();
+            let name = format!("{mode:?}").to_lowercase();
+            for (kind, rays) in &sets {
+                let id = format!("{kind}/embree-{name}");
+                g.bench_function(BenchmarkId::new(&id, 1), |b| b.iter(|| trace_single(&e, rays, &mut hits)));
+                for w in [4, 8, 16] {
+                    let coherent = *kind == "coherent";
+                    g.bench_function(BenchmarkId::new(&id, w), |b| {
+                        b.iter(|| e.intersect_packets(w, rays, 0.0, &mut hits, coherent))
+                    });
+                }
+            }
+        }
+        if !quad_modes {
+            let _ = modes;
+        }
+        // The cost of watertight traversal (RTC_SCENE_FLAG_ROBUST) on random rays.
+        let fast = EmbreeAccel::build(scene, EmbreeOptions { robust: false, ..Default::default() }).unwrap();
+        g.bench_function(BenchmarkId::new("random/embree-user-not-robust", 1), |b| {
+            b.iter(|| trace_single(&fast, &sets[1].1, &mut hits))
+        });
+    }
+    g.finish();
+}
+
+fn rays(c: &mut Criterion) {
+    bench_scene(c, "cornell", &Scene::cornell_box(), true);
+    let mesh = big_mesh();
+    bench_scene(c, "mesh1M", &mesh, false);
+    let mut g = c.benchmark_group("build/mesh1M");
+    g.sample_size(10);
+    g.bench_function("bvh", |b| b.iter(|| Bvh::build(&mesh)));
+    #[cfg(has_embree)]
+    g.bench_function("embree", |b| b.iter(|| embree_benches::EmbreeAccel::build(&mesh, Default::default()).unwrap()));
+    g.finish();
+}
+
+fn render(c: &mut Criterion) {
+    use radiant::accel::{build, Backend, BuildOptions};
+    use radiant::render::{render, RenderOptions};
+    let scene = Scene::cornell_box();
+    let mut g = c.benchmark_group("render/cornell-64x64-16spp");
+    g.sample_size(10);
+    g.throughput(Throughput::Elements(64 * 64 * 16));
+    let mut backends = vec![Backend::Bvh];
+    if radiant::accel::embree::AVAILABLE {
+        backends.push(Backend::Embree);
+    }
+    for backend in backends {
+        let (acc, _) = build(&scene, &BuildOptions::new(backend)).unwrap();
+        for threads in [1, 2] {
+            let opts =
+                RenderOptions { width: 64, height: 64, spp: 16, seed: 0, max_depth: 0, threads, progress: false };
+            g.bench_function(BenchmarkId::new(format!("{backend:?}").to_lowercase(), threads), |b| {
+                b.iter(|| render(&scene, acc.as_ref(), &opts).unwrap())
+            });
+        }
+    }
+    g.finish();
+}
+
+fn config() -> Criterion {
+    Criterion::default()
+        .sample_size(15)
+        .warm_up_time(Duration::from_millis(500))
+        .measurement_time(Duration::from_secs(2))
+}
+
+criterion_group! { name = benches; config = config(); targets = rays, render }
+criterion_main!(benches);
