@@ -1,20 +1,23 @@
 //! Area lights: emitting quads and triangles, one-sided (they emit on the side of their
 //! geometric normal), chosen by power and sampled uniformly by area.
 
-use crate::geometry::{Quad, Triangle};
+use crate::geometry::Triangle;
 use crate::sampling::uniform_triangle;
 use crate::scene::{Scene, Shape};
 use crate::{luminance, Color};
 use glam::Vec3A;
 
-/// One emitting primitive.
+/// One emitting primitive, as the triangles that cover it (one, or a quad's two) so that
+/// sampling a point needs no per-sample geometry work.
 #[derive(Clone, Copy, Debug)]
 pub struct Emitter {
     pub prim: u32,
-    pub shape: Shape,
     pub le: Color,
     pub area: f32,
     pub normal: Vec3A,
+    tris: [Triangle; 2],
+    /// Probability of the first triangle: its share of the area.
+    p_first: f32,
 }
 
 /// A point on a light seen from a shading point `x`.
@@ -50,8 +53,15 @@ impl Lights {
                 continue;
             }
             let shape = scene.shape(prim);
+            let (tris, p_first) = match shape {
+                Shape::Triangle(t) => ([t, t], 1.0),
+                Shape::Quad(q) => {
+                    let [a, b] = q.triangles();
+                    ([a, b], a.area() / (a.area() + b.area()))
+                }
+            };
             of_prim[prim as usize] = emitters.len() as u32;
-            emitters.push(Emitter { prim, shape, le, area: shape.area(), normal: shape.normal() });
+            emitters.push(Emitter { prim, le, area: shape.area(), normal: shape.normal(), tris, p_first });
         }
         let power: Vec<f64> = emitters.iter().map(|e| luminance(e.le) as f64 * e.area as f64).collect();
         let total: f64 = power.iter().sum();
@@ -84,7 +94,7 @@ impl Lights {
         }
         let i = self.cdf.partition_point(|&c| c <= u_sel).min(self.emitters.len() - 1);
         let e = &self.emitters[i];
-        let p = e.shape.sample_point(u, v);
+        let p = e.sample_point(u, v);
         let to = p - x;
         let d2 = to.length_squared();
         let dist = d2.sqrt();
@@ -118,6 +128,21 @@ impl Lights {
     }
 }
 
+impl Emitter {
+    /// A point uniformly distributed by area: a triangle by its share of the area (reusing
+    /// `u`), then a point in it.
+    #[inline]
+    fn sample_point(&self, u: f32, v: f32) -> Vec3A {
+        let (t, u) = if u < self.p_first {
+            (&self.tris[0], (u / self.p_first).min(1.0))
+        } else {
+            (&self.tris[1], ((u - self.p_first) / (1.0 - self.p_first)).min(1.0))
+        };
+        let (b1, b2) = uniform_triangle(u, v);
+        t.point(b1, b2)
+    }
+}
+
 impl Shape {
     pub fn area(&self) -> f32 {
         match self {
@@ -133,31 +158,6 @@ impl Shape {
             Shape::Triangle(t) => t.normal_raw().normalize(),
         }
     }
-
-    /// A point uniformly distributed by area.
-    pub fn sample_point(&self, u: f32, v: f32) -> Vec3A {
-        match self {
-            Shape::Triangle(t) => point_on(t, u, v),
-            Shape::Quad(q) => sample_quad(q, u, v),
-        }
-    }
-}
-
-fn point_on(t: &Triangle, u: f32, v: f32) -> Vec3A {
-    let (b1, b2) = uniform_triangle(u, v);
-    t.point(b1, b2)
-}
-
-/// Uniform by area over a convex quad: pick one of its two triangles by area, reusing `u`.
-fn sample_quad(q: &Quad, u: f32, v: f32) -> Vec3A {
-    let [a, b] = q.triangles();
-    let (aa, ab) = (a.area(), b.area());
-    let pa = aa / (aa + ab);
-    if u < pa {
-        point_on(&a, (u / pa).min(1.0), v)
-    } else {
-        point_on(&b, ((u - pa) / (1.0 - pa)).min(1.0), v)
-    }
 }
 
 #[cfg(test)]
@@ -167,12 +167,24 @@ mod tests {
 
     #[test]
     fn quad_area_sampling_is_uniform() {
-        // A trapezium: compare the fraction of samples in its left half with the area ratio.
-        let v = Vec3A::new;
-        let q = Quad::new([v(0., 0., 0.), v(4., 0., 0.), v(3., 1., 0.), v(0., 1., 0.)]);
+        // A trapezium light: compare the fraction of samples with x < 1 with the area ratio.
+        let src = r#"
+[camera]
+position = [0, 0, 5]
+look_at = [0, 0, 0]
+fov_y = 40
+[materials.lamp]
+type = "lambert"
+emission = [1, 1, 1]
+[[quads]]
+material = "lamp"
+vertices = [[0, 0, 0], [4, 0, 0], [3, 1, 0], [0, 1, 0]]
+"#;
+        let lights = Lights::new(&Scene::from_toml(src, "trapezium").unwrap());
+        let e = lights.emitters()[0];
         let mut rng = Sampler::for_stream(9, 0, 0);
         let n = 400_000;
-        let left = (0..n).filter(|_| sample_quad(&q, rng.next_f32(), rng.next_f32()).x < 1.0).count();
+        let left = (0..n).filter(|_| e.sample_point(rng.next_f32(), rng.next_f32()).x < 1.0).count();
         // Area with x < 1 is 1 of the total 3.5: p = 2/7, σ = sqrt(p(1-p)/n) ≈ 7e-4; 5σ bound.
         let frac = left as f64 / n as f64;
         assert!((frac - 2.0 / 7.0).abs() < 5.0 * 7.2e-4, "{frac}");

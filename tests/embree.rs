@@ -102,7 +102,7 @@ fn embree_user_native_and_bvh_agree_on_random_rays() {
             assert_eq!(bad, 0, "{name} {mode:?}: {bad} disagreements away from edges ({edge} at edges)");
             assert!(edge < 20, "{name} {mode:?}: {edge} edge disagreements");
             // Occlusion up to the reference hit (shortened) and beyond it.
-            for (r, h) in rays.iter().zip(&reference).step_by(10) {
+            for (r, h) in rays.iter().zip(&reference) {
                 let t = h.map_or(f32::INFINITY, |h| h.t);
                 assert!(!e.occluded(r, 0.0, t - t_tol(r, t)), "{name} {mode:?}: occluded before the closest hit");
                 if h.is_some() && edge_distance(&scene.shape(h.unwrap().prim), r.o + r.d * t) > tol {

@@ -178,21 +178,29 @@ impl Quad {
     /// Two-sided; `d` should be unit length (the parallel test is relative to it).
     #[inline]
     pub fn intersect(&self, o: Vec3A, d: Vec3A, tmin: f32, tmax: f32) -> Option<(f32, f32, f32)> {
-        let (hit, t, alpha, beta) = self.intersect_lane(o.to_array(), d.to_array(), tmin, tmax);
+        let (hit, t, alpha, beta) = self.intersect_lane::<true>(o.to_array(), d.to_array(), tmin, tmax);
         hit.then(|| {
             let (u, v) = self.bilinear(alpha, beta);
             (t, u, v)
         })
     }
 
-    /// The Lagae–Dutré test for one ray lane, without branches on the ray: both triangles are
-    /// evaluated and the answer is a mask, so a loop of this over structure-of-arrays lanes
-    /// (Embree's packet callbacks) vectorises. Returns (hit, t, α, β): the barycentrics of the
-    /// first triangle, which `bilinear` turns into (u, v) for the lanes that hit (most tests
-    /// miss, so the square root is left out of the common path). Meaningless where hit is
-    /// false.
+    /// The Lagae–Dutré test for one ray lane. With `EARLY = false` it has no branches on the
+    /// ray: both triangles are evaluated and the answer is a mask, so a loop of it over
+    /// structure-of-arrays lanes (Embree's packet callbacks) vectorises. With `EARLY = true`
+    /// (single rays) it returns as soon as the first triangle rejects or holds the hit; the
+    /// arithmetic is the same, so both give the same bits. Returns (hit, t, α, β): the
+    /// barycentrics of the first triangle, which `bilinear` turns into (u, v) for the lanes
+    /// that hit (most tests miss, so the square root is left out of the common path).
+    /// Meaningless where hit is false.
     #[inline(always)]
-    pub fn intersect_lane(&self, o: [f32; 3], d: [f32; 3], tmin: f32, tmax: f32) -> (bool, f32, f32, f32) {
+    pub fn intersect_lane<const EARLY: bool>(
+        &self,
+        o: [f32; 3],
+        d: [f32; 3],
+        tmin: f32,
+        tmax: f32,
+    ) -> (bool, f32, f32, f32) {
         let q = &self.pre;
         // Step 1: the triangle V00 V10 V01 (Möller–Trumbore). A zero determinant makes the
         // quotients NaN or infinite, and every comparison below false.
@@ -204,6 +212,14 @@ impl Quad {
         let qv = cross(tv, q.e01);
         let beta = dot(d, qv) * inv;
         let t1 = dot(q.e03, qv) * inv;
+        let second = alpha + beta > 1.0;
+        // A convex quad lies inside α ≤ max(1, α11), β ≤ max(1, β11): this rejects the garbage
+        // that nearly parallel rays produce in the second triangle's rounding.
+        let first_ok =
+            (det.abs() > q.eps1) & (alpha >= 0.0) & (beta >= 0.0) & (alpha <= q.alpha_max) & (beta <= q.beta_max);
+        if EARLY && !(first_ok && second) {
+            return (first_ok & (t1 > tmin) & (t1 < tmax), t1, alpha, beta);
+        }
         // Step 2: past the diagonal the hit must lie in the triangle V11 V01 V10.
         let p2 = cross(d, q.e21);
         let det2 = dot(q.e23, p2);
@@ -213,11 +229,6 @@ impl Quad {
         let q2 = cross(t2v, q.e23);
         let b2 = dot(d, q2) * inv2;
         let t2 = dot(q.e21, q2) * inv2;
-        let second = alpha + beta > 1.0;
-        // A convex quad lies inside α ≤ max(1, α11), β ≤ max(1, β11): this rejects the garbage
-        // that nearly parallel rays produce in the second triangle's rounding.
-        let first_ok =
-            (det.abs() > q.eps1) & (alpha >= 0.0) & (beta >= 0.0) & (alpha <= q.alpha_max) & (beta <= q.beta_max);
         let second_ok = (det2.abs() > q.eps2) & (a2 >= 0.0) & (b2 >= 0.0);
         // t from the triangle that holds the hit: the published test takes it from the first,
         // which is badly conditioned when V00 V10 V01 is a sliver (DESIGN §7).

@@ -78,7 +78,12 @@ fn lanes<const N: usize>(q: &Quad, valid: &[i32], words: &mut [u32], ids: [u32; 
     for i in 0..N {
         let o = [f(words, ORG, i), f(words, ORG + 1, i), f(words, ORG + 2, i)];
         let d = [f(words, DIR, i), f(words, DIR + 1, i), f(words, DIR + 2, i)];
-        let (h, tt, a, b) = q.intersect_lane(o, d, f(words, TNEAR, i), f(words, TFAR, i));
+        // Single rays take the early exits; packets the branch-free form that vectorises.
+        let (h, tt, a, b) = if N == 1 {
+            q.intersect_lane::<true>(o, d, f(words, TNEAR, i), f(words, TFAR, i))
+        } else {
+            q.intersect_lane::<false>(o, d, f(words, TNEAR, i), f(words, TFAR, i))
+        };
         hit[i] = h & (valid[i] == -1);
         (t[i], alpha[i], beta[i]) = (tt, a, b);
     }
