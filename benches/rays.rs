@@ -136,8 +136,7 @@ fn render(c: &mut Criterion) {
     for backend in backends {
         let (acc, _) = build(&scene, &BuildOptions::new(backend)).unwrap();
         for threads in [1, 2] {
-            let opts =
-                RenderOptions { width: 64, height: 64, spp: 16, seed: 0, max_depth: 0, threads, progress: false };
+            let opts = RenderOptions { width: 64, height: 64, spp: 16, threads, ..Default::default() };
             g.bench_function(BenchmarkId::new(format!("{backend:?}").to_lowercase(), threads), |b| {
                 b.iter(|| render(&scene, acc.as_ref(), &opts).unwrap())
             });

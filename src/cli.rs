@@ -5,6 +5,7 @@ use clap::{Args, Parser, Subcommand};
 use radiant::accel::embree::{self, QuadMode};
 use radiant::accel::{self, Backend, BuildOptions};
 use radiant::image_io;
+use radiant::integrator::Estimator;
 use radiant::light::Lights;
 use radiant::render::{self, RenderOptions};
 use radiant::scene::{Scene, SceneError, CORNELL_BOX_NAME};
@@ -55,6 +56,15 @@ pub struct RenderArgs {
     /// Ray intersection backend [default: embree where this build has it, else bvh].
     #[arg(long, value_enum)]
     pub backend: Option<Backend>,
+    /// Direct-light estimator: light sampling, BRDF sampling, or both with MIS.
+    #[arg(long, value_enum, default_value_t = Estimator::Mis)]
+    pub estimator: Estimator,
+    /// Russian roulette from this many scattering events on.
+    #[arg(long, value_name = "N", default_value_t = 3)]
+    pub rr_depth: u32,
+    /// Turn Russian roulette off (needs --max-depth D > 0).
+    #[arg(long)]
+    pub no_roulette: bool,
     /// How the embree backend represents quads (native and triangles are for comparison).
     #[arg(long, value_enum, default_value_t = QuadMode::User)]
     pub quads: QuadMode,
@@ -124,7 +134,15 @@ pub fn render(args: RenderArgs) -> Result<()> {
         max_depth: args.max_depth.unwrap_or(s.max_depth),
         threads: args.threads,
         progress: std::io::stderr().is_terminal(),
+        estimator: args.estimator,
+        rr_depth: (!args.no_roulette).then_some(args.rr_depth),
     };
+    if opts.rr_depth.is_none() && opts.max_depth == 0 {
+        return Err(InputError(
+            "--no-roulette needs --max-depth D > 0: without roulette or a depth bound paths never end".into(),
+        )
+        .into());
+    }
     let exr = args.output.unwrap_or_else(|| PathBuf::from(format!("{}.exr", scene_stem(args.scene.as_deref()))));
     let png = args.png.unwrap_or_else(|| exr.with_extension("png"));
 
@@ -144,6 +162,8 @@ pub fn render(args: RenderArgs) -> Result<()> {
         ("spp", film.spp.to_string()),
         ("seed", opts.seed.to_string()),
         ("max_depth", opts.max_depth.to_string()),
+        ("estimator", format!("{:?}", opts.estimator).to_lowercase()),
+        ("rr_depth", opts.rr_depth.map_or("off".into(), |d| d.to_string())),
         ("scene", scene.source.clone()),
         ("backend", accel.name().to_string()),
         ("discarded_samples", film.discarded.to_string()),

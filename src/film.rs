@@ -94,3 +94,23 @@ impl Film {
         &self.sums
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn non_finite_samples_are_counted_not_added() {
+        let mut t = TileSums::new(0, 0, 2, 1);
+        t.add(0, &[Color::ONE, Color::ZERO, Color::ZERO]);
+        t.add(0, &[Color::new(f32::NAN, 0.0, 0.0), Color::ZERO, Color::ZERO]);
+        t.add(1, &[Color::ZERO, Color::splat(f32::INFINITY), Color::ZERO]);
+        assert_eq!(t.discarded, 2);
+        let mut film = Film::new(2, 1);
+        film.merge(&t);
+        film.spp = 2;
+        assert_eq!(film.discarded, 2);
+        assert!(film.beauty().iter().all(|c| c.is_finite()));
+        assert_eq!(film.beauty()[0], Color::splat(0.5));
+    }
+}

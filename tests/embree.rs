@@ -182,14 +182,15 @@ fn embree_and_bvh_render_the_same_image() {
     // paths, the same bits.
     let bvh = render_with(&scene, Backend::Bvh, w, h, spp, 11, 0, 0);
     let user = render_with(&scene, Backend::Embree, w, h, spp, 11, 0, 0);
-    assert_eq!(bvh.sums(), user.sums(), "embree (user quads) and bvh differ");
+    let differ = bvh.sums().iter().zip(user.sums()).filter(|(a, b)| a != b).count();
+    assert_eq!(differ, 0, "embree (user quads) and bvh differ in {differ} pixels");
     // Native quads round differently, so some paths diverge. Statistic: relMSE(native, bvh)
     // at the same seed against relMSE of two bvh renders with different seeds; it must not
     // exceed the independent pair's (a missing wall or a light leak raises it far above).
     let mut opts = BuildOptions::new(Backend::Embree);
     opts.embree.quads = QuadMode::Native;
     let (native_accel, _) = radiant::accel::build(&scene, &opts).unwrap();
-    let ro = RenderOptions { width: w, height: h, spp, seed: 11, max_depth: 0, threads: 0, progress: false };
+    let ro = RenderOptions { width: w, height: h, spp, seed: 11, ..Default::default() };
     let native = render(&scene, native_accel.as_ref(), &ro).unwrap();
     let other = render_with(&scene, Backend::Bvh, w, h, spp, 13, 0, 0);
     let independent = rel_mse(&other.beauty(), &bvh.beauty());

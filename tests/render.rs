@@ -12,7 +12,7 @@ fn image_is_bit_identical_for_one_and_two_threads() {
         // 20 spp: one full block of 16 and a partial one, over tiles cut by the image edge.
         let one = render_with(&scene, b, 40, 36, 20, 7, 1, 0);
         let two = render_with(&scene, b, 40, 36, 20, 7, 2, 0);
-        assert_eq!(one.sums(), two.sums(), "{b:?}");
+        assert!(one.sums() == two.sums(), "{b:?}: 1 and 2 threads differ");
         let other_seed = render_with(&scene, b, 40, 36, 20, 8, 2, 0);
         assert_ne!(one.sums(), other_seed.sums(), "{b:?}: the seed must change the image");
     }

@@ -129,6 +129,53 @@ mod tests {
     }
 
     #[test]
+    fn phong_albedo_never_exceeds_one() {
+        // Directional albedo ∫ f cosθ dω by quadrature in (θ, φ) around the mirror direction,
+        // for kd + ks = 1, exponents up to 1e4 and outgoing angles up to 89.9°.
+        for (kd, ks) in [(0.0, 1.0), (0.5, 0.5), (0.9, 0.1)] {
+            for n in [1.0, 10.0, 100.0, 1000.0, 1e4] {
+                let b = Phong::new(Color::splat(kd), Color::splat(ks), n);
+                for deg in [0.0f32, 30.0, 60.0, 80.0, 89.0, 89.9] {
+                    let (st, ct) = deg.to_radians().sin_cos();
+                    let wo = Vec3A::new(st, 0.0, ct);
+                    let frame = crate::sampling::Frame::new(reflect(wo, Vec3A::Z));
+                    let (nt, np) = (8000, 200);
+                    let (dt, dp) = (std::f64::consts::PI / nt as f64, 2.0 * std::f64::consts::PI / np as f64);
+                    let mut sum = 0.0f64;
+                    for i in 0..nt {
+                        let th = (i as f64 + 0.5) * dt;
+                        let (s1, c1) = th.sin_cos();
+                        for j in 0..np {
+                            let (sp, cp) = ((j as f64 + 0.5) * dp).sin_cos();
+                            let wi = frame.to_world(Vec3A::new((s1 * cp) as f32, (s1 * sp) as f32, c1 as f32));
+                            let f = b.eval(Vec3A::Z, wo, wi).x as f64;
+                            sum += f * (wi.z.max(0.0) as f64) * s1;
+                        }
+                    }
+                    let albedo = sum * dt * dp;
+                    assert!(albedo <= 1.0 + 2e-3, "kd {kd} ks {ks} n {n} at {deg}°: albedo {albedo}");
+                    assert!(albedo.is_finite() && albedo >= 0.0);
+                }
+            }
+        }
+    }
+
+    #[test]
+    fn sampled_directions_never_have_zero_pdf_up_to_n_1e4() {
+        let mut rng = crate::rng::Sampler::for_stream(8, 0, 0);
+        for n in [1000.0, 1e4] {
+            let b = Phong::new(Color::splat(0.05), Color::splat(0.9), n);
+            for wo in [Vec3A::Z, Vec3A::new(0.9999, 0.0, 0.0141).normalize()] {
+                for _ in 0..100_000 {
+                    let s = b.sample(Vec3A::Z, wo, rng.next_f32(), rng.next_f32(), rng.next_f32());
+                    assert!(s.pdf > 0.0 && s.pdf.is_finite(), "n {n}: pdf {} for a sampled direction", s.pdf);
+                    assert!(s.weight.is_finite() && s.weight.min_element() >= 0.0);
+                }
+            }
+        }
+    }
+
+    #[test]
     fn below_surface_lobe_sample_has_zero_weight() {
         // Grazing wo: the mirror lobe straddles the horizon, so some lobe samples land below.
         let b = Phong::new(Color::ZERO, Color::splat(1.0), 10.0);

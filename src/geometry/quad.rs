@@ -10,6 +10,11 @@ use glam::{DVec3, Vec3A};
 /// Determinants below this fraction of |E01||E03| (unit ray) are rays in the quad's plane;
 /// relative, so the test behaves the same for a quad of size 1e-4 as for one of size 1e5.
 const PARALLEL_EPS: f32 = 1e-7;
+/// How far outside its edges (as a fraction of the edge's length, in barycentric units) the
+/// test still accepts a hit. Neighbouring quads then overlap by a hair instead of leaving
+/// rounding gaps at shared edges: without it 0.3% of rays aimed at the edges of a closed
+/// quad mesh escaped (tests/stability.rs). 1e-5 of a 1 m quad is 10 µm.
+const EDGE_EPS: f32 = 1e-5;
 /// Tolerance on α11, β11 = 1 (the quad is a parallelogram along that axis).
 const BILINEAR_EPS: f32 = 1e-6;
 /// A quad whose vertices deviate from their best plane by more than this fraction of its
@@ -145,8 +150,9 @@ impl Quad {
             e21: f(e21),
             eps1: PARALLEL_EPS * e01.length() * e03.length(),
             eps2: PARALLEL_EPS * e23.length() * e21.length(),
-            alpha_max: (alpha11 as f32).max(1.0),
-            beta_max: (beta11 as f32).max(1.0),
+            // Loose by 1e-3: only a filter for garbage, the edges themselves are tested exactly.
+            alpha_max: (alpha11 as f32).max(1.0) + 1e-3,
+            beta_max: (beta11 as f32).max(1.0) + 1e-3,
         };
         Quad { v00: p[0], v10: p[1], v11: p[2], v01: p[3], alpha11: alpha11 as f32, beta11: beta11 as f32, pre }
     }
@@ -165,8 +171,15 @@ impl Quad {
         0.5 * self.normal_raw().length()
     }
 
+    /// Bounds that hold every hit the test accepts: the corners, widened by the EDGE_EPS
+    /// overhang (relative to the longest edge) so no accelerator culls a hit on the hair of
+    /// overlap at an edge.
     pub fn bounds(&self) -> Aabb {
-        Aabb::from_points(&self.vertices())
+        let b = Aabb::from_points(&self.vertices());
+        let v = self.vertices();
+        let longest = (0..4).map(|i| (v[(i + 1) % 4] - v[i]).length()).fold(0.0, f32::max);
+        let pad = Vec3A::splat(2.0 * EDGE_EPS * longest);
+        Aabb { min: b.min - pad, max: b.max + pad }
     }
 
     /// The two triangles (V00 V10 V11) and (V00 V11 V01) used for uniform area sampling.
@@ -215,8 +228,11 @@ impl Quad {
         let second = alpha + beta > 1.0;
         // A convex quad lies inside α ≤ max(1, α11), β ≤ max(1, β11): this rejects the garbage
         // that nearly parallel rays produce in the second triangle's rounding.
-        let first_ok =
-            (det.abs() > q.eps1) & (alpha >= 0.0) & (beta >= 0.0) & (alpha <= q.alpha_max) & (beta <= q.beta_max);
+        let first_ok = (det.abs() > q.eps1)
+            & (alpha >= -EDGE_EPS)
+            & (beta >= -EDGE_EPS)
+            & (alpha <= q.alpha_max)
+            & (beta <= q.beta_max);
         if EARLY && !(first_ok && second) {
             return (first_ok & (t1 > tmin) & (t1 < tmax), t1, alpha, beta);
         }
@@ -229,7 +245,7 @@ impl Quad {
         let q2 = cross(t2v, q.e23);
         let b2 = dot(d, q2) * inv2;
         let t2 = dot(q.e21, q2) * inv2;
-        let second_ok = (det2.abs() > q.eps2) & (a2 >= 0.0) & (b2 >= 0.0);
+        let second_ok = (det2.abs() > q.eps2) & (a2 >= -EDGE_EPS) & (b2 >= -EDGE_EPS);
         // t from the triangle that holds the hit: the published test takes it from the first,
         // which is badly conditioned when V00 V10 V01 is a sliver (DESIGN §7).
         let t = if second { t2 } else { t1 };
@@ -335,8 +351,9 @@ mod tests {
                 let d = (target - o).normalize();
                 let got = quad.intersect(o, d, 0.0, f32::INFINITY);
                 match reference(p, o, d) {
-                    // Within 1e-5 of an edge the answer is rounding; everywhere else it must agree.
-                    Some((_, m)) if m.abs() < 1e-5 => continue,
+                    // Within 1e-4 of an edge the answer is rounding and EDGE_EPS (hits up to 1e-5
+                    // of an edge length outside count); everywhere else it must agree.
+                    Some((_, m)) if m.abs() < 1e-4 => continue,
                     Some((t, m)) if m > 0.0 => {
                         let (tq, u, v) = got.unwrap_or_else(|| panic!("{name}: missed a hit (margin {m})"));
                         assert!(((tq as f64 - t) / t).abs() < 1e-5, "{name}: t {tq} vs {t}");
@@ -349,6 +366,36 @@ mod tests {
                 checked += 1;
             }
             assert!(checked > 90_000 && hits > 10_000, "{name}: {checked} checked, {hits} hits");
+        }
+    }
+
+    #[test]
+    fn lagae_dutre_is_scale_invariant() {
+        // The same rays against the same quads scaled to 1e-4 and 1e5 (and 1e3 moved by 1e5):
+        // hit/miss must not change away from edges, and t must scale with the quad.
+        let mut rng = Sampler::for_stream(12, 0, 0);
+        for (name, p) in shapes() {
+            let unit = Quad::new(p);
+            for (scale, shift) in [(1e-4f32, 0.0f32), (1e5, 0.0), (1e3, 1e5)] {
+                let q = Quad::new(p.map(|v| v * scale + Vec3A::splat(shift)));
+                let mut hits = 0;
+                for _ in 0..20_000 {
+                    let o = Vec3A::new(rng.next_f32() - 0.5, rng.next_f32() - 0.5, 2.0) * 3.0;
+                    let target = Vec3A::new(rng.next_f32() * 3.0 - 0.5, rng.next_f32() * 2.5 - 0.5, 0.0);
+                    let d = (target - o).normalize();
+                    let Some(want) = reference(p, o, d) else { continue };
+                    if want.1.abs() < 1e-4 {
+                        continue; // within 1e-4 of an edge: rounding decides
+                    }
+                    let got = q.intersect(o * scale + Vec3A::splat(shift), d, 0.0, f32::INFINITY);
+                    assert_eq!(got.is_some(), want.1 > 0.0, "{name} at scale {scale}, shift {shift}");
+                    if let (Some((t, _, _)), Some((t1, _, _))) = (got, unit.intersect(o, d, 0.0, f32::INFINITY)) {
+                        assert!((t / scale - t1).abs() < 1e-3 * t1, "{name}: t {t} at scale {scale} vs {t1}");
+                        hits += 1;
+                    }
+                }
+                assert!(hits > 1000, "{name}: {hits}");
+            }
         }
     }
 

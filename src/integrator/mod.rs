@@ -24,6 +24,19 @@ fn layer(scatters: u32) -> usize {
     scatters.min(2) as usize
 }
 
+/// How direct light is estimated at each path vertex (the `direct` layer, and likewise at
+/// every later vertex so all layers stay unbiased).
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, clap::ValueEnum)]
+pub enum Estimator {
+    /// Light sampling only: emitters reached by BRDF sampling add nothing.
+    Light,
+    /// BRDF sampling only: no shadow rays.
+    Bsdf,
+    /// Both, combined by the power heuristic.
+    #[default]
+    Mis,
+}
+
 /// What the inner loop needs of a primitive, computed once per render rather than per hit.
 #[derive(Clone, Copy, Debug)]
 struct PrimInfo {
@@ -37,8 +50,10 @@ struct PrimInfo {
 pub struct PathTracer {
     /// Maximum number of scattering events on a path; 0 = unbounded.
     pub max_depth: u32,
-    /// Russian roulette starts once a path has this many scattering events.
-    pub rr_min_depth: u32,
+    /// Russian roulette starts once a path has this many scattering events; `None` = never
+    /// (then `max_depth` must be set).
+    pub rr_depth: Option<u32>,
+    pub estimator: Estimator,
     prims: Vec<PrimInfo>,
 }
 
@@ -47,7 +62,7 @@ impl PathTracer {
         let prims = (0..scene.prim_count() as u32)
             .map(|p| PrimInfo { normal: scene.normal_raw(p).normalize(), scale: scene.prim_scale(p) })
             .collect();
-        PathTracer { max_depth, rr_min_depth: 3, prims }
+        PathTracer { max_depth, rr_depth: Some(3), estimator: Estimator::Mis, prims }
     }
 
     /// Radiance along a camera ray whose closest hit `first` the caller traced, split into
@@ -81,7 +96,11 @@ impl PathTracer {
 
             // Emission, one-sided. A BRDF-sampled hit is weighted against light sampling.
             if front && mat.emission.max_element() > 0.0 {
-                let w = if scatters == 0 { 1.0 } else { power_heuristic(prev_pdf, lights.pdf(hit.prim, prev_x, x)) };
+                let w = match (scatters, self.estimator) {
+                    (0, _) | (_, Estimator::Bsdf) => 1.0,
+                    (_, Estimator::Light) => 0.0,
+                    (_, Estimator::Mis) => power_heuristic(prev_pdf, lights.pdf(hit.prim, prev_x, x)),
+                };
                 out[layer(scatters)] += beta * mat.emission * w;
             }
             if self.max_depth != 0 && scatters >= self.max_depth {
@@ -95,7 +114,8 @@ impl PathTracer {
 
             // Next-event estimation: a path with one more scattering event.
             let (u_sel, (u, v)) = (rng.next_f32(), rng.next_2d());
-            if let Some(ls) = lights.sample(x, u_sel, u, v) {
+            let nee = if self.estimator == Estimator::Bsdf { None } else { lights.sample(x, u_sel, u, v) };
+            if let Some(ls) = nee {
                 let cos = n.dot(ls.wi);
                 let f = mat.bsdf.eval(n, wo, ls.wi);
                 if cos > 0.0 && f.max_element() > 0.0 {
@@ -105,7 +125,10 @@ impl PathTracer {
                     let dist = to.length();
                     let shadow = Ray { o: origin, d: to / dist };
                     if !accel.occluded(&shadow, 0.0, dist) {
-                        let w = power_heuristic(ls.pdf, mat.bsdf.pdf(n, wo, ls.wi));
+                        let w = match self.estimator {
+                            Estimator::Mis => power_heuristic(ls.pdf, mat.bsdf.pdf(n, wo, ls.wi)),
+                            _ => 1.0,
+                        };
                         out[layer(scatters + 1)] += beta * f * ls.le * (cos * w / ls.pdf);
                     }
                 }
@@ -119,7 +142,7 @@ impl PathTracer {
             }
             beta *= s.weight;
             scatters += 1;
-            if scatters >= self.rr_min_depth {
+            if self.rr_depth.is_some_and(|d| scatters >= d) {
                 let q = beta.max_element().min(1.0);
                 if rng.next_f32() >= q {
                     break;

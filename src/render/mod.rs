@@ -5,7 +5,7 @@
 use crate::accel::Intersector;
 use crate::camera::Camera;
 use crate::film::{Film, TileSums};
-use crate::integrator::PathTracer;
+use crate::integrator::{Estimator, PathTracer};
 use crate::light::Lights;
 use crate::rng::Sampler;
 use crate::scene::Scene;
@@ -27,9 +27,34 @@ pub struct RenderOptions {
     pub threads: usize,
     /// Show a progress bar on stderr (hidden anyway when stderr is not a terminal).
     pub progress: bool,
+    /// How the direct light at each vertex is estimated.
+    pub estimator: Estimator,
+    /// Russian roulette from this many scattering events on; `None` turns it off (then
+    /// `max_depth` must bound the paths).
+    pub rr_depth: Option<u32>,
+}
+
+impl Default for RenderOptions {
+    fn default() -> Self {
+        RenderOptions {
+            width: 512,
+            height: 512,
+            spp: 64,
+            seed: 0,
+            max_depth: 0,
+            threads: 0,
+            progress: false,
+            estimator: Estimator::Mis,
+            rr_depth: Some(3),
+        }
+    }
 }
 
 pub fn render(scene: &Scene, accel: &dyn Intersector, opts: &RenderOptions) -> anyhow::Result<Film> {
+    anyhow::ensure!(
+        opts.rr_depth.is_some() || opts.max_depth > 0,
+        "without Russian roulette paths need a bound: give --max-depth D > 0"
+    );
     // FTZ/DAZ on every rendering thread, as Embree recommends (and for the BVH too, so both
     // backends shade with the same arithmetic).
     let pool = rayon::ThreadPoolBuilder::new()
@@ -38,7 +63,9 @@ pub fn render(scene: &Scene, accel: &dyn Intersector, opts: &RenderOptions) -> a
         .build()?;
     let camera = Camera::new(&scene.camera, opts.width, opts.height);
     let lights = Lights::new(scene);
-    let tracer = PathTracer::new(scene, opts.max_depth);
+    let mut tracer = PathTracer::new(scene, opts.max_depth);
+    tracer.estimator = opts.estimator;
+    tracer.rr_depth = opts.rr_depth;
     let tiles: Vec<(u32, u32)> = (0..opts.height.div_ceil(TILE))
         .flat_map(|ty| (0..opts.width.div_ceil(TILE)).map(move |tx| (tx * TILE, ty * TILE)))
         .collect();

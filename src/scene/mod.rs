@@ -94,6 +94,18 @@ impl Scene {
         file::parse(&text, &shown, dir)
     }
 
+    /// The scene under an affine map of space (geometry and camera), e.g. to test that
+    /// results do not depend on where or at what size a scene is modelled.
+    pub fn transformed(&self, f: impl Fn(Vec3A) -> Vec3A) -> Scene {
+        let mut s = self.clone();
+        s.quads = self.quads.iter().map(|q| Quad::new(q.vertices().map(&f))).collect();
+        s.triangles = self.triangles.iter().map(|t| Triangle { v: t.v.map(&f) }).collect();
+        let (p, at) = (f(self.camera.position), f(self.camera.look_at));
+        s.camera.position = p;
+        s.camera.look_at = at;
+        s
+    }
+
     pub fn prim_count(&self) -> usize {
         self.quads.len() + self.triangles.len()
     }
@@ -141,7 +153,7 @@ impl Scene {
     }
 
     pub fn bounds(&self) -> Aabb {
-        let q = self.quads.iter().fold(Aabb::EMPTY, |b, q| b.union(q.bounds()));
+        let q = self.quads.iter().fold(Aabb::EMPTY, |b, q| b.union(Aabb::from_points(&q.vertices())));
         self.triangles.iter().fold(q, |b, t| b.union(t.bounds()))
     }
 

@@ -27,7 +27,7 @@ pub fn render_with(
     max_depth: u32,
 ) -> Film {
     let (accel, _) = accel::build(scene, &accel::BuildOptions::new(backend)).expect("accelerator");
-    let opts = RenderOptions { width, height, spp, seed, max_depth, threads, progress: false };
+    let opts = RenderOptions { width, height, spp, seed, max_depth, threads, ..Default::default() };
     render(scene, accel.as_ref(), &opts).expect("render")
 }
 

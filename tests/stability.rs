@@ -1,0 +1,220 @@
+//! Where methods fail: estimators, roulette, watertightness, large and small coordinates.
+//! docs/stability.md records the measurements these tests guard.
+
+mod common;
+use common::{backends, render_with};
+use glam::Vec3A;
+use radiant::accel::{self, Backend, BuildOptions, Intersector};
+use radiant::film::Film;
+use radiant::geometry::{Quad, Ray, Triangle};
+use radiant::integrator::Estimator;
+use radiant::render::{render, RenderOptions};
+use radiant::rng::Sampler;
+use radiant::scene::Scene;
+
+fn scene(name: &str) -> Scene {
+    Scene::load(&std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("scenes").join(name)).unwrap()
+}
+
+/// Mean of layer `k` (or the beauty for k = 3) over all pixels and channels.
+fn image_mean(film: &Film, k: usize) -> f64 {
+    let px = if k == 3 { film.beauty() } else { film.layer(k) };
+    px.iter().map(|c| (c.x + c.y + c.z) as f64).sum::<f64>() / (3 * px.len()) as f64
+}
+
+/// Image means of `runs` independent renders: (mean, standard error of the mean).
+fn mean_and_se(scene: &Scene, opts: &RenderOptions, k: usize, runs: u64) -> (f64, f64) {
+    let (acc, _) = accel::build(scene, &BuildOptions::new(Backend::default_available())).unwrap();
+    let m: Vec<f64> = (0..runs)
+        .map(|seed| image_mean(&render(scene, acc.as_ref(), &RenderOptions { seed, ..*opts }).unwrap(), k))
+        .collect();
+    let mean = m.iter().sum::<f64>() / runs as f64;
+    let var = m.iter().map(|x| (x - mean).powi(2)).sum::<f64>() / (runs - 1) as f64;
+    (mean, (var / runs as f64).sqrt())
+}
+
+/// Welch's t between two (mean, se) estimates from 8 runs each (≈ 14 degrees of freedom):
+/// |t| > 6 has probability below 5e-5 when the means are equal.
+fn assert_same_mean(what: &str, a: (f64, f64), b: (f64, f64)) {
+    let t = (a.0 - b.0) / (a.1 * a.1 + b.1 * b.1).sqrt().max(1e-12);
+    assert!(t.abs() < 6.0, "{what}: {:.6} ± {:.6} vs {:.6} ± {:.6} (t = {t:.2})", a.0, a.1, b.0, b.1);
+}
+
+#[test]
+fn light_bsdf_and_mis_estimators_agree_in_expectation() {
+    for name in ["stability/both.toml", "cornell_glossy.toml"] {
+        let s = scene(name);
+        let base = RenderOptions { width: 24, height: 18, spp: 32, ..Default::default() };
+        let mis = mean_and_se(&s, &base, 1, 8);
+        for est in [Estimator::Light, Estimator::Bsdf] {
+            let other = mean_and_se(&s, &RenderOptions { estimator: est, ..base }, 1, 8);
+            assert_same_mean(&format!("{name} direct layer, {est:?} vs MIS"), other, mis);
+        }
+    }
+}
+
+#[test]
+fn russian_roulette_leaves_the_mean_unchanged() {
+    // Against paths cut only at depth 40, where the Cornell box's albedo leaves < 1e-6 of the
+    // light: the truncation bias is far below the test's resolution.
+    let s = Scene::cornell_box();
+    let fixed = RenderOptions { width: 16, height: 16, spp: 32, max_depth: 40, rr_depth: None, ..Default::default() };
+    // The indirect layer: roulette from depth ≤ 3 acts on it alone, and it is free of the
+    // emitted layer's noise.
+    let reference = mean_and_se(&s, &fixed, 2, 8);
+    for rr in [1, 3] {
+        let with = mean_and_se(&s, &RenderOptions { rr_depth: Some(rr), ..fixed }, 2, 8);
+        assert_same_mean(&format!("indirect layer, roulette from depth {rr}"), with, reference);
+    }
+}
+
+/// A closed cube [-1, 1]³ with each face cut into n×n quads (or 2n² triangles).
+fn closed_cube(n: usize, triangles: bool) -> Scene {
+    let mut s = Scene::from_toml(
+        "[camera]\nposition = [0, 0, 0]\nlook_at = [0, 0, 1]\nfov_y = 40\n[materials.m]\ntype = \"lambert\"\nemission = [1, 1, 1]\n[[triangles]]\nmaterial = \"m\"\nvertices = [[9, 9, 9], [10, 9, 9], [9, 10, 9]]\n",
+        "cube",
+    )
+    .unwrap();
+    s.triangles.clear();
+    s.triangle_materials.clear();
+    for axis in 0..3 {
+        for side in [-1.0f32, 1.0] {
+            let (u, v) = ((axis + 1) % 3, (axis + 2) % 3);
+            let p = |a: usize, b: usize| {
+                let mut c = [0.0f32; 3];
+                c[axis] = side;
+                c[u] = -1.0 + 2.0 * a as f32 / n as f32;
+                c[v] = -1.0 + 2.0 * b as f32 / n as f32;
+                Vec3A::from(c)
+            };
+            for a in 0..n {
+                for b in 0..n {
+                    let q = [p(a, b), p(a + 1, b), p(a + 1, b + 1), p(a, b + 1)];
+                    if triangles {
+                        s.triangles.push(Triangle::new(q[0], q[1], q[2]));
+                        s.triangles.push(Triangle::new(q[0], q[2], q[3]));
+                        s.triangle_materials.extend([0, 0]);
+                    } else {
+                        s.quads.push(Quad::new(q));
+                        s.quad_materials.push(0);
+                    }
+                }
+            }
+        }
+    }
+    s
+}
+
+/// Rays from random points inside the cube, aimed at the shared edges and vertices of the
+/// faces' grid (where rounding could open a gap) half of the time; returns the escapes.
+fn escapes(acc: &dyn Intersector, n: usize, rays: usize, seed: u64) -> usize {
+    use rayon::prelude::*;
+    (0..rays / 10_000)
+        .into_par_iter()
+        .map(|chunk| {
+            let mut rng = Sampler::for_stream(seed, chunk as u32, 0);
+            let mut lost = 0;
+            for _ in 0..10_000 {
+                let o = Vec3A::new(rng.next_f32(), rng.next_f32(), rng.next_f32()) * 1.8 - Vec3A::splat(0.9);
+                // A target on a face, snapped to a grid line in one or both coordinates.
+                let mut t = [rng.next_f32() * 2.0 - 1.0, rng.next_f32() * 2.0 - 1.0, rng.next_f32() * 2.0 - 1.0];
+                let axis = (rng.next_f32() * 3.0) as usize % 3;
+                t[axis] = if rng.next_f32() < 0.5 { -1.0 } else { 1.0 };
+                let snap = |x: f32| -1.0 + 2.0 * ((x + 1.0) * 0.5 * n as f32).round() / n as f32;
+                let k = rng.next_f32();
+                if k < 0.5 {
+                    t[(axis + 1) % 3] = snap(t[(axis + 1) % 3]);
+                }
+                if k < 0.25 {
+                    t[(axis + 2) % 3] = snap(t[(axis + 2) % 3]);
+                }
+                let d = (Vec3A::from(t) - o).normalize();
+                if acc.intersect(&Ray { o, d }, 0.0, f32::INFINITY).is_none() {
+                    lost += 1;
+                }
+            }
+            lost
+        })
+        .sum()
+}
+
+#[test]
+fn closed_meshes_are_watertight_on_every_backend() {
+    // 1e7 rays per mesh and backend from inside a closed cube, half of them aimed exactly at
+    // the shared edges and vertices of its faces' 8×8 grid.
+    let n = 8;
+    for triangles in [false, true] {
+        let kind = if triangles { "triangles" } else { "quads" };
+        let s = closed_cube(n, triangles);
+        let bvh = accel::bvh::Bvh::build(&s);
+        let lost = escapes(&bvh, n, 10_000_000, 1);
+        eprintln!("bvh {kind}: {lost} of 1e7 rays escaped");
+        assert_eq!(lost, 0, "bvh {kind}");
+        if !accel::embree::AVAILABLE {
+            continue;
+        }
+        let mut counts = [0usize; 2];
+        for (i, robust) in [true, false].into_iter().enumerate() {
+            let mut opts = BuildOptions::new(Backend::Embree);
+            opts.embree.robust = robust;
+            let (acc, _) = accel::build(&s, &opts).unwrap();
+            counts[i] = escapes(acc.as_ref(), n, 10_000_000, 1);
+            eprintln!("embree {kind}, robust {robust}: {} of 1e7 rays escaped", counts[i]);
+        }
+        if triangles {
+            // Embree's own triangle test, even with RTC_SCENE_FLAG_ROBUST, lets a few rays
+            // aimed exactly at vertices through (measured: 31 of 1e7, all at vertices; see
+            // docs/stability.md). Bound it so a regression shows.
+            assert!(counts[0] <= 100, "embree triangles, robust: {} escapes", counts[0]);
+        } else {
+            // Quads run radiant's own test in Embree's callbacks: none may escape.
+            assert_eq!(counts, [0, 0], "embree quads");
+        }
+    }
+}
+
+fn rel_mse(a: &[Vec3A], b: &[Vec3A]) -> f64 {
+    let mut s = 0.0;
+    for (x, y) in a.iter().zip(b) {
+        for c in 0..3 {
+            let (x, y) = (x[c] as f64, y[c] as f64);
+            s += (x - y) * (x - y) / (y * y + 0.01);
+        }
+    }
+    s / (3 * a.len()) as f64
+}
+
+#[test]
+fn translated_and_scaled_scenes_render_the_same_image() {
+    // The Cornell box moved by 1e5 and shrunk by 1e-3: no acne (darker) and no leaks
+    // (brighter). Statistic: relMSE against the original, which must stay within 1.5× the
+    // relMSE of two independent renders of the original (≈ 1 when only noise differs).
+    let s = Scene::cornell_box();
+    let (w, h, spp) = (48, 48, 64);
+    for b in backends() {
+        let original = render_with(&s, b, w, h, spp, 1, 0, 0);
+        let again = render_with(&s, b, w, h, spp, 2, 0, 0);
+        let noise = rel_mse(&again.beauty(), &original.beauty());
+        for (what, moved) in [
+            ("translated by 1e5", s.transformed(|p| p + Vec3A::splat(1e5))),
+            ("scaled by 1e-3", s.transformed(|p| p * 1e-3)),
+        ] {
+            let img = render_with(&moved, b, w, h, spp, 3, 0, 0);
+            let e = rel_mse(&img.beauty(), &original.beauty());
+            eprintln!("{b:?} {what}: relMSE {e:.3e}, two renders of the original {noise:.3e}");
+            assert!(e < 1.5 * noise, "{b:?} {what}: relMSE {e:e} against noise {noise:e}");
+        }
+    }
+    // And the image means, per layer, by a t-test over 8 seeds (a leak or acne of a few
+    // percent of the light moves them by many standard errors).
+    let opts = RenderOptions { width: 32, height: 32, spp: 16, ..Default::default() };
+    for k in 0..4 {
+        let reference = mean_and_se(&s, &opts, k, 8);
+        for (what, moved) in [
+            ("translated by 1e5", s.transformed(|p| p + Vec3A::splat(1e5))),
+            ("scaled by 1e-3", s.transformed(|p| p * 1e-3)),
+        ] {
+            assert_same_mean(&format!("{what}, layer {k}"), mean_and_se(&moved, &opts, k, 8), reference);
+        }
+    }
+}
