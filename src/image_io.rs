@@ -126,6 +126,8 @@ pub struct LayerDiff {
     pub rel_mse: f64,
     pub mean_a: [f64; 3],
     pub mean_b: [f64; 3],
+    /// Fireflies in A: the 99.99th-percentile pixel luminance over the mean luminance.
+    pub p9999_over_mean_a: f64,
 }
 
 /// Compares every RGB layer present in both images (b is the reference).
@@ -151,12 +153,18 @@ pub fn compare(a: &ExrImage, b: &ExrImage) -> Result<Vec<LayerDiff>> {
             mb[c] /= n as f64;
         }
         let m = (3 * n) as f64;
+        let mut lum: Vec<f64> =
+            (0..n).map(|i| crate::luminance(Color::new(ca[0][i], ca[1][i], ca[2][i])) as f64).collect();
+        let mean_lum = lum.iter().sum::<f64>() / n as f64;
+        lum.sort_by(f64::total_cmp);
+        let p = lum[((0.9999 * n as f64).ceil() as usize).clamp(1, n) - 1];
         out.push(LayerDiff {
             layer: if layer.is_empty() { "beauty".into() } else { layer },
             rmse: (se / m).sqrt(),
             rel_mse: rel / m,
             mean_a: ma,
             mean_b: mb,
+            p9999_over_mean_a: if mean_lum > 0.0 { p / mean_lum } else { 0.0 },
         });
     }
     if out.is_empty() {

@@ -218,3 +218,22 @@ fn translated_and_scaled_scenes_render_the_same_image() {
         }
     }
 }
+
+#[test]
+fn mis_is_never_much_worse_than_the_better_single_estimator() {
+    // Per sample (no timing in tests): relMSE of the direct layer against a 4096-spp MIS
+    // reference, where light sampling fails (glossy floor, large light), where BRDF sampling
+    // fails (tiny light), and both. MIS must stay within 1.2× of the better technique; each
+    // failing technique is far worse there (measured in docs/stability.md).
+    for name in ["glossy_big_light", "tiny_light", "both"] {
+        let s = scene(&format!("stability/{name}.toml"));
+        let base = RenderOptions { width: 32, height: 24, spp: 64, max_depth: 1, ..Default::default() };
+        let (acc, _) = accel::build(&s, &BuildOptions::new(Backend::default_available())).unwrap();
+        let run = |o: RenderOptions| render(&s, acc.as_ref(), &o).unwrap().layer(1);
+        let reference = run(RenderOptions { spp: 4096, seed: 99, ..base });
+        let err = |est| rel_mse(&run(RenderOptions { estimator: est, seed: 1, ..base }), &reference);
+        let (light, bsdf, mis) = (err(Estimator::Light), err(Estimator::Bsdf), err(Estimator::Mis));
+        eprintln!("{name}: relMSE light {light:.3e}, bsdf {bsdf:.3e}, mis {mis:.3e}");
+        assert!(mis <= 1.2 * light.min(bsdf), "{name}: mis {mis:e}, light {light:e}, bsdf {bsdf:e}");
+    }
+}
