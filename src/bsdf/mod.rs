@@ -94,48 +94,74 @@ pub(crate) mod chi2 {
         )
     }
 
-    /// p-value of directions drawn by `sample` against the density `pdf` (normal +z).
+    /// p-value of directions drawn by `sample` against the density `pdf` (normal +z), on a
+    /// grid uniform in (cosθ, φ) around +z.
     pub fn p_value_of(
         sample: impl Fn(&mut Sampler) -> Vec3A,
         pdf: impl Fn(Vec3A) -> f64,
         samples: usize,
         seed: u64,
     ) -> f64 {
-        let frame = Frame::new(Vec3A::Z);
-        let cell = |w: Vec3A| -> usize {
-            let ct = ((w.z as f64 + 1.0) * 0.5 * THETA_BINS as f64) as usize;
+        p_value_on_grid(sample, pdf, Vec3A::Z, 1.0, samples, seed)
+    }
+
+    /// The same on a grid around `axis` whose cosθ bands have edges 1 − 2(k/K)^`power`: with
+    /// power > 1 the bands crowd toward the axis, so a lobe around it of exponent 1e4 (0.014
+    /// rad wide) spans several bands and each cell's quadrature stays accurate.
+    pub fn p_value_on_grid(
+        sample: impl Fn(&mut Sampler) -> Vec3A,
+        pdf: impl Fn(Vec3A) -> f64,
+        axis: Vec3A,
+        power: f64,
+        samples: usize,
+        seed: u64,
+    ) -> f64 {
+        let frame = Frame::new(axis);
+        let k = THETA_BINS as f64;
+        let edge = |i: f64| 1.0 - 2.0 * (i / k).powf(power);
+        let axis64 = glam::DVec3::new(axis.x as f64, axis.y as f64, axis.z as f64);
+        let cell = |world: Vec3A, w: Vec3A| -> usize {
+            // cosθ in f64 from the world direction: near the axis the bands are ~1e-5 wide.
+            let x = glam::DVec3::new(world.x as f64, world.y as f64, world.z as f64)
+                .normalize()
+                .dot(axis64)
+                .clamp(-1.0, 1.0);
+            let band = (((1.0 - x) * 0.5).powf(1.0 / power) * k) as usize;
             let mut phi = (w.y as f64).atan2(w.x as f64);
             if phi < 0.0 {
                 phi += 2.0 * PI;
             }
             let pb = (phi / (2.0 * PI) * PHI_BINS as f64) as usize;
-            ct.min(THETA_BINS - 1) * PHI_BINS + pb.min(PHI_BINS - 1)
+            band.min(THETA_BINS - 1) * PHI_BINS + pb.min(PHI_BINS - 1)
         };
         let mut observed = vec![0.0f64; THETA_BINS * PHI_BINS];
         let mut rng = Sampler::for_stream(seed, 0, 0);
         for _ in 0..samples {
-            observed[cell(frame.to_local(sample(&mut rng)))] += 1.0;
+            let w = sample(&mut rng);
+            observed[cell(w, frame.to_local(w))] += 1.0;
         }
-        // Expected counts: pdf integrated over each cell in (cosθ, φ), where dω = dcosθ dφ.
-        // Subdividing each cell 4×4 with 8-point Gauss–Legendre resolves lobes with n = 1000.
+        // Expected counts: pdf integrated over each cell in (cosθ, φ), where dω = dcosθ dφ,
+        // each cell subdivided 4×4 with 8-point Gauss–Legendre.
         let mut expected = vec![0.0f64; THETA_BINS * PHI_BINS];
-        let (dc, dp) = (2.0 / THETA_BINS as f64, 2.0 * PI / PHI_BINS as f64);
+        let dp = 2.0 * PI / PHI_BINS as f64;
         const SUB: usize = 4;
         for (i, e) in expected.iter_mut().enumerate() {
             let (ti, pi) = (i / PHI_BINS, i % PHI_BINS);
+            let (top, bottom) = (edge(ti as f64), edge(ti as f64 + 1.0));
+            let dc = (top - bottom) / SUB as f64;
             let mut sum = 0.0;
             for sc in 0..SUB {
                 for sp in 0..SUB {
-                    let c0 = -1.0 + dc * (ti as f64 + sc as f64 / SUB as f64);
+                    let c0 = bottom + dc * sc as f64;
                     let p0 = dp * (pi as f64 + sp as f64 / SUB as f64);
-                    let (hc, hp) = (dc / SUB as f64 * 0.5, dp / SUB as f64 * 0.5);
+                    let (hc, hp) = (dc * 0.5, dp / SUB as f64 * 0.5);
                     for (xc, wc) in GL {
                         for (xp, wp) in GL {
                             let c = c0 + hc * (1.0 + xc);
                             let p = p0 + hp * (1.0 + xp);
                             let s = (1.0 - c * c).max(0.0).sqrt();
-                            let w = Vec3A::new((s * p.cos()) as f32, (s * p.sin()) as f32, c as f32);
-                            sum += wc * wp * hc * hp * pdf(w);
+                            let local = Vec3A::new((s * p.cos()) as f32, (s * p.sin()) as f32, c as f32);
+                            sum += wc * wp * hc * hp * pdf(frame.to_world(local));
                         }
                     }
                 }

@@ -86,6 +86,45 @@ mod tests {
     }
 
     #[test]
+    fn phong_sampling_matches_pdf_chi2_up_to_n_1e4() {
+        // Exponents where the uniform grid cannot resolve the lobe: a grid crowded around the
+        // mirror direction (cosθ band edges 1 − 2(k/K)^3; steeper crowding makes bands
+        // narrower than f32 resolves near the axis), 1e6 samples per case.
+        use super::super::chi2::p_value_on_grid;
+        let wos = [Vec3A::Z, Vec3A::new(0.5, 0.3, 0.81).normalize(), Vec3A::new(0.95, 0.0, 0.31).normalize()];
+        let cases: Vec<(f32, f32, f32, Vec3A)> = [(0.1, 0.8), (0.0, 0.9)]
+            .iter()
+            .flat_map(|&(kd, ks)| [1000.0, 1e4].into_iter().flat_map(move |n| wos.map(|wo| (kd, ks, n, wo))))
+            .collect();
+        let alpha = sidak(0.01, cases.len());
+        for (k, &(kd, ks, n, wo)) in cases.iter().enumerate() {
+            let b = Phong::new(Color::splat(kd), Color::splat(ks), n);
+            let p = p_value_on_grid(
+                |r| b.sample(Vec3A::Z, wo, r.next_f32(), r.next_f32(), r.next_f32()).wi,
+                |w| b.pdf(Vec3A::Z, wo, w) as f64,
+                reflect(wo, Vec3A::Z),
+                3.0,
+                1_000_000,
+                2000 + k as u64,
+            );
+            assert!(p > alpha, "kd {kd} ks {ks} n {n} wo {wo}: p = {p:e} < {alpha:e}");
+        }
+        // And the crowded grid still rejects a wrong exponent (1.2e4 drawn, 1e4 claimed).
+        let (claimed, drawn) =
+            (Phong::new(Color::ZERO, Color::splat(0.9), 1e4), Phong::new(Color::ZERO, Color::splat(0.9), 1.2e4));
+        let wo = wos[1];
+        let p = p_value_on_grid(
+            |r| drawn.sample(Vec3A::Z, wo, r.next_f32(), r.next_f32(), r.next_f32()).wi,
+            |w| claimed.pdf(Vec3A::Z, wo, w) as f64,
+            reflect(wo, Vec3A::Z),
+            5.0,
+            1_000_000,
+            7,
+        );
+        assert!(p < 1e-6, "1.2e4 vs 1e4: p = {p:e}");
+    }
+
+    #[test]
     fn phong_chi2_rejects_a_wrong_pdf() {
         // The test has power: directions drawn with n = 120 fail against the pdf of n = 100,
         // and a sampler that forgets the diffuse lobe fails against the mixture pdf.
