@@ -10,9 +10,11 @@ use radiant::accel::bvh::Bvh;
 use radiant::accel::Intersector;
 use radiant::camera::Camera;
 use radiant::geometry::{Hit, Ray, Triangle};
-use radiant::rng::Sampler;
 use radiant::scene::Scene;
 use std::time::Duration;
+
+#[path = "../tests/common/mod.rs"]
+mod common;
 
 const RAYS: usize = 1 << 16;
 
@@ -20,20 +22,6 @@ fn camera_rays(scene: &Scene) -> Vec<Ray> {
     // 256×256 pixel centres, in 16-pixel rows as the renderer packs them.
     let cam = Camera::new(&scene.camera, 256, 256);
     (0..RAYS).map(|i| cam.ray((i % 256) as f32 + 0.5, (i / 256) as f32 + 0.5)).collect()
-}
-
-fn random_rays(scene: &Scene) -> Vec<Ray> {
-    let b = scene.bounds();
-    let mut rng = Sampler::for_stream(5, 0, 0);
-    (0..RAYS)
-        .map(|_| {
-            let o = b.min + (b.max - b.min) * Vec3A::new(rng.next_f32(), rng.next_f32(), rng.next_f32());
-            let z = 1.0 - 2.0 * rng.next_f32();
-            let r = (1.0 - z * z).max(0.0).sqrt();
-            let phi = 2.0 * std::f32::consts::PI * rng.next_f32();
-            Ray { o, d: Vec3A::new(r * phi.cos(), r * phi.sin(), z) }
-        })
-        .collect()
 }
 
 /// A 708×708 height field of 1,002,528 triangles under the Cornell camera's view.
@@ -69,7 +57,7 @@ mod embree_benches {
 }
 
 fn bench_scene(c: &mut Criterion, label: &str, scene: &Scene, quad_modes: bool) {
-    let sets = [("coherent", camera_rays(scene)), ("random", random_rays(scene))];
+    let sets = [("coherent", camera_rays(scene)), ("random", common::random_rays(scene, RAYS, 5))];
     let mut g = c.benchmark_group(format!("rays/{label}"));
     g.throughput(Throughput::Elements(RAYS as u64));
     let bvh = Bvh::build(scene);

@@ -3,12 +3,12 @@
 #![cfg(has_embree)]
 
 mod common;
+use common::{random_rays, rel_mse};
 use glam::Vec3A;
 use radiant::accel::bvh::Bvh;
 use radiant::accel::embree::{EmbreeAccel, EmbreeOptions, QuadMode};
 use radiant::accel::Intersector;
 use radiant::geometry::{Hit, Ray};
-use radiant::rng::Sampler;
 use radiant::scene::{Scene, Shape};
 
 fn shipped(name: &str) -> Scene {
@@ -17,21 +17,6 @@ fn shipped(name: &str) -> Scene {
 
 fn embree(scene: &Scene, quads: QuadMode) -> EmbreeAccel {
     EmbreeAccel::build(scene, EmbreeOptions { quads, ..EmbreeOptions::default() }).unwrap()
-}
-
-/// Random rays from points inside the scene's bounds in uniformly random directions.
-fn random_rays(scene: &Scene, n: usize, seed: u64) -> Vec<Ray> {
-    let b = scene.bounds();
-    let mut rng = Sampler::for_stream(seed, 0, 0);
-    (0..n)
-        .map(|_| {
-            let o = b.min + (b.max - b.min) * Vec3A::new(rng.next_f32(), rng.next_f32(), rng.next_f32());
-            let z = 1.0 - 2.0 * rng.next_f32();
-            let r = (1.0 - z * z).max(0.0).sqrt();
-            let phi = 2.0 * std::f32::consts::PI * rng.next_f32();
-            Ray { o, d: Vec3A::new(r * phi.cos(), r * phi.sin(), z) }
-        })
-        .collect()
 }
 
 /// Distance from `p` to the nearest edge of a primitive.
@@ -157,18 +142,6 @@ fn packets_of_4_8_16_agree_with_single_rays() {
             }
         }
     }
-}
-
-/// Mean over pixels and channels of (a − b)²/(b² + 0.01), as `radiant compare` reports.
-fn rel_mse(a: &[glam::Vec3A], b: &[glam::Vec3A]) -> f64 {
-    let mut s = 0.0;
-    for (x, y) in a.iter().zip(b) {
-        for c in 0..3 {
-            let (x, y) = (x[c] as f64, y[c] as f64);
-            s += (x - y) * (x - y) / (y * y + 0.01);
-        }
-    }
-    s / (3 * a.len()) as f64
 }
 
 #[test]

@@ -2,7 +2,7 @@
 //! docs/stability.md records the measurements these tests guard.
 
 mod common;
-use common::{backends, render_with};
+use common::{backends, rel_mse, render_with};
 use glam::Vec3A;
 use radiant::accel::{self, Backend, BuildOptions, Intersector};
 use radiant::film::Film;
@@ -171,17 +171,6 @@ fn closed_meshes_are_watertight_on_every_backend() {
             assert_eq!(counts, [0, 0], "embree quads");
         }
     }
-}
-
-fn rel_mse(a: &[Vec3A], b: &[Vec3A]) -> f64 {
-    let mut s = 0.0;
-    for (x, y) in a.iter().zip(b) {
-        for c in 0..3 {
-            let (x, y) = (x[c] as f64, y[c] as f64);
-            s += (x - y) * (x - y) / (y * y + 0.01);
-        }
-    }
-    s / (3 * a.len()) as f64
 }
 
 #[test]

@@ -1,9 +1,12 @@
 //! Helpers shared by the integration tests.
 #![allow(dead_code)]
 
+use glam::Vec3A;
 use radiant::accel::{self, Backend};
 use radiant::film::Film;
+use radiant::geometry::Ray;
 use radiant::render::{render, RenderOptions};
+use radiant::rng::Sampler;
 use radiant::scene::Scene;
 
 /// The backends this build has: every render test runs on each.
@@ -57,4 +60,31 @@ pub fn closed_box_toml(s: f32, material_toml: &str, camera: &str) -> String {
         }
     }
     out
+}
+
+/// Mean over pixels and channels of (a − b)²/(b² + 0.01), as `radiant compare` reports.
+pub fn rel_mse(a: &[Vec3A], b: &[Vec3A]) -> f64 {
+    let mut s = 0.0;
+    for (x, y) in a.iter().zip(b) {
+        for c in 0..3 {
+            let (x, y) = (x[c] as f64, y[c] as f64);
+            s += (x - y) * (x - y) / (y * y + 0.01);
+        }
+    }
+    s / (3 * a.len()) as f64
+}
+
+/// `n` rays from uniform points inside the scene's bounds in uniform directions.
+pub fn random_rays(scene: &Scene, n: usize, seed: u64) -> Vec<Ray> {
+    let b = scene.bounds();
+    let mut rng = Sampler::for_stream(seed, 0, 0);
+    (0..n)
+        .map(|_| {
+            let o = b.min + (b.max - b.min) * Vec3A::new(rng.next_f32(), rng.next_f32(), rng.next_f32());
+            let z = 1.0 - 2.0 * rng.next_f32();
+            let r = (1.0 - z * z).max(0.0).sqrt();
+            let phi = 2.0 * std::f32::consts::PI * rng.next_f32();
+            Ray { o, d: Vec3A::new(r * phi.cos(), r * phi.sin(), z) }
+        })
+        .collect()
 }

@@ -230,6 +230,23 @@ mod imp {
         ray.o.abs().max_element() <= FLT_LARGE && ray.d.is_finite() && tmin >= 0.0 && tmin <= tmax
     }
 
+    fn rtc_ray(ray: &Ray, tmin: f32, tmax: f32) -> RTCRay {
+        RTCRay {
+            org_x: ray.o.x,
+            org_y: ray.o.y,
+            org_z: ray.o.z,
+            tnear: tmin,
+            dir_x: ray.d.x,
+            dir_y: ray.d.y,
+            dir_z: ray.d.z,
+            time: 0.0,
+            tfar: tmax,
+            mask: u32::MAX,
+            id: 0,
+            flags: 0,
+        }
+    }
+
     fn context(flags: RTCIntersectContextFlags) -> RTCIntersectContext {
         // rtcInitIntersectContext is force-inlined in C, so bindgen cannot bind it.
         RTCIntersectContext { flags, filter: None, instID: [INVALID_ID] }
@@ -472,20 +489,7 @@ mod imp {
                 return None;
             }
             let mut rh = RTCRayHit {
-                ray: RTCRay {
-                    org_x: ray.o.x,
-                    org_y: ray.o.y,
-                    org_z: ray.o.z,
-                    tnear: tmin,
-                    dir_x: ray.d.x,
-                    dir_y: ray.d.y,
-                    dir_z: ray.d.z,
-                    time: 0.0,
-                    tfar: tmax,
-                    mask: u32::MAX,
-                    id: 0,
-                    flags: 0,
-                },
+                ray: rtc_ray(ray, tmin, tmax),
                 hit: RTCHit {
                     Ng_x: 0.0,
                     Ng_y: 0.0,
@@ -507,20 +511,7 @@ mod imp {
             if !valid_ray(ray, tmin, tmax) {
                 return false;
             }
-            let mut r = RTCRay {
-                org_x: ray.o.x,
-                org_y: ray.o.y,
-                org_z: ray.o.z,
-                tnear: tmin,
-                dir_x: ray.d.x,
-                dir_y: ray.d.y,
-                dir_z: ray.d.z,
-                time: 0.0,
-                tfar: tmax,
-                mask: u32::MAX,
-                id: 0,
-                flags: 0,
-            };
+            let mut r = rtc_ray(ray, tmin, tmax);
             let mut ctx = context(RTC_INTERSECT_CONTEXT_FLAG_INCOHERENT);
             // SAFETY: a committed scene and a properly initialised RTCRay.
             unsafe { rtcOccluded1(self.scene, &mut ctx, &mut r) };
