@@ -27,17 +27,9 @@ fn atomically(path: &Path, write: impl FnOnce(&Path) -> Result<()>) -> Result<()
 /// Writes the film as one EXR part: beauty as `R,G,B` and each layer as `<layer>.R` etc.,
 /// with `metadata` (sample count, seed, scene) as string attributes in the header.
 pub fn write_exr(path: &Path, film: &Film, metadata: &[(&str, String)]) -> Result<()> {
-    let mut channels: SmallVec<[AnyChannel<FlatSamples>; 4]> = SmallVec::new();
-    let mut push = |prefix: &str, pixels: Vec<Color>| {
-        for (c, name) in ["R", "G", "B"].iter().enumerate() {
-            let data: Vec<f32> = pixels.iter().map(|p| p[c]).collect();
-            channels.push(AnyChannel::new(format!("{prefix}{name}").as_str(), FlatSamples::F32(data)));
-        }
-    };
-    push("", film.beauty());
-    for (k, name) in LAYERS.iter().enumerate() {
-        push(&format!("{name}."), film.layer(k));
-    }
+    let image = ExrImage::from_film(film);
+    let channels: SmallVec<[AnyChannel<FlatSamples>; 4]> =
+        image.channels.into_iter().map(|(name, data)| AnyChannel::new(name.as_str(), FlatSamples::F32(data))).collect();
     let mut attrs = LayerAttributes { software_name: Some(Text::from("radiant")), ..LayerAttributes::default() };
     for (k, v) in metadata {
         attrs.other.insert(Text::from(format!("radiant:{k}").as_str()), AttributeValue::Text(Text::from(v.as_str())));
@@ -79,6 +71,21 @@ pub struct ExrImage {
 }
 
 impl ExrImage {
+    /// The channels the EXR of `film` holds, in memory (for comparisons without a file).
+    pub fn from_film(film: &Film) -> ExrImage {
+        let mut channels = BTreeMap::new();
+        let mut push = |prefix: &str, pixels: Vec<Color>| {
+            for (c, name) in ["R", "G", "B"].iter().enumerate() {
+                channels.insert(format!("{prefix}{name}"), pixels.iter().map(|p| p[c]).collect());
+            }
+        };
+        push("", film.beauty());
+        for (k, name) in LAYERS.iter().enumerate() {
+            push(&format!("{name}."), film.layer(k));
+        }
+        ExrImage { width: film.width as usize, height: film.height as usize, channels, attributes: BTreeMap::new() }
+    }
+
     /// The RGB layers present: "" for the beauty (`R,G,B`), else the prefix before `.R`.
     pub fn layers(&self) -> Vec<String> {
         self.channels

@@ -8,6 +8,7 @@
 pub mod accel;
 pub mod bsdf;
 pub mod camera;
+pub mod converge;
 pub mod film;
 pub mod geometry;
 pub mod image_io;

@@ -12,6 +12,7 @@ fn main() {
         Command::Render(a) => cli::render(a),
         Command::Compare(a) => cli::compare(a),
         Command::Info(a) => cli::info(a),
+        Command::Converge(a) => cli::converge(a),
     };
     if let Err(e) = result {
         eprintln!("error: {e:#}");

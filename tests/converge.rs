@@ -1,0 +1,81 @@
+//! `radiant converge`: error falls as 1/samples for an unbiased renderer, and the tool's
+//! outputs.
+
+use radiant::accel::Backend;
+use radiant::converge::{log_log_fit, means, measure, Config};
+use radiant::image_io::ExrImage;
+use radiant::integrator::Estimator;
+use radiant::render::{render, RenderOptions};
+use radiant::scene::Scene;
+use std::process::Command;
+
+/// Slopes of ln(mean relMSE) against ln(spp) of the direct and indirect layers.
+fn slopes_against_spp(scene: &Scene, reference: &ExrImage, opts: &RenderOptions) -> [f64; 2] {
+    let configs = [Config { backend: Backend::default_available(), estimator: Estimator::Mis }];
+    let pts = measure(scene, reference, &configs, &[4, 16, 64, 256], 4, opts, |_, _| {}).unwrap();
+    ["direct", "indirect"].map(|layer| {
+        let m = means(&pts, 0, layer);
+        log_log_fit(&m.iter().map(|&(spp, _, e, _)| (spp as f64, e)).collect::<Vec<_>>()).0
+    })
+}
+
+#[test]
+fn relmse_falls_as_one_over_samples_and_bias_flattens_it() {
+    // Per sample, not per second (no timing in tests): relMSE ∝ spp^-1 over 1.8 decades
+    // (4 to 256 spp) against a 16384-spp reference, whose own error adds ≤ 2% at 256 spp.
+    // The direct and indirect layers: the emitted layer's relMSE comes from the handful of
+    // pixels on the light's edge and is so skewed across runs (8e-3 to 9.6e-2 at 16 spp over
+    // 16 runs) that 4 runs do not estimate its mean.
+    let scene = Scene::cornell_box();
+    let opts = RenderOptions { width: 16, height: 16, ..Default::default() };
+    let (acc, _) =
+        radiant::accel::build(&scene, &radiant::accel::BuildOptions::new(Backend::default_available())).unwrap();
+    let reference =
+        ExrImage::from_film(&render(&scene, acc.as_ref(), &RenderOptions { spp: 16384, seed: 5, ..opts }).unwrap());
+    let slopes = slopes_against_spp(&scene, &reference, &opts);
+    eprintln!("slopes (direct, indirect) {slopes:?}");
+    for s in slopes {
+        assert!((s + 1.0).abs() < 0.1, "slopes {slopes:?}");
+    }
+    // A biased render (paths cut at 2 bounces against the unbounded reference) flattens the
+    // indirect layer's curve: its error stops falling.
+    let biased = slopes_against_spp(&scene, &reference, &RenderOptions { max_depth: 2, ..opts });
+    eprintln!("biased slopes {biased:?}");
+    assert!(biased[1] > -0.6, "biased indirect slope {} should flatten", biased[1]);
+}
+
+#[test]
+fn converge_writes_csv_and_chart() {
+    let dir = tempfile::tempdir().unwrap();
+    let bin = env!("CARGO_BIN_EXE_radiant");
+    let reference = dir.path().join("ref.exr");
+    let ok = Command::new(bin)
+        .args(["render", "--resolution", "8x8", "--spp", "256", "-o"])
+        .arg(&reference)
+        .output()
+        .unwrap();
+    assert!(ok.status.success());
+    let csv = dir.path().join("c.csv");
+    let png = dir.path().join("c.png");
+    let o = Command::new(bin)
+        .args(["converge", "--reference"])
+        .arg(&reference)
+        .args(["--spp", "1,4", "--estimator", "mis,light", "--backend", "bvh", "--runs", "2", "-o"])
+        .arg(&csv)
+        .arg("--plot")
+        .arg(&png)
+        .output()
+        .unwrap();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let text = std::fs::read_to_string(&csv).unwrap();
+    // 2 configs × 2 spp × 2 runs × 4 layers, plus the header.
+    assert_eq!(text.lines().count(), 1 + 2 * 2 * 2 * 4);
+    assert!(text.lines().nth(1).unwrap().starts_with("bvh/mis,bvh,mis,1,0,"), "{text}");
+    assert!(png.exists());
+    let table = String::from_utf8_lossy(&o.stdout);
+    assert!(table.contains("bvh/mis") && table.contains("bvh/light"), "{table}");
+    // A missing reference is bad input: exit code 2, one line.
+    let o = Command::new(bin).args(["converge", "--reference", "nope.exr", "--spp", "1"]).output().unwrap();
+    assert_eq!(o.status.code(), Some(2));
+    assert!(String::from_utf8_lossy(&o.stderr).contains("nope.exr"));
+}
