@@ -180,6 +180,13 @@ pub fn render(args: RenderArgs) -> Result<()> {
     }
     let exr = args.output.unwrap_or_else(|| PathBuf::from(format!("{}.exr", scene_stem(args.scene.as_deref()))));
     let png = args.png.unwrap_or_else(|| exr.with_extension("png"));
+    // Find an unwritable destination before the render, not after it.
+    for out in [&exr, &png] {
+        let dir = out.parent().filter(|d| !d.as_os_str().is_empty()).unwrap_or(Path::new("."));
+        if !dir.is_dir() {
+            return Err(InputError(format!("{}: the folder {} does not exist", out.display(), dir.display())).into());
+        }
+    }
 
     let t0 = Instant::now();
     let mut build = BuildOptions::new(args.backend.unwrap_or_else(Backend::default_available));

@@ -178,3 +178,14 @@ fn compare_reports_every_layer_and_json() {
     assert_eq!(o.status.code(), Some(2));
     assert!(String::from_utf8_lossy(&o.stderr).contains("none.exr"));
 }
+
+#[test]
+fn missing_output_folder_is_refused_before_rendering() {
+    let o = radiant()
+        .args(["render", "--resolution", "8x8", "--spp", "1", "-o", "/nonexistent/folder/x.exr"])
+        .output()
+        .unwrap();
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert_eq!(o.status.code(), Some(2), "{err}");
+    assert!(err.contains("/nonexistent/folder") && !err.contains("rendered"), "{err}");
+}
