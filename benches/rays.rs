@@ -5,11 +5,10 @@
 //! per second in criterion's "thrpt" line.
 
 use criterion::{criterion_group, criterion_main, BenchmarkId, Criterion, Throughput};
-use glam::Vec3A;
 use radiant::accel::bvh::Bvh;
 use radiant::accel::Intersector;
 use radiant::camera::Camera;
-use radiant::geometry::{Hit, Ray, Triangle};
+use radiant::geometry::{Hit, Ray};
 use radiant::scene::Scene;
 use std::time::Duration;
 
@@ -22,27 +21,6 @@ fn camera_rays(scene: &Scene) -> Vec<Ray> {
     // 256×256 pixel centres, in 16-pixel rows as the renderer packs them.
     let cam = Camera::new(&scene.camera, 256, 256);
     (0..RAYS).map(|i| cam.ray((i % 256) as f32 + 0.5, (i / 256) as f32 + 0.5)).collect()
-}
-
-/// A 708×708 height field of 1,002,528 triangles under the Cornell camera's view.
-fn big_mesh() -> Scene {
-    let mut scene = Scene::cornell_box();
-    scene.quads.retain(|q| q.v00.y > 548.0); // keep the light (and ceiling) only
-    scene.quad_materials.truncate(scene.quads.len());
-    let n = 708;
-    let h = |i: usize, j: usize| {
-        let (x, z) = (i as f32 / n as f32, j as f32 / n as f32);
-        Vec3A::new(x * 556.0, 100.0 + 60.0 * (x * 40.0).sin() * (z * 31.0).cos(), z * 559.0)
-    };
-    for i in 0..n {
-        for j in 0..n {
-            let (a, b, c, d) = (h(i, j), h(i + 1, j), h(i + 1, j + 1), h(i, j + 1));
-            scene.triangles.push(Triangle::new(a, b, c));
-            scene.triangles.push(Triangle::new(a, c, d));
-            scene.triangle_materials.extend([0, 0]);
-        }
-    }
-    scene
 }
 
 fn trace_single(acc: &dyn Intersector, rays: &[Ray], hits: &mut [Option<Hit>]) {
@@ -100,7 +78,7 @@ fn bench_scene(c: &mut Criterion, label: &str, scene: &Scene, quad_modes: bool) 
 
 fn rays(c: &mut Criterion) {
     bench_scene(c, "cornell", &Scene::cornell_box(), true);
-    let mesh = big_mesh();
+    let mesh = common::height_field(708);
     bench_scene(c, "mesh1M", &mesh, false);
     let mut g = c.benchmark_group("build/mesh1M");
     g.sample_size(10);

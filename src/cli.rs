@@ -67,6 +67,9 @@ pub struct RenderArgs {
     /// Turn Russian roulette off (needs --max-depth D > 0).
     #[arg(long)]
     pub no_roulette: bool,
+    /// Embree packet width for camera rays: 1 (single rays), 4, 8 or 16.
+    #[arg(long, value_name = "W", default_value_t = 16, value_parser = parse_packet)]
+    pub packet: usize,
     /// How the embree backend represents quads (native and triangles are for comparison).
     #[arg(long, value_enum, default_value_t = QuadMode::User)]
     pub quads: QuadMode,
@@ -104,6 +107,9 @@ pub struct ConvergeArgs {
     /// Direct-light estimators to compare (repeat or comma-separate).
     #[arg(long, value_enum, value_delimiter = ',', default_value = "mis")]
     pub estimator: Vec<Estimator>,
+    /// Embree packet widths for camera rays to compare: 1 (single rays), 4, 8, 16.
+    #[arg(long, value_name = "W,W,...", value_delimiter = ',', default_value = "16", value_parser = parse_packet)]
+    pub packet: Vec<usize>,
     /// Independent runs (seeds) per sample count.
     #[arg(long, value_name = "K", default_value_t = 3, value_parser = clap::value_parser!(u32).range(1..))]
     pub runs: u32,
@@ -131,6 +137,13 @@ pub struct InfoArgs {
 #[derive(Debug, thiserror::Error)]
 #[error("{0}")]
 pub struct InputError(pub String);
+
+fn parse_packet(s: &str) -> Result<usize, String> {
+    match s.parse::<usize>() {
+        Ok(w @ (1 | 4 | 8 | 16)) => Ok(w),
+        _ => Err(format!("'{s}' is not a packet width: 1, 4, 8 or 16")),
+    }
+}
 
 fn parse_resolution(s: &str) -> Result<(u32, u32), String> {
     let (w, h) = s.split_once(['x', 'X']).ok_or_else(|| format!("'{s}' is not WxH (e.g. 512x512)"))?;
@@ -191,6 +204,7 @@ pub fn render(args: RenderArgs) -> Result<()> {
     let t0 = Instant::now();
     let mut build = BuildOptions::new(args.backend.unwrap_or_else(Backend::default_available));
     build.embree.quads = args.quads;
+    build.embree.packet = args.packet;
     if !embree::AVAILABLE {
         eprintln!("note: {}", embree::MISSING);
     }
@@ -303,10 +317,16 @@ pub fn converge(args: ConvergeArgs) -> Result<()> {
     let scene = load_scene(args.scene.as_deref())?;
     let reference = image_io::read_exr(&args.reference).map_err(|e| InputError(format!("{e:#}")))?;
     let backends = if args.backend.is_empty() { vec![Backend::default_available()] } else { args.backend.clone() };
-    let configs: Vec<Config> = backends
-        .iter()
-        .flat_map(|&backend| args.estimator.iter().map(move |&estimator| Config { backend, estimator }))
-        .collect();
+    let mut configs = Vec::new();
+    for &backend in &backends {
+        // The packet width only means something for Embree.
+        let packets = if backend == Backend::Embree { args.packet.clone() } else { vec![1] };
+        for &estimator in &args.estimator {
+            for &packet in &packets {
+                configs.push(Config { backend, estimator, packet });
+            }
+        }
+    }
     let base = RenderOptions {
         width: reference.width as u32,
         height: reference.height as u32,

@@ -17,11 +17,14 @@ use std::time::Instant;
 pub struct Config {
     pub backend: Backend,
     pub estimator: Estimator,
+    /// Embree's packet width for camera rays (1 = single rays); the BVH ignores it.
+    pub packet: usize,
 }
 
 impl Config {
     pub fn label(&self) -> String {
-        format!("{:?}/{:?}", self.backend, self.estimator).to_lowercase()
+        let packet = if self.backend == Backend::Embree { format!("/x{}", self.packet) } else { String::new() };
+        format!("{:?}/{:?}{packet}", self.backend, self.estimator).to_lowercase()
     }
 }
 
@@ -57,7 +60,9 @@ pub fn measure(
 ) -> Result<Vec<Point>> {
     let mut points = Vec::new();
     for (ci, c) in configs.iter().enumerate() {
-        let (acc, note) = accel::build(scene, &BuildOptions::new(c.backend))?;
+        let mut build = BuildOptions::new(c.backend);
+        build.embree.packet = c.packet;
+        let (acc, note) = accel::build(scene, &build)?;
         if let Some(n) = note {
             eprintln!("note: {n}");
         }
@@ -112,15 +117,16 @@ pub fn time_to(target: f64, fit: (f64, f64)) -> f64 {
 }
 
 pub fn write_csv(path: &Path, points: &[Point], configs: &[Config]) -> Result<()> {
-    let mut out = String::from("config,backend,estimator,spp,run,seconds,samples_per_s,layer,rmse,relmse\n");
+    let mut out = String::from("config,backend,estimator,packet,spp,run,seconds,samples_per_s,layer,rmse,relmse\n");
     for p in points {
         let c = &configs[p.config];
         for l in &p.layers {
             out += &format!(
-                "{},{:?},{:?},{},{},{:.6},{:.1},{},{:.6e},{:.6e}\n",
+                "{},{:?},{:?},{},{},{},{:.6},{:.1},{},{:.6e},{:.6e}\n",
                 c.label(),
                 c.backend,
                 c.estimator,
+                c.packet,
                 p.spp,
                 p.run,
                 p.seconds,

@@ -11,7 +11,7 @@ use std::process::Command;
 
 /// Slopes of ln(mean relMSE) against ln(spp) of the direct and indirect layers.
 fn slopes_against_spp(scene: &Scene, reference: &ExrImage, opts: &RenderOptions) -> [f64; 2] {
-    let configs = [Config { backend: Backend::default_available(), estimator: Estimator::Mis }];
+    let configs = [Config { backend: Backend::default_available(), estimator: Estimator::Mis, packet: 16 }];
     let pts = measure(scene, reference, &configs, &[4, 16, 64, 256], 4, opts, |_, _| {}).unwrap();
     ["direct", "indirect"].map(|layer| {
         let m = means(&pts, 0, layer);
@@ -70,7 +70,7 @@ fn converge_writes_csv_and_chart() {
     let text = std::fs::read_to_string(&csv).unwrap();
     // 2 configs × 2 spp × 2 runs × 4 layers, plus the header.
     assert_eq!(text.lines().count(), 1 + 2 * 2 * 2 * 4);
-    assert!(text.lines().nth(1).unwrap().starts_with("bvh/mis,bvh,mis,1,0,"), "{text}");
+    assert!(text.lines().nth(1).unwrap().starts_with("bvh/mis,bvh,mis,1,1,0,"), "{text}");
     assert!(png.exists());
     let table = String::from_utf8_lossy(&o.stdout);
     assert!(table.contains("bvh/mis") && table.contains("bvh/light"), "{table}");

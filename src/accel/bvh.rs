@@ -22,16 +22,20 @@ struct Node {
     count: u32,
 }
 
-/// A primitive stored in traversal order, with its global index.
+/// A primitive of a leaf: its kind and index in `quads` or `triangles`.
 #[derive(Clone, Copy, Debug)]
-enum Prim {
-    Quad(Quad, u32),
-    Triangle(Triangle, u32),
+enum Prim<'a> {
+    Quad(&'a Quad, u32),
+    Triangle(&'a Triangle, u32),
 }
 
 pub struct Bvh {
     nodes: Vec<Node>,
-    prims: Vec<Prim>,
+    /// Global primitive indices (quads first, then triangles) in leaf order: 4 bytes each, so
+    /// a 4M-triangle mesh does not carry a second copy of its geometry per leaf slot.
+    order: Vec<u32>,
+    quads: Vec<Quad>,
+    triangles: Vec<Triangle>,
 }
 
 struct BuildItem {
@@ -42,21 +46,24 @@ struct BuildItem {
 
 impl Bvh {
     pub fn build(scene: &Scene) -> Bvh {
-        let shapes: Vec<Shape> = (0..scene.prim_count() as u32).map(|p| scene.shape(p)).collect();
-        Self::from_shapes(&shapes)
+        Self::from_parts(scene.quads.clone(), scene.triangles.clone())
     }
 
+    /// A BVH over `shapes`, which must list quads before triangles (the global order).
     pub fn from_shapes(shapes: &[Shape]) -> Bvh {
-        let mut items: Vec<BuildItem> = shapes
-            .iter()
+        let quads: Vec<Quad> =
+            shapes.iter().filter_map(|s| if let Shape::Quad(q) = s { Some(*q) } else { None }).collect();
+        let tris: Vec<Triangle> =
+            shapes.iter().filter_map(|s| if let Shape::Triangle(t) = s { Some(*t) } else { None }).collect();
+        assert!(shapes[..quads.len()].iter().all(|s| matches!(s, Shape::Quad(_))), "quads must come first");
+        Self::from_parts(quads, tris)
+    }
+
+    fn from_parts(quads: Vec<Quad>, triangles: Vec<Triangle>) -> Bvh {
+        let bounds = quads.iter().map(|q| q.bounds()).chain(triangles.iter().map(|t| t.bounds()));
+        let mut items: Vec<BuildItem> = bounds
             .enumerate()
-            .map(|(i, s)| {
-                let bounds = match s {
-                    Shape::Quad(q) => q.bounds(),
-                    Shape::Triangle(t) => t.bounds(),
-                };
-                BuildItem { bounds, centroid: bounds.centroid(), prim: i as u32 }
-            })
+            .map(|(i, bounds)| BuildItem { bounds, centroid: bounds.centroid(), prim: i as u32 })
             .collect();
         let mut nodes = Vec::with_capacity(2 * items.len().max(1));
         if items.is_empty() {
@@ -65,21 +72,25 @@ impl Bvh {
             let n = items.len();
             build_node(&mut items, 0, n, &mut nodes);
         }
-        let prims = items
-            .iter()
-            .map(|it| match shapes[it.prim as usize] {
-                Shape::Quad(q) => Prim::Quad(q, it.prim),
-                Shape::Triangle(t) => Prim::Triangle(t, it.prim),
-            })
-            .collect();
-        Bvh { nodes, prims }
+        let order = items.iter().map(|it| it.prim).collect();
+        Bvh { nodes, order, quads, triangles }
+    }
+
+    #[inline]
+    fn prim(&self, id: u32) -> Prim<'_> {
+        let nq = self.quads.len() as u32;
+        if id < nq {
+            Prim::Quad(&self.quads[id as usize], id)
+        } else {
+            Prim::Triangle(&self.triangles[(id - nq) as usize], id)
+        }
     }
 
     /// Walks the tree; `visit` tests one leaf primitive and returns the new tmax (or stops the
     /// walk by returning `None`).
     #[inline]
-    fn traverse(&self, ray: &Ray, tmin: f32, mut tmax: f32, mut visit: impl FnMut(&Prim, f32) -> Option<f32>) {
-        if self.prims.is_empty() {
+    fn traverse(&self, ray: &Ray, tmin: f32, mut tmax: f32, mut visit: impl FnMut(Prim, f32) -> Option<f32>) {
+        if self.order.is_empty() {
             return;
         }
         let inv = Vec3A::ONE / ray.d;
@@ -89,8 +100,8 @@ impl Bvh {
         loop {
             let n = &self.nodes[node];
             if n.count > 0 {
-                for p in &self.prims[n.offset as usize..(n.offset + n.count) as usize] {
-                    match visit(p, tmax) {
+                for &id in &self.order[n.offset as usize..(n.offset + n.count) as usize] {
+                    match visit(self.prim(id), tmax) {
                         Some(t) => tmax = t,
                         None => return,
                     }
@@ -231,8 +242,8 @@ impl Intersector for Bvh {
         let mut best: Option<Hit> = None;
         self.traverse(ray, tmin, tmax, |p, tmax| {
             let (hit, prim) = match p {
-                Prim::Quad(q, id) => (q.intersect(ray.o, ray.d, tmin, tmax), *id),
-                Prim::Triangle(t, id) => (t.intersect(&tri_ray, tmin, tmax), *id),
+                Prim::Quad(q, id) => (q.intersect(ray.o, ray.d, tmin, tmax), id),
+                Prim::Triangle(t, id) => (t.intersect(&tri_ray, tmin, tmax), id),
             };
             if let Some((t, u, v)) = hit {
                 best = Some(Hit { t, prim, u, v });
@@ -302,6 +313,8 @@ mod tests {
                 shapes.push(Shape::Quad(Quad::new([c, c + a, c + a + b, c + b])));
             }
         }
+        // The global order: quads first.
+        shapes.sort_by_key(|s| matches!(s, Shape::Triangle(_)));
         shapes
     }
 

@@ -4,7 +4,7 @@
 use glam::Vec3A;
 use radiant::accel::{self, Backend};
 use radiant::film::Film;
-use radiant::geometry::Ray;
+use radiant::geometry::{Ray, Triangle};
 use radiant::render::{render, RenderOptions};
 use radiant::rng::Sampler;
 use radiant::scene::Scene;
@@ -87,4 +87,27 @@ pub fn random_rays(scene: &Scene, n: usize, seed: u64) -> Vec<Ray> {
             Ray { o, d: Vec3A::new(r * phi.cos(), r * phi.sin(), z) }
         })
         .collect()
+}
+
+/// The Cornell box's light and ceiling over an n×n height field of 2n² triangles (708 gives
+/// 1,002,528): the procedural mesh of the benchmarks.
+pub fn height_field(n: usize) -> Scene {
+    let mut scene = Scene::cornell_box();
+    let keep: Vec<usize> = (0..scene.quads.len()).filter(|&i| scene.quads[i].v00.y > 548.0).collect();
+    scene.quads = keep.iter().map(|&i| scene.quads[i]).collect();
+    scene.quad_materials = keep.iter().map(|&i| scene.quad_materials[i]).collect();
+    let white = scene.materials.iter().position(|m| m.name == "white").unwrap_or(0) as u32;
+    let h = |i: usize, j: usize| {
+        let (x, z) = (i as f32 / n as f32, j as f32 / n as f32);
+        Vec3A::new(x * 556.0, 100.0 + 60.0 * (x * 40.0).sin() * (z * 31.0).cos(), z * 559.0)
+    };
+    for i in 0..n {
+        for j in 0..n {
+            let (a, b, c, d) = (h(i, j), h(i + 1, j), h(i + 1, j + 1), h(i, j + 1));
+            scene.triangles.push(Triangle::new(a, b, c));
+            scene.triangles.push(Triangle::new(a, c, d));
+            scene.triangle_materials.extend([white, white]);
+        }
+    }
+    scene
 }

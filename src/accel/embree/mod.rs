@@ -80,7 +80,7 @@ pub struct EmbreeOptions {
     /// RTC_SCENE_FLAG_ROBUST: watertight traversal. On by default: the default test lets
     /// rays escape closed meshes (DESIGN §7: 1–3 per 1M), for a few percent of speed.
     pub robust: bool,
-    /// Packet width for coherent camera rays: 4, 8 or 16.
+    /// Packet width for coherent camera rays: 4, 8 or 16, or 1 for single rays.
     pub packet: usize,
 }
 
@@ -261,8 +261,8 @@ mod imp {
 
     impl EmbreeAccel {
         pub fn build(scene: &Scene, opts: EmbreeOptions) -> Result<EmbreeAccel, EmbreeError> {
-            if ![4, 8, 16].contains(&opts.packet) {
-                return Err(EmbreeError(format!("packet width {} is not 4, 8 or 16", opts.packet)));
+            if ![1, 4, 8, 16].contains(&opts.packet) {
+                return Err(EmbreeError(format!("packet width {} is not 1, 4, 8 or 16", opts.packet)));
             }
             let device = Device::new()?;
             // SAFETY: a live device.
@@ -519,7 +519,13 @@ mod imp {
         }
 
         fn intersect_coherent(&self, rays: &[Ray], hits: &mut [Option<Hit>]) {
-            self.intersect_packets(self.packet, rays, 0.0, hits, true);
+            if self.packet == 1 {
+                for (r, h) in rays.iter().zip(hits.iter_mut()) {
+                    *h = self.intersect(r, 0.0, f32::INFINITY);
+                }
+            } else {
+                self.intersect_packets(self.packet, rays, 0.0, hits, true);
+            }
         }
 
         fn name(&self) -> &'static str {
