@@ -40,9 +40,12 @@ pub enum Command {
 pub struct RenderArgs {
     /// Scene file (TOML); without one, the built-in Cornell box.
     pub scene: Option<PathBuf>,
-    /// Samples per pixel [default: the scene's, else 64].
-    #[arg(long, value_name = "N", value_parser = clap::value_parser!(u32).range(1..))]
+    /// Samples per pixel [default: the scene's, else 64; with --time-limit, the most].
+    #[arg(long, value_name = "N", value_parser = parse_spp)]
     pub spp: Option<u32>,
+    /// Render whole passes of 16 samples per pixel until this many seconds have passed.
+    #[arg(long, value_name = "SECS", value_parser = parse_seconds)]
+    pub time_limit: Option<f64>,
     /// Seed of the image's random streams [default: the scene's, else 0].
     #[arg(long, value_name = "S")]
     pub seed: Option<u64>,
@@ -138,6 +141,26 @@ pub struct InfoArgs {
 #[error("{0}")]
 pub struct InputError(pub String);
 
+fn parse_spp(s: &str) -> Result<u32, String> {
+    let n: u64 = s.trim().parse().map_err(|_| format!("'{s}' is not a whole number of samples"))?;
+    match n {
+        0 => Err("must be at least 1".into()),
+        n if n > u32::MAX as u64 => Err(format!(
+            "{n} exceeds the limit of {} samples per pixel (sample counts are 32-bit, and at 10 M samples/s one pixel alone would take {:.0} hours)",
+            u32::MAX,
+            n as f64 / 1e7 / 3600.0
+        )),
+        n => Ok(n as u32),
+    }
+}
+
+fn parse_seconds(s: &str) -> Result<f64, String> {
+    match s.trim().parse::<f64>() {
+        Ok(t) if t.is_finite() && t > 0.0 => Ok(t),
+        _ => Err(format!("'{s}' is not a positive number of seconds")),
+    }
+}
+
 fn parse_packet(s: &str) -> Result<usize, String> {
     match s.parse::<usize>() {
         Ok(w @ (1 | 4 | 8 | 16)) => Ok(w),
@@ -174,7 +197,7 @@ pub fn render(args: RenderArgs) -> Result<()> {
     let scene = load_scene(args.scene.as_deref())?;
     let s = scene.settings;
     let (width, height) = args.resolution.unwrap_or((s.width, s.height));
-    let opts = RenderOptions {
+    let mut opts = RenderOptions {
         width,
         height,
         spp: args.spp.unwrap_or(s.spp),
@@ -184,7 +207,13 @@ pub fn render(args: RenderArgs) -> Result<()> {
         progress: std::io::stderr().is_terminal(),
         estimator: args.estimator,
         rr_depth: (!args.no_roulette).then_some(args.rr_depth),
+        time_limit: args.time_limit,
     };
+    if args.time_limit.is_some() && args.spp.is_none() {
+        // The time decides; no sample count caps it.
+        opts.spp = u32::MAX;
+    }
+    render::check_limits(&opts).map_err(|m| InputError(format!("--resolution {m}")))?;
     if opts.rr_depth.is_none() && opts.max_depth == 0 {
         return Err(InputError(
             "--no-roulette needs --max-depth D > 0: without roulette or a depth bound paths never end".into(),

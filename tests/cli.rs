@@ -189,3 +189,40 @@ fn missing_output_folder_is_refused_before_rendering() {
     assert_eq!(o.status.code(), Some(2), "{err}");
     assert!(err.contains("/nonexistent/folder") && !err.contains("rendered"), "{err}");
 }
+
+#[test]
+fn absurd_requests_are_refused_before_allocating() {
+    let run = |args: &[&str]| {
+        let o = radiant().args(args).output().unwrap();
+        (o.status.code(), String::from_utf8_lossy(&o.stderr).into_owned())
+    };
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("x.exr");
+    let out = out.to_str().unwrap();
+    let (code, err) = run(&["render", "--resolution", "100000x100000", "-o", out]);
+    assert_eq!(code, Some(2), "{err}");
+    assert!(err.contains("720.0 GB") && err.contains("available"), "{err}");
+    let (code, err) = run(&["render", "--spp", "1000000000000", "-o", out]);
+    assert_eq!(code, Some(2), "{err}");
+    assert!(err.contains("exceeds the limit of 4294967295"), "{err}");
+    // A 10 GB OBJ (sparse: no disk used) is refused from its size, before tobj reads it.
+    std::fs::File::create(dir.path().join("huge.obj")).unwrap().set_len(10_000_000_000).unwrap();
+    let scene = dir.path().join("s.toml");
+    std::fs::write(&scene, format!("{GOOD}[[meshes]]\nfile = \"huge.obj\"\nmaterial = \"white\"\n")).unwrap();
+    let (code, err) = run(&["render", scene.to_str().unwrap(), "-o", out]);
+    assert_eq!(code, Some(2), "{err}");
+    assert!(err.contains("huge.obj") && err.contains("10.0 GB"), "{err}");
+    assert!(!std::path::Path::new(out).exists());
+}
+
+#[test]
+fn time_limit_writes_the_actual_sample_count() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("t.exr");
+    let o =
+        radiant().args(["render", "--resolution", "16x16", "--time-limit", "0.2", "-o"]).arg(&out).output().unwrap();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let img = radiant::image_io::read_exr(&out).unwrap();
+    let spp: u32 = img.attributes["radiant:spp"].parse().unwrap();
+    assert!(spp >= 16 && spp.is_multiple_of(16), "{spp}");
+}

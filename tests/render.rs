@@ -84,3 +84,20 @@ fn mesh_scene_keeps_cube_faces_as_quads() {
         .iter()
         .any(|m| m.name == "meshes.mtl:glossy_blue" || m.name == "icosphere.obj:glossy_blue"));
 }
+
+#[test]
+fn time_limited_render_equals_the_same_sample_count() {
+    // Whatever count the budget reaches, the image is the one `--spp` gives at that count.
+    use radiant::accel::{build, BuildOptions};
+    use radiant::render::{render, RenderOptions};
+    let scene = Scene::cornell_box();
+    for b in backends() {
+        let (acc, _) = build(&scene, &BuildOptions::new(b)).unwrap();
+        let base = RenderOptions { width: 16, height: 16, ..Default::default() };
+        let timed =
+            render(&scene, acc.as_ref(), &RenderOptions { spp: 100_000, time_limit: Some(0.05), ..base }).unwrap();
+        assert!(timed.spp >= 16 && timed.spp.is_multiple_of(16) && timed.spp < 100_000, "{b:?}: {} spp", timed.spp);
+        let fixed = render(&scene, acc.as_ref(), &RenderOptions { spp: timed.spp, ..base }).unwrap();
+        assert!(timed.sums() == fixed.sums(), "{b:?}: time-limited and --spp {} differ", timed.spp);
+    }
+}

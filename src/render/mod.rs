@@ -32,6 +32,44 @@ pub struct RenderOptions {
     /// Russian roulette from this many scattering events on; `None` turns it off (then
     /// `max_depth` must bound the paths).
     pub rr_depth: Option<u32>,
+    /// Stop after the first sample block that ends past this many seconds (`spp` is then the
+    /// most it renders). Whole blocks only, so the image equals `--spp` at the same count.
+    pub time_limit: Option<f64>,
+}
+
+/// Bytes of film per pixel: 3 layers × RGB in f64.
+pub const FILM_BYTES_PER_PIXEL: u64 = 72;
+
+/// Memory this machine can give, from /proc/meminfo (Linux), else a conservative 8 GiB.
+pub fn available_memory() -> u64 {
+    std::fs::read_to_string("/proc/meminfo")
+        .ok()
+        .and_then(|m| {
+            m.lines()
+                .find(|l| l.starts_with("MemAvailable:"))
+                .and_then(|l| l.split_whitespace().nth(1))
+                .and_then(|kb| kb.parse::<u64>().ok())
+        })
+        .map_or(8 << 30, |kb| kb * 1024)
+}
+
+/// Refuses requests that cannot be served before anything is allocated: a film larger than
+/// half the available memory.
+pub fn check_limits(opts: &RenderOptions) -> Result<(), String> {
+    let pixels = opts.width as u64 * opts.height as u64;
+    let need = pixels.saturating_mul(FILM_BYTES_PER_PIXEL);
+    let avail = available_memory();
+    if need > avail / 2 {
+        let gb = |b: u64| b as f64 / 1e9;
+        return Err(format!(
+            "{}x{} needs {:.1} GB for the film ({FILM_BYTES_PER_PIXEL} bytes a pixel: three layers of RGB in f64), more than half of the {:.1} GB this machine has available",
+            opts.width,
+            opts.height,
+            gb(need),
+            gb(avail)
+        ));
+    }
+    Ok(())
 }
 
 impl Default for RenderOptions {
@@ -46,6 +84,7 @@ impl Default for RenderOptions {
             progress: false,
             estimator: Estimator::Mis,
             rr_depth: Some(3),
+            time_limit: None,
         }
     }
 }
@@ -55,6 +94,8 @@ pub fn render(scene: &Scene, accel: &dyn Intersector, opts: &RenderOptions) -> a
         opts.rr_depth.is_some() || opts.max_depth > 0,
         "without Russian roulette paths need a bound: give --max-depth D > 0"
     );
+    check_limits(opts).map_err(anyhow::Error::msg)?;
+    let start = std::time::Instant::now();
     // FTZ/DAZ on every rendering thread, as Embree recommends (and for the BVH too, so both
     // backends shade with the same arithmetic).
     let pool = rayon::ThreadPoolBuilder::new()
@@ -71,7 +112,9 @@ pub fn render(scene: &Scene, accel: &dyn Intersector, opts: &RenderOptions) -> a
         .collect();
     let total = opts.width as u64 * opts.height as u64 * opts.spp as u64;
     let bar = if opts.progress {
-        ProgressBar::with_draw_target(Some(total), ProgressDrawTarget::stderr())
+        // A time-limited render does not know its sample count in advance.
+        let len = if opts.time_limit.is_some() { None } else { Some(total) };
+        ProgressBar::with_draw_target(len, ProgressDrawTarget::stderr())
     } else {
         ProgressBar::hidden()
     };
@@ -85,6 +128,9 @@ pub fn render(scene: &Scene, accel: &dyn Intersector, opts: &RenderOptions) -> a
     let mut film = Film::new(opts.width, opts.height);
     pool.install(|| {
         for block in 0..opts.spp.div_ceil(BLOCK) {
+            if block > 0 && opts.time_limit.is_some_and(|t| start.elapsed().as_secs_f64() >= t) {
+                break;
+            }
             let first = block * BLOCK;
             let count = BLOCK.min(opts.spp - first);
             let parts: Vec<TileSums> = tiles

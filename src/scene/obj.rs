@@ -14,8 +14,24 @@ pub(super) fn load(
 ) -> Result<(), SceneError> {
     let shown = path.display().to_string();
     // Read it ourselves first: tobj's own open error does not say why.
-    std::fs::metadata(path).map_err(|source| SceneError::Io { path: shown.clone(), source })?;
+    let size = std::fs::metadata(path).map_err(|source| SceneError::Io { path: shown.clone(), source })?.len();
     let invalid = |item: String, message: String| SceneError::Invalid { path: shown.clone(), item, message };
+    // tobj holds the whole mesh in memory, and radiant's geometry and accelerators take ~4×
+    // the text again: refuse a file that cannot fit before reading it. 4 GB of OBJ text is
+    // also about 100M triangles, the most a render on one machine should be asked to hold.
+    const MAX_OBJ: u64 = 4_000_000_000;
+    let avail = crate::render::available_memory();
+    if size > MAX_OBJ || size.saturating_mul(4) > avail {
+        return Err(invalid(
+            "OBJ".into(),
+            format!(
+                "is {:.1} GB; the limit is {:.1} GB (loading needs about 4× the file, and the OBJ limit is {:.0} GB, ~100M triangles)",
+                size as f64 / 1e9,
+                (avail / 4).min(MAX_OBJ) as f64 / 1e9,
+                MAX_OBJ as f64 / 1e9
+            ),
+        ));
+    }
     let opts = tobj::LoadOptions { triangulate: false, single_index: false, ignore_points: true, ignore_lines: true };
     let (models, mtl) = tobj::load_obj(path, &opts).map_err(|e| invalid("OBJ".into(), format!("cannot parse: {e}")))?;
 
