@@ -64,15 +64,14 @@ fn bench_scene(c: &mut Criterion, label: &str, scene: &Scene, quad_modes: bool) 
                 }
             }
         }
-        if !quad_modes {
-            let _ = modes;
-        }
         // The cost of watertight traversal (RTC_SCENE_FLAG_ROBUST) on random rays.
         let fast = EmbreeAccel::build(scene, EmbreeOptions { robust: false, ..Default::default() }).unwrap();
         g.bench_function(BenchmarkId::new("random/embree-user-not-robust", 1), |b| {
             b.iter(|| trace_single(&fast, &sets[1].1, &mut hits))
         });
     }
+    #[cfg(not(has_embree))]
+    let _ = quad_modes; // only the Embree backend has quad modes
     g.finish();
 }
 

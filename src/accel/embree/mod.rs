@@ -365,10 +365,6 @@ mod imp {
             }
         }
 
-        pub fn device(&self) -> &Device {
-            &self.device
-        }
-
         /// Global primitive index of an Embree hit.
         #[inline]
         fn prim_of(&self, geom: u32, prim: u32) -> u32 {
