@@ -34,6 +34,21 @@ pub enum Command {
     Info(InfoArgs),
     /// Error against time: render at several sample counts and compare with a reference.
     Converge(ConvergeArgs),
+    /// Merge the parts of a render split with `render --samples A..B` into one image.
+    Merge(MergeArgs),
+}
+
+#[derive(Args)]
+pub struct MergeArgs {
+    /// Part images from `radiant render --samples A..B`, in any order.
+    #[arg(required = true)]
+    pub parts: Vec<PathBuf>,
+    /// Output EXR.
+    #[arg(short = 'o', long = "output", value_name = "OUT.exr")]
+    pub output: PathBuf,
+    /// Output PNG preview [default: the EXR path with .png].
+    #[arg(long, value_name = "OUT.png")]
+    pub png: Option<PathBuf>,
 }
 
 #[derive(Args)]
@@ -43,6 +58,9 @@ pub struct RenderArgs {
     /// Samples per pixel [default: the scene's, else 64; with --time-limit, the most].
     #[arg(long, value_name = "N", value_parser = parse_spp)]
     pub spp: Option<u32>,
+    /// Render only sample indices A..B of every pixel (a part of a split render; see merge).
+    #[arg(long, value_name = "A..B", value_parser = parse_range, conflicts_with_all = ["spp", "time_limit"])]
+    pub samples: Option<(u32, u32)>,
     /// Render whole passes of 16 samples per pixel until this many seconds have passed.
     #[arg(long, value_name = "SECS", value_parser = parse_seconds)]
     pub time_limit: Option<f64>,
@@ -154,6 +172,16 @@ fn parse_spp(s: &str) -> Result<u32, String> {
     }
 }
 
+fn parse_range(s: &str) -> Result<(u32, u32), String> {
+    let (a, b) = s.split_once("..").ok_or_else(|| format!("'{s}' is not a sample range A..B"))?;
+    let num = |v: &str| v.trim().parse::<u32>().map_err(|_| format!("'{s}' is not a sample range A..B"));
+    let (a, b) = (num(a)?, num(b)?);
+    if a >= b {
+        return Err(format!("the range {a}..{b} is empty"));
+    }
+    Ok((a, b))
+}
+
 fn parse_seconds(s: &str) -> Result<f64, String> {
     match s.trim().parse::<f64>() {
         Ok(t) if t.is_finite() && t > 0.0 => Ok(t),
@@ -200,7 +228,8 @@ pub fn render(args: RenderArgs) -> Result<()> {
     let mut opts = RenderOptions {
         width,
         height,
-        spp: args.spp.unwrap_or(s.spp),
+        spp: args.samples.map_or(args.spp.unwrap_or(s.spp), |(a, b)| b - a),
+        first_sample: args.samples.map_or(0, |(a, _)| a),
         seed: args.seed.unwrap_or(s.seed),
         max_depth: args.max_depth.unwrap_or(s.max_depth),
         threads: args.threads,
@@ -243,18 +272,20 @@ pub fn render(args: RenderArgs) -> Result<()> {
     let film = render::render(&scene, accel.as_ref(), &opts)?;
     let secs = t1.elapsed().as_secs_f64();
 
-    let meta = [
-        ("spp", film.spp.to_string()),
-        ("seed", opts.seed.to_string()),
-        ("max_depth", opts.max_depth.to_string()),
-        ("estimator", format!("{:?}", opts.estimator).to_lowercase()),
-        ("rr_depth", opts.rr_depth.map_or("off".into(), |d| d.to_string())),
-        ("scene", scene.source.clone()),
-        ("backend", accel.name().to_string()),
-        ("discarded_samples", film.discarded.to_string()),
-        ("version", env!("CARGO_PKG_VERSION").to_string()),
-    ];
-    image_io::write_exr(&exr, &film, &meta)?;
+    let mut meta = image_io::Metadata::new();
+    meta.insert("spp".into(), film.spp.to_string());
+    meta.insert("samples".into(), format!("{}..{}", opts.first_sample, opts.first_sample + film.spp));
+    meta.insert("seed".into(), opts.seed.to_string());
+    meta.insert("max_depth".into(), opts.max_depth.to_string());
+    meta.insert("estimator".into(), format!("{:?}", opts.estimator).to_lowercase());
+    meta.insert("rr_depth".into(), opts.rr_depth.map_or("off".into(), |d| d.to_string()));
+    meta.insert("scene".into(), scene.source.clone());
+    meta.insert("scene_hash".into(), format!("{:016x}", scene.content_hash()));
+    meta.insert("backend".into(), accel.name().to_string());
+    meta.insert("discarded_samples".into(), film.discarded.to_string());
+    meta.insert("version".into(), env!("CARGO_PKG_VERSION").to_string());
+    // A part of a split render carries its exact sums so `merge` can add them bit for bit.
+    image_io::write_exr(&exr, &film, &meta, args.samples.is_some())?;
     image_io::write_png(&png, &film)?;
     let samples = width as f64 * height as f64 * film.spp as f64;
     eprintln!(
@@ -399,6 +430,82 @@ pub fn converge(args: ConvergeArgs) -> Result<()> {
         args.output.display(),
         args.plot.as_ref().map_or(String::new(), |p| format!(", {}", p.display()))
     );
+    Ok(())
+}
+
+pub fn merge(args: MergeArgs) -> Result<()> {
+    let mut parts = Vec::new();
+    for p in &args.parts {
+        let img = image_io::read_exr(p).map_err(|e| InputError(format!("{e:#}")))?;
+        let film = image_io::part_film(&img).map_err(|m| InputError(format!("{}: {m}", p.display())))?;
+        let range = img
+            .attributes
+            .get("radiant:samples")
+            .and_then(|r| parse_range(r).ok())
+            .ok_or_else(|| InputError(format!("{}: no radiant:samples range in the header", p.display())))?;
+        parts.push((range, p.clone(), img.attributes, film));
+    }
+    parts.sort_by_key(|p| p.0);
+    // Everything but the sample range and counts must match: the same scene and settings.
+    let same = [
+        "radiant:scene_hash",
+        "radiant:seed",
+        "radiant:max_depth",
+        "radiant:estimator",
+        "radiant:rr_depth",
+        "radiant:version",
+    ];
+    let first = &parts[0];
+    for p in &parts[1..] {
+        for key in same {
+            if p.2.get(key) != first.2.get(key) {
+                return Err(InputError(format!(
+                    "{} and {} differ in {key} ({} vs {}): they are not parts of one render",
+                    first.1.display(),
+                    p.1.display(),
+                    first.2.get(key).map_or("none", |v| v.as_str()),
+                    p.2.get(key).map_or("none", |v| v.as_str())
+                ))
+                .into());
+            }
+        }
+        if (p.3.width, p.3.height) != (first.3.width, first.3.height) {
+            return Err(InputError(format!("{} and {} differ in size", first.1.display(), p.1.display())).into());
+        }
+    }
+    for w in parts.windows(2) {
+        let ((_, a_end), (b_start, _)) = (w[0].0, w[1].0);
+        if b_start < a_end {
+            return Err(InputError(format!(
+                "{} and {} overlap in samples {b_start}..{a_end}",
+                w[0].1.display(),
+                w[1].1.display()
+            ))
+            .into());
+        }
+        if b_start > a_end {
+            return Err(InputError(format!(
+                "samples {a_end}..{b_start} are missing between {} and {}",
+                w[0].1.display(),
+                w[1].1.display()
+            ))
+            .into());
+        }
+    }
+    let mut film = parts[0].3.clone();
+    for p in &parts[1..] {
+        film.add_film(&p.3);
+    }
+    let (start, end) = (parts[0].0 .0, parts[parts.len() - 1].0 .1);
+    let mut meta: image_io::Metadata =
+        first.2.iter().filter_map(|(k, v)| k.strip_prefix("radiant:").map(|k| (k.to_string(), v.clone()))).collect();
+    meta.insert("spp".into(), film.spp.to_string());
+    meta.insert("samples".into(), format!("{start}..{end}"));
+    meta.insert("discarded_samples".into(), film.discarded.to_string());
+    image_io::write_exr(&args.output, &film, &meta, true)?;
+    let png = args.png.unwrap_or_else(|| args.output.with_extension("png"));
+    image_io::write_png(&png, &film)?;
+    eprintln!("merged {} parts, samples {start}..{end}: {}, {}", parts.len(), args.output.display(), png.display());
     Ok(())
 }
 

@@ -1,11 +1,34 @@
-//! The film: per-pixel sums of each layer in f64 (so millions of samples add without loss),
-//! and the per-pixel means the image writers take.
+//! The film: per-pixel sums of each layer, and the per-pixel means the image writers take.
+//!
+//! Sums are exact fixed-point integers (i128, 40 fractional bits) rather than floats: integer
+//! addition is associative, so the same samples give the same bits in any order or grouping —
+//! across thread counts, and when parts of a render made on different machines are merged.
+//! The resolution (2⁻⁴⁰ ≈ 9e-13 per sample) is far below what the f32 output keeps, and the
+//! range (2⁸⁶ per pixel) holds 2³² samples of radiance up to 1e13.
 
 use crate::integrator::Layers;
 use crate::Color;
 
 /// Channels per pixel: 3 layers × RGB.
 pub const CHANNELS: usize = 9;
+/// Fractional bits of the fixed-point sums.
+pub const FRAC_BITS: i32 = 40;
+/// Samples with a component beyond this magnitude are dropped like NaN (a radiance of 1e13 is
+/// a bug, and larger values could overflow the sums).
+pub const MAX_SAMPLE: f32 = 1e13;
+
+pub type Sums = [i128; CHANNELS];
+
+#[inline]
+fn to_fixed(x: f32) -> i128 {
+    // Scaling by a power of two is exact in f64; only bits below 2⁻⁴⁰ are rounded away.
+    (x as f64 * (FRAC_BITS as f64).exp2()).round() as i128
+}
+
+#[inline]
+fn from_fixed(s: i128) -> f64 {
+    s as f64 * (-FRAC_BITS as f64).exp2()
+}
 
 #[derive(Clone, Debug)]
 pub struct Film {
@@ -13,10 +36,10 @@ pub struct Film {
     pub height: u32,
     /// Samples per pixel accumulated so far.
     pub spp: u32,
-    /// Samples that came back NaN or infinite and were dropped (counted as zero, and
-    /// reported: never hidden).
+    /// Samples that came back NaN, infinite or absurdly large and were dropped (counted as
+    /// zero, and reported: never hidden).
     pub discarded: u64,
-    sums: Vec<[f64; CHANNELS]>,
+    sums: Vec<Sums>,
 }
 
 /// One tile's sums for one sample block, merged into the film afterwards.
@@ -25,34 +48,40 @@ pub struct TileSums {
     pub y0: u32,
     pub w: u32,
     pub h: u32,
-    pub sums: Vec<[f64; CHANNELS]>,
+    pub sums: Vec<Sums>,
     pub discarded: u64,
 }
 
 impl TileSums {
     pub fn new(x0: u32, y0: u32, w: u32, h: u32) -> TileSums {
-        TileSums { x0, y0, w, h, sums: vec![[0.0; CHANNELS]; (w * h) as usize], discarded: 0 }
+        TileSums { x0, y0, w, h, sums: vec![[0; CHANNELS]; (w * h) as usize], discarded: 0 }
     }
 
-    /// Adds one sample at tile-local pixel `i`; a non-finite sample is dropped and counted.
+    /// Adds one sample at tile-local pixel `i`; a non-finite or absurd sample is dropped and
+    /// counted.
     #[inline]
     pub fn add(&mut self, i: usize, l: &Layers) {
-        if !l.iter().all(|c| c.is_finite()) {
+        if !l.iter().all(|c| c.is_finite() && c.abs().max_element() <= MAX_SAMPLE) {
             self.discarded += 1;
             return;
         }
         let s = &mut self.sums[i];
         for (k, c) in l.iter().enumerate() {
-            s[3 * k] += c.x as f64;
-            s[3 * k + 1] += c.y as f64;
-            s[3 * k + 2] += c.z as f64;
+            s[3 * k] += to_fixed(c.x);
+            s[3 * k + 1] += to_fixed(c.y);
+            s[3 * k + 2] += to_fixed(c.z);
         }
     }
 }
 
 impl Film {
     pub fn new(width: u32, height: u32) -> Film {
-        Film { width, height, spp: 0, discarded: 0, sums: vec![[0.0; CHANNELS]; (width * height) as usize] }
+        Film { width, height, spp: 0, discarded: 0, sums: vec![[0; CHANNELS]; (width * height) as usize] }
+    }
+
+    /// A film from exact sums read back (a part of a split render).
+    pub fn from_sums(width: u32, height: u32, spp: u32, discarded: u64, sums: Vec<Sums>) -> Option<Film> {
+        (sums.len() == width as usize * height as usize).then_some(Film { width, height, spp, discarded, sums })
     }
 
     pub fn merge(&mut self, t: &TileSums) {
@@ -68,29 +97,43 @@ impl Film {
         self.discarded += t.discarded;
     }
 
+    /// Adds another film of the same size (another range of samples of the same image).
+    pub fn add_film(&mut self, other: &Film) {
+        for (d, s) in self.sums.iter_mut().zip(&other.sums) {
+            for k in 0..CHANNELS {
+                d[k] += s[k];
+            }
+        }
+        self.spp += other.spp;
+        self.discarded += other.discarded;
+    }
+
     /// Mean of layer `k` (see `integrator::LAYERS`) per pixel, row by row from the top.
     pub fn layer(&self, k: usize) -> Vec<Color> {
         let inv = 1.0 / self.spp.max(1) as f64;
         self.sums
             .iter()
-            .map(|s| Color::new((s[3 * k] * inv) as f32, (s[3 * k + 1] * inv) as f32, (s[3 * k + 2] * inv) as f32))
-            .collect()
-    }
-
-    /// The beauty image: the sum of the layers, formed in f64 before rounding.
-    pub fn beauty(&self) -> Vec<Color> {
-        let inv = 1.0 / self.spp.max(1) as f64;
-        self.sums
-            .iter()
             .map(|s| {
-                let c = |i: usize| ((s[i] + s[i + 3] + s[i + 6]) * inv) as f32;
+                let c = |i: usize| (from_fixed(s[3 * k + i]) * inv) as f32;
                 Color::new(c(0), c(1), c(2))
             })
             .collect()
     }
 
-    /// The raw f64 sums (for exact comparisons in tests).
-    pub fn sums(&self) -> &[[f64; CHANNELS]] {
+    /// The beauty image: the sum of the layers, formed exactly before rounding.
+    pub fn beauty(&self) -> Vec<Color> {
+        let inv = 1.0 / self.spp.max(1) as f64;
+        self.sums
+            .iter()
+            .map(|s| {
+                let c = |i: usize| (from_fixed(s[i] + s[i + 3] + s[i + 6]) * inv) as f32;
+                Color::new(c(0), c(1), c(2))
+            })
+            .collect()
+    }
+
+    /// The exact sums (for comparisons in tests and for writing parts).
+    pub fn sums(&self) -> &[Sums] {
         &self.sums
     }
 }
@@ -105,12 +148,33 @@ mod tests {
         t.add(0, &[Color::ONE, Color::ZERO, Color::ZERO]);
         t.add(0, &[Color::new(f32::NAN, 0.0, 0.0), Color::ZERO, Color::ZERO]);
         t.add(1, &[Color::ZERO, Color::splat(f32::INFINITY), Color::ZERO]);
-        assert_eq!(t.discarded, 2);
+        t.add(1, &[Color::ZERO, Color::splat(1e30), Color::ZERO]);
+        assert_eq!(t.discarded, 3);
         let mut film = Film::new(2, 1);
         film.merge(&t);
         film.spp = 2;
-        assert_eq!(film.discarded, 2);
+        assert_eq!(film.discarded, 3);
         assert!(film.beauty().iter().all(|c| c.is_finite()));
         assert_eq!(film.beauty()[0], Color::splat(0.5));
+    }
+
+    #[test]
+    fn sums_are_exact_in_any_order() {
+        // Float sums depend on the grouping; the fixed-point film does not.
+        let vals = [1e-3f32, 7.25, 1e6, 3.3e-7, 0.1, 12345.678];
+        let add_all = |order: &[usize]| {
+            let mut t = TileSums::new(0, 0, 1, 1);
+            for &i in order {
+                t.add(0, &[Color::splat(vals[i]), Color::ZERO, Color::ZERO]);
+            }
+            t.sums[0]
+        };
+        assert_eq!(add_all(&[0, 1, 2, 3, 4, 5]), add_all(&[5, 3, 1, 4, 0, 2]));
+        let mut f = Film::new(1, 1);
+        let mut t = TileSums::new(0, 0, 1, 1);
+        t.add(0, &[Color::splat(0.1), Color::ZERO, Color::ZERO]);
+        f.merge(&t);
+        f.spp = 1;
+        assert!((f.layer(0)[0].x - 0.1).abs() < 1e-9);
     }
 }

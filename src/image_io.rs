@@ -24,12 +24,30 @@ fn atomically(path: &Path, write: impl FnOnce(&Path) -> Result<()>) -> Result<()
     result.with_context(|| format!("{}: cannot write", path.display()))
 }
 
+/// String attributes for the EXR header, stored as `radiant:<key>`.
+pub type Metadata = BTreeMap<String, String>;
+
+/// Channel name of 32-bit word `w` of the exact sum of film channel `k`.
+fn sum_channel(k: usize, w: usize) -> String {
+    format!("radiant.sum.{k}.{w}")
+}
+
 /// Writes the film as one EXR part: beauty as `R,G,B` and each layer as `<layer>.R` etc.,
-/// with `metadata` (sample count, seed, scene) as string attributes in the header.
-pub fn write_exr(path: &Path, film: &Film, metadata: &[(&str, String)]) -> Result<()> {
+/// with `metadata` (sample count, seed, scene) as string attributes in the header. With
+/// `exact_sums`, also the film's exact fixed-point sums as 4 u32 channels each (a part of a
+/// split render, which `merge` adds bit for bit).
+pub fn write_exr(path: &Path, film: &Film, metadata: &Metadata, exact_sums: bool) -> Result<()> {
     let image = ExrImage::from_film(film);
-    let channels: SmallVec<[AnyChannel<FlatSamples>; 4]> =
+    let mut channels: SmallVec<[AnyChannel<FlatSamples>; 4]> =
         image.channels.into_iter().map(|(name, data)| AnyChannel::new(name.as_str(), FlatSamples::F32(data))).collect();
+    if exact_sums {
+        for k in 0..crate::film::CHANNELS {
+            for w in 0..4 {
+                let words = film.sums().iter().map(|s| (s[k] as u128 >> (32 * w)) as u32).collect();
+                channels.push(AnyChannel::new(sum_channel(k, w).as_str(), FlatSamples::U32(words)));
+            }
+        }
+    }
     let mut attrs = LayerAttributes { software_name: Some(Text::from("radiant")), ..LayerAttributes::default() };
     for (k, v) in metadata {
         attrs.other.insert(Text::from(format!("radiant:{k}").as_str()), AttributeValue::Text(Text::from(v.as_str())));
@@ -67,7 +85,30 @@ pub struct ExrImage {
     pub width: usize,
     pub height: usize,
     pub channels: BTreeMap<String, Vec<f32>>,
+    /// Integer channels, unconverted (the exact sums of a part).
+    pub words: BTreeMap<String, Vec<u32>>,
     pub attributes: BTreeMap<String, String>,
+}
+
+/// The film behind a part EXR, from its exact sums and header.
+pub fn part_film(img: &ExrImage) -> std::result::Result<Film, String> {
+    let n = img.width * img.height;
+    let mut sums = vec![[0i128; crate::film::CHANNELS]; n];
+    for (k, _) in sums[0].clone().iter().enumerate() {
+        for w in 0..4 {
+            let words = img.words.get(&sum_channel(k, w)).ok_or("has no exact sums (render it with --samples A..B)")?;
+            for (s, &word) in sums.iter_mut().zip(words) {
+                s[k] = (s[k] as u128 | (word as u128) << (32 * w)) as i128;
+            }
+        }
+    }
+    let num = |key: &str| {
+        img.attributes.get(key).and_then(|v| v.parse::<u64>().ok()).ok_or(format!("no {key} in the header"))
+    };
+    let spp = num("radiant:spp")? as u32;
+    let discarded = num("radiant:discarded_samples")?;
+    Film::from_sums(img.width as u32, img.height as u32, spp, discarded, sums)
+        .ok_or_else(|| "sums do not match the size".into())
 }
 
 impl ExrImage {
@@ -83,7 +124,13 @@ impl ExrImage {
         for (k, name) in LAYERS.iter().enumerate() {
             push(&format!("{name}."), film.layer(k));
         }
-        ExrImage { width: film.width as usize, height: film.height as usize, channels, attributes: BTreeMap::new() }
+        ExrImage {
+            width: film.width as usize,
+            height: film.height as usize,
+            channels,
+            words: BTreeMap::new(),
+            attributes: BTreeMap::new(),
+        }
     }
 
     /// The RGB layers present: "" for the beauty (`R,G,B`), else the prefix before `.R`.
@@ -106,14 +153,19 @@ impl ExrImage {
 pub fn read_exr(path: &Path) -> Result<ExrImage> {
     let image = read_all_flat_layers_from_file(path).with_context(|| format!("{}: cannot read EXR", path.display()))?;
     let Some(layer) = image.layer_data.first() else { bail!("{}: EXR has no image data", path.display()) };
-    let mut channels = BTreeMap::new();
+    let (mut channels, mut words) = (BTreeMap::new(), BTreeMap::new());
     for ch in &layer.channel_data.list {
-        let data: Vec<f32> = match &ch.sample_data {
-            FlatSamples::F16(v) => v.iter().map(|h| h.to_f32()).collect(),
-            FlatSamples::F32(v) => v.clone(),
-            FlatSamples::U32(v) => v.iter().map(|&u| u as f32).collect(),
-        };
-        channels.insert(ch.name.to_string(), data);
+        match &ch.sample_data {
+            FlatSamples::F16(v) => {
+                channels.insert(ch.name.to_string(), v.iter().map(|h| h.to_f32()).collect());
+            }
+            FlatSamples::F32(v) => {
+                channels.insert(ch.name.to_string(), v.clone());
+            }
+            FlatSamples::U32(v) => {
+                words.insert(ch.name.to_string(), v.clone());
+            }
+        }
     }
     let mut attributes = BTreeMap::new();
     for (k, v) in layer.attributes.other.iter().chain(image.attributes.other.iter()) {
@@ -121,7 +173,7 @@ pub fn read_exr(path: &Path) -> Result<ExrImage> {
             attributes.insert(k.to_string(), t.to_string());
         }
     }
-    Ok(ExrImage { width: layer.size.width(), height: layer.size.height(), channels, attributes })
+    Ok(ExrImage { width: layer.size.width(), height: layer.size.height(), channels, words, attributes })
 }
 
 /// Differences of one RGB layer between two images.

@@ -13,6 +13,7 @@ fn main() {
         Command::Compare(a) => cli::compare(a),
         Command::Info(a) => cli::info(a),
         Command::Converge(a) => cli::converge(a),
+        Command::Merge(a) => cli::merge(a),
     };
     if let Err(e) = result {
         eprintln!("error: {e:#}");

@@ -201,7 +201,7 @@ fn absurd_requests_are_refused_before_allocating() {
     let out = out.to_str().unwrap();
     let (code, err) = run(&["render", "--resolution", "100000x100000", "-o", out]);
     assert_eq!(code, Some(2), "{err}");
-    assert!(err.contains("720.0 GB") && err.contains("available"), "{err}");
+    assert!(err.contains("1440.0 GB") && err.contains("available"), "{err}");
     let (code, err) = run(&["render", "--spp", "1000000000000", "-o", out]);
     assert_eq!(code, Some(2), "{err}");
     assert!(err.contains("exceeds the limit of 4294967295"), "{err}");

@@ -24,7 +24,7 @@ fn layers_sum_to_beauty_in_the_exr() {
     let film = render_with(&scene, *backends().last().unwrap(), 32, 32, 8, 1, 0, 0);
     let dir = tempfile::tempdir().unwrap();
     let path = dir.path().join("split.exr");
-    write_exr(&path, &film, &[("spp", film.spp.to_string())]).unwrap();
+    write_exr(&path, &film, &[("spp".to_string(), film.spp.to_string())].into(), false).unwrap();
     let img = read_exr(&path).unwrap();
     assert_eq!(img.attributes.get("radiant:spp").map(String::as_str), Some("8"));
     let mut nonzero = [0usize; 3];

@@ -42,11 +42,20 @@ fn assert_same_mean(what: &str, a: (f64, f64), b: (f64, f64)) {
 
 #[test]
 fn light_bsdf_and_mis_estimators_agree_in_expectation() {
-    for name in ["stability/both.toml", "cornell_glossy.toml"] {
+    // Each technique where its variance is finite enough for a t-test over 8 seeds: BRDF
+    // sampling of the 1 cm light of both.toml is so heavy-tailed (most runs never hit it) that
+    // the spread of 8 runs says nothing about its mean, so there only light sampling is
+    // compared.
+    let cases = [
+        ("stability/both.toml", vec![Estimator::Light]),
+        ("stability/glossy_big_light.toml", vec![Estimator::Light, Estimator::Bsdf]),
+        ("cornell_glossy.toml", vec![Estimator::Light, Estimator::Bsdf]),
+    ];
+    for (name, estimators) in cases {
         let s = scene(name);
         let base = RenderOptions { width: 24, height: 18, spp: 32, ..Default::default() };
         let mis = mean_and_se(&s, &base, 1, 8);
-        for est in [Estimator::Light, Estimator::Bsdf] {
+        for est in estimators {
             let other = mean_and_se(&s, &RenderOptions { estimator: est, ..base }, 1, 8);
             assert_same_mean(&format!("{name} direct layer, {est:?} vs MIS"), other, mis);
         }

@@ -20,7 +20,10 @@ pub const BLOCK: u32 = 16;
 pub struct RenderOptions {
     pub width: u32,
     pub height: u32,
+    /// Samples per pixel to render: sample indices `first_sample .. first_sample + spp`.
     pub spp: u32,
+    /// The first sample index (a part of a render split across machines starts past 0).
+    pub first_sample: u32,
     pub seed: u64,
     pub max_depth: u32,
     /// Worker threads; 0 = one per core.
@@ -37,8 +40,8 @@ pub struct RenderOptions {
     pub time_limit: Option<f64>,
 }
 
-/// Bytes of film per pixel: 3 layers × RGB in f64.
-pub const FILM_BYTES_PER_PIXEL: u64 = 72;
+/// Bytes of film per pixel: 3 layers × RGB as i128 sums.
+pub const FILM_BYTES_PER_PIXEL: u64 = (crate::film::CHANNELS * std::mem::size_of::<i128>()) as u64;
 
 /// Memory this machine can give, from /proc/meminfo (Linux), else a conservative 8 GiB.
 pub fn available_memory() -> u64 {
@@ -62,7 +65,7 @@ pub fn check_limits(opts: &RenderOptions) -> Result<(), String> {
     if need > avail / 2 {
         let gb = |b: u64| b as f64 / 1e9;
         return Err(format!(
-            "{}x{} needs {:.1} GB for the film ({FILM_BYTES_PER_PIXEL} bytes a pixel: three layers of RGB in f64), more than half of the {:.1} GB this machine has available",
+            "{}x{} needs {:.1} GB for the film ({FILM_BYTES_PER_PIXEL} bytes a pixel: three layers of RGB as exact 128-bit sums), more than half of the {:.1} GB this machine has available",
             opts.width,
             opts.height,
             gb(need),
@@ -78,6 +81,7 @@ impl Default for RenderOptions {
             width: 512,
             height: 512,
             spp: 64,
+            first_sample: 0,
             seed: 0,
             max_depth: 0,
             threads: 0,
@@ -126,26 +130,31 @@ pub fn render(scene: &Scene, accel: &dyn Intersector, opts: &RenderOptions) -> a
     );
 
     let mut film = Film::new(opts.width, opts.height);
+    // Sample s of every pixel lives in block s / BLOCK, whose stream is drawn sample by sample
+    // (all rows of the tile for sample 0, then sample 1, ...), so the random numbers of a
+    // sample do not depend on how many samples of its block are rendered. A range that starts
+    // inside a block replays the block's earlier samples and keeps only its own.
+    let (first, end) = (opts.first_sample as u64, opts.first_sample as u64 + opts.spp as u64);
     pool.install(|| {
-        for block in 0..opts.spp.div_ceil(BLOCK) {
-            if block > 0 && opts.time_limit.is_some_and(|t| start.elapsed().as_secs_f64() >= t) {
+        for block in first / BLOCK as u64..end.div_ceil(BLOCK as u64) {
+            if block > first / BLOCK as u64 && opts.time_limit.is_some_and(|t| start.elapsed().as_secs_f64() >= t) {
                 break;
             }
-            let first = block * BLOCK;
-            let count = BLOCK.min(opts.spp - first);
+            let b0 = block * BLOCK as u64;
+            let (lo, hi) = ((first.max(b0) - b0) as u32, (end.min(b0 + BLOCK as u64) - b0) as u32);
             let parts: Vec<TileSums> = tiles
                 .par_iter()
                 .enumerate()
                 .map(|(ti, &(x0, y0))| {
                     let (w, h) = (TILE.min(opts.width - x0), TILE.min(opts.height - y0));
                     let mut sums = TileSums::new(x0, y0, w, h);
-                    let mut rng = Sampler::for_stream(opts.seed, ti as u32, block);
+                    let mut rng = Sampler::for_stream(opts.seed, ti as u32, block as u32);
                     let mut rays = Vec::with_capacity(w as usize);
                     let mut hits = vec![None; w as usize];
                     // Camera rays of one tile row go to the backend together (Embree traces
                     // them as coherent packets); the paths continue one by one.
-                    for y in 0..h {
-                        for _ in 0..count {
+                    for s in 0..hi {
+                        for y in 0..h {
                             rays.clear();
                             for x in 0..w {
                                 let (jx, jy) = rng.next_2d();
@@ -154,18 +163,20 @@ pub fn render(scene: &Scene, accel: &dyn Intersector, opts: &RenderOptions) -> a
                             accel.intersect_coherent(&rays, &mut hits);
                             for x in 0..w as usize {
                                 let l = tracer.li(scene, &lights, accel, rays[x], hits[x], &mut rng);
-                                sums.add(y as usize * w as usize + x, &l);
+                                if s >= lo {
+                                    sums.add(y as usize * w as usize + x, &l);
+                                }
                             }
                         }
                     }
-                    bar.inc((w * h * count) as u64);
+                    bar.inc((w * h * (hi - lo)) as u64);
                     sums
                 })
                 .collect();
             for p in &parts {
                 film.merge(p);
             }
-            film.spp += count;
+            film.spp += hi - lo;
         }
     });
     bar.finish_and_clear();

@@ -106,6 +106,16 @@ impl Scene {
         s
     }
 
+    /// A hash of what the image depends on (camera, materials, geometry; not the file name or
+    /// render settings): parts of one render must agree on it. FNV-1a over the exact values.
+    pub fn content_hash(&self) -> u64 {
+        let text = format!(
+            "{:?}{:?}{:?}{:?}{:?}{:?}",
+            self.camera, self.materials, self.quads, self.quad_materials, self.triangles, self.triangle_materials
+        );
+        text.bytes().fold(0xcbf2_9ce4_8422_2325u64, |h, b| (h ^ b as u64).wrapping_mul(0x0000_0100_0000_01b3))
+    }
+
     pub fn prim_count(&self) -> usize {
         self.quads.len() + self.triangles.len()
     }
