@@ -4,6 +4,7 @@ use anyhow::Result;
 use clap::{Args, Parser, Subcommand};
 use radiant::accel::embree::{self, QuadMode};
 use radiant::accel::{self, Backend, BuildOptions};
+use radiant::film::Film;
 use radiant::image_io;
 use radiant::integrator::Estimator;
 use radiant::light::Lights;
@@ -11,6 +12,8 @@ use radiant::render::{self, RenderOptions};
 use radiant::scene::{Scene, SceneError, CORNELL_BOX_NAME};
 use std::io::IsTerminal;
 use std::path::{Path, PathBuf};
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::Arc;
 use std::time::Instant;
 
 #[derive(Parser)]
@@ -61,6 +64,14 @@ pub struct RenderArgs {
     /// Render only sample indices A..B of every pixel (a part of a split render; see merge).
     #[arg(long, value_name = "A..B", value_parser = parse_range, conflicts_with_all = ["spp", "time_limit"])]
     pub samples: Option<(u32, u32)>,
+    /// Write the accumulated samples to OUT.exr.checkpoint every SECS seconds (atomically);
+    /// 0 turns it off.
+    #[arg(long, value_name = "SECS", default_value_t = 60.0)]
+    pub checkpoint: f64,
+    /// Continue from OUT.exr.checkpoint (same scene, seed, spp and settings) to the same
+    /// bits an uninterrupted render gives.
+    #[arg(long, conflicts_with = "samples")]
+    pub resume: bool,
     /// Render whole passes of 16 samples per pixel until this many seconds have passed.
     #[arg(long, value_name = "SECS", value_parser = parse_seconds)]
     pub time_limit: Option<f64>,
@@ -153,6 +164,11 @@ pub struct InfoArgs {
     /// Scene file (TOML); without one, the built-in Cornell box.
     pub scene: Option<PathBuf>,
 }
+
+/// The render was interrupted (SIGINT/SIGTERM) and wrote its partial image: exit code 130.
+#[derive(Debug, thiserror::Error)]
+#[error("{0}")]
+pub struct Interrupted(pub String);
 
 /// An error in what the user gave us (exit code 2), as opposed to a failure while working.
 #[derive(Debug, thiserror::Error)]
@@ -268,13 +284,9 @@ pub fn render(args: RenderArgs) -> Result<()> {
     }
     let (accel, _) = accel::build(&scene, &build)?;
     let build_s = t0.elapsed().as_secs_f64();
-    let t1 = Instant::now();
-    let film = render::render(&scene, accel.as_ref(), &opts)?;
-    let secs = t1.elapsed().as_secs_f64();
-
+    // What an image, a part or a checkpoint records about how it was made; `merge` and
+    // `--resume` refuse to mix files that differ in any of it but the sample range.
     let mut meta = image_io::Metadata::new();
-    meta.insert("spp".into(), film.spp.to_string());
-    meta.insert("samples".into(), format!("{}..{}", opts.first_sample, opts.first_sample + film.spp));
     meta.insert("seed".into(), opts.seed.to_string());
     meta.insert("max_depth".into(), opts.max_depth.to_string());
     meta.insert("estimator".into(), format!("{:?}", opts.estimator).to_lowercase());
@@ -282,12 +294,106 @@ pub fn render(args: RenderArgs) -> Result<()> {
     meta.insert("scene".into(), scene.source.clone());
     meta.insert("scene_hash".into(), format!("{:016x}", scene.content_hash()));
     meta.insert("backend".into(), accel.name().to_string());
-    meta.insert("discarded_samples".into(), film.discarded.to_string());
     meta.insert("version".into(), env!("CARGO_PKG_VERSION").to_string());
+    let with_counts = |film: &Film, meta: &image_io::Metadata| {
+        let mut m = meta.clone();
+        m.insert("spp".into(), film.spp.to_string());
+        m.insert("samples".into(), format!("{}..{}", opts.first_sample, opts.first_sample + film.spp));
+        m.insert("discarded_samples".into(), film.discarded.to_string());
+        m
+    };
+    let checkpoint = PathBuf::from(format!("{}.checkpoint", exr.display()));
+    let mut ckpt_meta = meta.clone();
+    ckpt_meta.insert("spp_target".into(), opts.spp.to_string());
+
+    let mut start = Film::new(width, height);
+    if args.resume {
+        match image_io::read_exr(&checkpoint) {
+            Err(_) if !checkpoint.exists() => {
+                eprintln!("note: no checkpoint {}: starting from sample 0", checkpoint.display())
+            }
+            Err(e) => return Err(InputError(format!("{e:#}")).into()),
+            Ok(img) => {
+                for (key, want) in &ckpt_meta {
+                    if key == "scene" || key == "backend" {
+                        continue; // a moved file or another backend renders the same image
+                    }
+                    let got = img.attributes.get(&format!("radiant:{key}"));
+                    if got != Some(want) {
+                        return Err(InputError(format!(
+                            "{}: made with {key} = {}, this render has {want}; refusing to mix (delete it or drop --resume)",
+                            checkpoint.display(),
+                            got.map_or("nothing", |v| v.as_str())
+                        ))
+                        .into());
+                    }
+                }
+                start = image_io::part_film(&img).map_err(|m| InputError(format!("{}: {m}", checkpoint.display())))?;
+                if (start.width, start.height) != (width, height) {
+                    return Err(InputError(format!("{}: another image size", checkpoint.display())).into());
+                }
+                eprintln!("resuming from {} at {} of {} spp", checkpoint.display(), start.spp, opts.spp);
+            }
+        }
+    }
+    let done = start.spp;
+    let mut todo = opts;
+    todo.first_sample = opts.first_sample + done;
+    todo.spp = opts.spp - done;
+
+    // Ctrl-C or SIGTERM: finish the current pass, write the image so far and a checkpoint.
+    // A second one exits at once (the last checkpoint on disk stays intact: it is replaced
+    // only by an atomic rename).
+    let stop = Arc::new(AtomicBool::new(false));
+    for sig in [signal_hook::consts::SIGINT, signal_hook::consts::SIGTERM] {
+        signal_hook::flag::register_conditional_shutdown(sig, 130, stop.clone())?;
+        signal_hook::flag::register(sig, stop.clone())?;
+    }
+    let every = (args.checkpoint > 0.0 && args.samples.is_none()).then_some(args.checkpoint);
+    let mut last = Instant::now();
+    let mut ckpt_error = None;
+    let t1 = Instant::now();
+    let film = render::render_from(&scene, accel.as_ref(), &todo, start, |film| {
+        if stop.load(Ordering::Relaxed) {
+            return false;
+        }
+        if every.is_some_and(|e| last.elapsed().as_secs_f64() >= e) && film.spp < opts.spp {
+            if let Err(e) = image_io::write_exr(&checkpoint, film, &with_counts(film, &ckpt_meta), true) {
+                ckpt_error = Some(e);
+                return false;
+            }
+            last = Instant::now();
+        }
+        true
+    })?;
+    if let Some(e) = ckpt_error {
+        return Err(e.context("writing the checkpoint"));
+    }
+    let secs = t1.elapsed().as_secs_f64();
+    let interrupted = stop.load(Ordering::Relaxed) && film.spp < opts.spp && args.time_limit.is_none();
+    let mut out_meta = with_counts(&film, &meta);
+    if interrupted {
+        out_meta.insert("partial".into(), "true".into());
+        image_io::write_exr(&checkpoint, &film, &with_counts(&film, &ckpt_meta), true)?;
+    }
     // A part of a split render carries its exact sums so `merge` can add them bit for bit.
-    image_io::write_exr(&exr, &film, &meta, args.samples.is_some())?;
+    image_io::write_exr(&exr, &film, &out_meta, args.samples.is_some())?;
     image_io::write_png(&png, &film)?;
-    let samples = width as f64 * height as f64 * film.spp as f64;
+    if interrupted {
+        return Err(Interrupted(format!(
+            "interrupted at {} of {} spp: wrote the partial image {} and the checkpoint {} (continue with --resume)",
+            film.spp,
+            opts.spp,
+            exr.display(),
+            checkpoint.display()
+        ))
+        .into());
+    }
+    if checkpoint.exists() {
+        let _ = std::fs::remove_file(&checkpoint);
+    }
+    // Only this run's samples count toward its speed.
+    let samples = width as f64 * height as f64 * (film.spp - done) as f64;
     eprintln!(
         "rendered {} at {width}x{height}, {} spp in {secs:.2} s ({:.3} M samples/s, {} backend, build {:.1} ms): {}, {}",
         scene.source,
@@ -511,7 +617,9 @@ pub fn merge(args: MergeArgs) -> Result<()> {
 
 /// Exit code for an error: 2 for bad input, 1 for failures while working.
 pub fn exit_code(e: &anyhow::Error) -> i32 {
-    if e.chain().any(|c| c.is::<SceneError>() || c.is::<InputError>()) {
+    if e.chain().any(|c| c.is::<Interrupted>()) {
+        130
+    } else if e.chain().any(|c| c.is::<SceneError>() || c.is::<InputError>()) {
         2
     } else {
         1

@@ -66,7 +66,7 @@ fn merge_command_equals_one_render_and_refuses_bad_sets() {
         radiant::image_io::read_exr(dir.path().join("m.exr").as_path()).unwrap(),
         radiant::image_io::read_exr(dir.path().join("whole.exr").as_path()).unwrap(),
     );
-    assert_eq!(m.channels, w.channels, "merged parts differ from one render");
+    assert!(m.channels == w.channels, "merged parts differ from one render");
     assert_eq!(m.attributes["radiant:spp"], "48");
     assert_eq!(m.attributes["radiant:samples"], "0..48");
 

@@ -94,6 +94,20 @@ impl Default for RenderOptions {
 }
 
 pub fn render(scene: &Scene, accel: &dyn Intersector, opts: &RenderOptions) -> anyhow::Result<Film> {
+    render_from(scene, accel, opts, Film::new(opts.width, opts.height), |_| true)
+}
+
+/// Renders `opts`'s samples on top of `film` (empty, or a checkpoint's samples), calling
+/// `after_block` with the film after every whole block; returning false stops the render
+/// there (an interrupt). Checkpoints and interrupts only ever see whole blocks.
+pub fn render_from(
+    scene: &Scene,
+    accel: &dyn Intersector,
+    opts: &RenderOptions,
+    mut film: Film,
+    mut after_block: impl FnMut(&Film) -> bool + Send,
+) -> anyhow::Result<Film> {
+    anyhow::ensure!((film.width, film.height) == (opts.width, opts.height), "the film is not the image's size");
     anyhow::ensure!(
         opts.rr_depth.is_some() || opts.max_depth > 0,
         "without Russian roulette paths need a bound: give --max-depth D > 0"
@@ -129,7 +143,6 @@ pub fn render(scene: &Scene, accel: &dyn Intersector, opts: &RenderOptions) -> a
         .expect("valid template"),
     );
 
-    let mut film = Film::new(opts.width, opts.height);
     // Sample s of every pixel lives in block s / BLOCK, whose stream is drawn sample by sample
     // (all rows of the tile for sample 0, then sample 1, ...), so the random numbers of a
     // sample do not depend on how many samples of its block are rendered. A range that starts
@@ -177,6 +190,9 @@ pub fn render(scene: &Scene, accel: &dyn Intersector, opts: &RenderOptions) -> a
                 film.merge(p);
             }
             film.spp += hi - lo;
+            if !after_block(&film) {
+                break;
+            }
         }
     });
     bar.finish_and_clear();
