@@ -26,6 +26,18 @@ fn start(out: &Path, extra: &[&str]) -> Child {
         .unwrap()
 }
 
+/// Waits until the render has written its first checkpoint (so it is past start-up, with its
+/// signal handlers in place), at most 20 s.
+fn wait_for(ckpt: &Path) {
+    for _ in 0..2000 {
+        if ckpt.exists() {
+            return;
+        }
+        std::thread::sleep(Duration::from_millis(10));
+    }
+    panic!("no checkpoint {} after 20 s", ckpt.display());
+}
+
 fn channels(p: &Path) -> std::collections::BTreeMap<String, Vec<f32>> {
     radiant::image_io::read_exr(p).unwrap().channels
 }
@@ -37,17 +49,17 @@ fn killed_and_interrupted_renders_resume_to_the_same_bits() {
     assert!(radiant().arg("render").args(ARGS).arg("-o").arg(&reference).status().unwrap().success());
     let want = channels(&reference);
 
-    // SIGKILL at a moment that is not a pass boundary: 300–900 ms into the render, varying
-    // from run to run.
+    // SIGKILL at a moment that is not a pass boundary: 0–600 ms after the first checkpoint,
+    // varying from run to run.
     let nanos = std::time::SystemTime::now().duration_since(std::time::UNIX_EPOCH).unwrap().subsec_nanos();
-    let delay = Duration::from_millis(300 + (nanos % 600) as u64);
+    let delay = Duration::from_millis((nanos % 600) as u64);
     let out = dir.path().join("killed.exr");
+    let ckpt = dir.path().join("killed.exr.checkpoint");
     let mut child = start(&out, &[]);
+    wait_for(&ckpt);
     std::thread::sleep(delay);
     child.kill().unwrap();
     child.wait().unwrap();
-    let ckpt = dir.path().join("killed.exr.checkpoint");
-    assert!(ckpt.exists(), "no checkpoint after {delay:?}");
     let o = radiant().arg("render").args(ARGS).arg("-o").arg(&out).arg("--resume").output().unwrap();
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
     assert!(String::from_utf8_lossy(&o.stderr).contains("resuming from"));
@@ -57,7 +69,8 @@ fn killed_and_interrupted_renders_resume_to_the_same_bits() {
     // SIGINT: a partial image marked as such, a checkpoint, exit code 130.
     let out = dir.path().join("interrupted.exr");
     let child = start(&out, &[]);
-    std::thread::sleep(Duration::from_millis(500));
+    wait_for(&dir.path().join("interrupted.exr.checkpoint"));
+    std::thread::sleep(Duration::from_millis(200));
     assert!(Command::new("kill").args(["-INT", &child.id().to_string()]).status().unwrap().success());
     let o = child.wait_with_output().unwrap();
     assert_eq!(o.status.code(), Some(130), "{}", String::from_utf8_lossy(&o.stderr));
@@ -78,7 +91,7 @@ fn checkpoints_of_another_render_are_refused() {
     let dir = tempfile::tempdir().unwrap();
     let out = dir.path().join("a.exr");
     let child = start(&out, &[]);
-    std::thread::sleep(Duration::from_millis(400));
+    wait_for(&dir.path().join("a.exr.checkpoint"));
     Command::new("kill").args(["-INT", &child.id().to_string()]).status().unwrap();
     assert_eq!(child.wait_with_output().unwrap().status.code(), Some(130));
     for (flag, value, key) in

@@ -86,6 +86,11 @@ impl Scene {
         file::parse(src, name, Path::new("."))
     }
 
+    /// The same with meshes found relative to `dir`.
+    pub fn from_toml_in(src: &str, name: &str, dir: &Path) -> Result<Scene, SceneError> {
+        file::parse(src, name, dir)
+    }
+
     /// Loads a TOML scene file (and the meshes it names, relative to its folder).
     pub fn load(path: &Path) -> Result<Scene, SceneError> {
         let shown = path.display().to_string();
@@ -229,6 +234,15 @@ impl Scene {
         self.triangle_materials.push(material);
         Ok(())
     }
+}
+
+/// The built-in Cornell box plus the faces of OBJ text `data` (one white material): how the
+/// fuzz target and its regression tests reach the OBJ import.
+pub fn obj_from_bytes(data: &[u8]) -> Result<Scene, SceneError> {
+    static BASE: std::sync::OnceLock<Scene> = std::sync::OnceLock::new();
+    let mut scene = BASE.get_or_init(Scene::cornell_box).clone();
+    obj::load_bytes(&mut scene, data, 0)?;
+    Ok(scene)
 }
 
 #[cfg(test)]

@@ -14,8 +14,13 @@ pub(super) fn load(
 ) -> Result<(), SceneError> {
     let shown = path.display().to_string();
     // Read it ourselves first: tobj's own open error does not say why.
-    let size = std::fs::metadata(path).map_err(|source| SceneError::Io { path: shown.clone(), source })?.len();
+    let meta = std::fs::metadata(path).map_err(|source| SceneError::Io { path: shown.clone(), source })?;
+    let size = meta.len();
     let invalid = |item: String, message: String| SceneError::Invalid { path: shown.clone(), item, message };
+    // A device or pipe (/dev/zero, a FIFO) would be read forever.
+    if !meta.is_file() {
+        return Err(invalid("OBJ".into(), "is not a regular file".into()));
+    }
     // tobj holds the whole mesh in memory, and radiant's geometry and accelerators take ~4×
     // the text again: refuse a file that cannot fit before reading it. 4 GB of OBJ text is
     // also about 100M triangles, the most a render on one machine should be asked to hold.
@@ -32,8 +37,38 @@ pub(super) fn load(
             ),
         ));
     }
-    let opts = tobj::LoadOptions { triangulate: false, single_index: false, ignore_points: true, ignore_lines: true };
-    let (models, mtl) = tobj::load_obj(path, &opts).map_err(|e| invalid("OBJ".into(), format!("cannot parse: {e}")))?;
+    let (models, mtl) =
+        tobj::load_obj(path, &OPTIONS).map_err(|e| invalid("OBJ".into(), format!("cannot parse: {e}")))?;
+    add_models(scene, &shown, path, models, mtl, transform, material)
+}
+
+const OPTIONS: tobj::LoadOptions =
+    tobj::LoadOptions { triangulate: false, single_index: false, ignore_points: true, ignore_lines: true };
+
+/// OBJ text from memory into `scene` with one material for every face (no MTL): the fuzz
+/// target's way in.
+pub(super) fn load_bytes(scene: &mut Scene, data: &[u8], material: u32) -> Result<(), SceneError> {
+    let shown = "<bytes>".to_string();
+    let (models, mtl) =
+        tobj::load_obj_buf(&mut std::io::BufReader::new(data), &OPTIONS, |_| Err(tobj::LoadError::OpenFileFailed))
+            .map_err(|e| SceneError::Invalid {
+                path: shown.clone(),
+                item: "OBJ".into(),
+                message: format!("cannot parse: {e}"),
+            })?;
+    add_models(scene, &shown, Path::new("<bytes>"), models, mtl, Affine3A::IDENTITY, Some(material))
+}
+
+fn add_models(
+    scene: &mut Scene,
+    shown: &str,
+    path: &Path,
+    models: Vec<tobj::Model>,
+    mtl: Result<Vec<tobj::Material>, tobj::LoadError>,
+    transform: Affine3A,
+    material: Option<u32>,
+) -> Result<(), SceneError> {
+    let invalid = |item: String, message: String| SceneError::Invalid { path: shown.to_string(), item, message };
 
     // MTL materials become scene materials named "file.obj:name", created only when used.
     let mut mtl_index: Vec<Option<u32>> = Vec::new();
@@ -96,7 +131,7 @@ pub(super) fn load(
                 return Err(invalid(format!("face {face_no}"), format!("vertex index {} out of range", bad + 1)));
             }
             let verts: Vec<Vec3A> = idx.iter().map(|&i| pos(i)).collect();
-            scene.add_polygon(&verts, m, &shown, &format!("face {face_no} (object '{}')", model.name))?;
+            scene.add_polygon(&verts, m, shown, &format!("face {face_no} (object '{}')", model.name))?;
         }
     }
     if face_no == 0 {
