@@ -4,12 +4,13 @@ use anyhow::Result;
 use clap::{Args, Parser, Subcommand};
 use radiant::accel::embree::{self, QuadMode};
 use radiant::accel::{self, Backend, BuildOptions};
-use radiant::film::Film;
+use radiant::film::{Film, Window};
 use radiant::image_io;
 use radiant::integrator::Estimator;
 use radiant::light::Lights;
 use radiant::render::{self, RenderOptions};
 use radiant::scene::{Scene, SceneError, CORNELL_BOX_NAME};
+use std::collections::BTreeMap;
 use std::io::IsTerminal;
 use std::path::{Path, PathBuf};
 use std::sync::atomic::{AtomicBool, Ordering};
@@ -64,6 +65,10 @@ pub struct RenderArgs {
     /// Render only sample indices A..B of every pixel (a part of a split render; see merge).
     #[arg(long, value_name = "A..B", value_parser = parse_range, conflicts_with_all = ["spp", "time_limit"])]
     pub samples: Option<(u32, u32)>,
+    /// Render only the pixels x0..x1 × y0..y1 (x0,y0 inclusive, x1,y1 exclusive, from the
+    /// top left): an EXR data window in the full image, and a part that `merge` can join.
+    #[arg(long, value_name = "X0,Y0,X1,Y1", value_parser = parse_crop)]
+    pub crop: Option<Window>,
     /// Write the accumulated samples to OUT.exr.checkpoint every SECS seconds (atomically);
     /// 0 turns it off.
     #[arg(long, value_name = "SECS", default_value_t = 60.0)]
@@ -198,6 +203,19 @@ fn parse_range(s: &str) -> Result<(u32, u32), String> {
     Ok((a, b))
 }
 
+fn parse_crop(s: &str) -> Result<Window, String> {
+    let v: Vec<u32> = s
+        .split(',')
+        .map(|v| v.trim().parse::<u32>())
+        .collect::<Result<_, _>>()
+        .map_err(|_| format!("'{s}' is not a pixel window X0,Y0,X1,Y1 (four whole numbers)"))?;
+    let [x0, y0, x1, y1] = v[..] else { return Err(format!("'{s}' is not a pixel window X0,Y0,X1,Y1")) };
+    if x0 >= x1 || y0 >= y1 {
+        return Err(format!("the window {s} is empty: it needs X0 < X1 and Y0 < Y1"));
+    }
+    Ok(Window { x0, y0, x1, y1 })
+}
+
 fn parse_seconds(s: &str) -> Result<f64, String> {
     match s.trim().parse::<f64>() {
         Ok(t) if t.is_finite() && t > 0.0 => Ok(t),
@@ -253,7 +271,13 @@ pub fn render(args: RenderArgs) -> Result<()> {
         estimator: args.estimator,
         rr_depth: (!args.no_roulette).then_some(args.rr_depth),
         time_limit: args.time_limit,
+        crop: args.crop,
     };
+    if let Some(c) = args.crop {
+        if c.x1 > width || c.y1 > height {
+            return Err(InputError(format!("--crop {c} leaves the {width}x{height} image")).into());
+        }
+    }
     if args.time_limit.is_some() && args.spp.is_none() {
         // The time decides; no sample count caps it.
         opts.spp = u32::MAX;
@@ -295,6 +319,7 @@ pub fn render(args: RenderArgs) -> Result<()> {
     meta.insert("scene_hash".into(), format!("{:016x}", scene.content_hash()));
     meta.insert("backend".into(), accel.name().to_string());
     meta.insert("version".into(), env!("CARGO_PKG_VERSION").to_string());
+    meta.insert("window".into(), opts.window().to_string());
     let with_counts = |film: &Film, meta: &image_io::Metadata| {
         let mut m = meta.clone();
         m.insert("spp".into(), film.spp.to_string());
@@ -306,7 +331,7 @@ pub fn render(args: RenderArgs) -> Result<()> {
     let mut ckpt_meta = meta.clone();
     ckpt_meta.insert("spp_target".into(), opts.spp.to_string());
 
-    let mut start = Film::new(width, height);
+    let mut start = Film::cropped(width, height, opts.window());
     if args.resume {
         match image_io::read_exr(&checkpoint) {
             Err(_) if !checkpoint.exists() => {
@@ -329,7 +354,7 @@ pub fn render(args: RenderArgs) -> Result<()> {
                     }
                 }
                 start = image_io::part_film(&img).map_err(|m| InputError(format!("{}: {m}", checkpoint.display())))?;
-                if (start.width, start.height) != (width, height) {
+                if (start.width, start.height, start.window) != (width, height, opts.window()) {
                     return Err(InputError(format!("{}: another image size", checkpoint.display())).into());
                 }
                 eprintln!("resuming from {} at {} of {} spp", checkpoint.display(), start.spp, opts.spp);
@@ -377,7 +402,7 @@ pub fn render(args: RenderArgs) -> Result<()> {
         image_io::write_exr(&checkpoint, &film, &with_counts(&film, &ckpt_meta), true)?;
     }
     // A part of a split render carries its exact sums so `merge` can add them bit for bit.
-    image_io::write_exr(&exr, &film, &out_meta, args.samples.is_some())?;
+    image_io::write_exr(&exr, &film, &out_meta, args.samples.is_some() || args.crop.is_some())?;
     image_io::write_png(&png, &film)?;
     if interrupted {
         return Err(Interrupted(format!(
@@ -393,9 +418,10 @@ pub fn render(args: RenderArgs) -> Result<()> {
         let _ = std::fs::remove_file(&checkpoint);
     }
     // Only this run's samples count toward its speed.
-    let samples = width as f64 * height as f64 * (film.spp - done) as f64;
+    let samples = film.window.area() as f64 * (film.spp - done) as f64;
+    let crop = args.crop.map_or(String::new(), |c| format!(" (crop {c})"));
     eprintln!(
-        "rendered {} at {width}x{height}, {} spp in {secs:.2} s ({:.3} M samples/s, {} backend, build {:.1} ms): {}, {}",
+        "rendered {} at {width}x{height}{crop}, {} spp in {secs:.2} s ({:.3} M samples/s, {} backend, build {:.1} ms): {}, {}",
         scene.source,
         film.spp,
         samples / secs / 1e6,
@@ -540,6 +566,12 @@ pub fn converge(args: ConvergeArgs) -> Result<()> {
 }
 
 pub fn merge(args: MergeArgs) -> Result<()> {
+    struct Part {
+        range: (u32, u32),
+        path: PathBuf,
+        attrs: BTreeMap<String, String>,
+        film: Film,
+    }
     let mut parts = Vec::new();
     for p in &args.parts {
         let img = image_io::read_exr(p).map_err(|e| InputError(format!("{e:#}")))?;
@@ -549,10 +581,10 @@ pub fn merge(args: MergeArgs) -> Result<()> {
             .get("radiant:samples")
             .and_then(|r| parse_range(r).ok())
             .ok_or_else(|| InputError(format!("{}: no radiant:samples range in the header", p.display())))?;
-        parts.push((range, p.clone(), img.attributes, film));
+        parts.push(Part { range, path: p.clone(), attrs: img.attributes, film });
     }
-    parts.sort_by_key(|p| p.0);
-    // Everything but the sample range and counts must match: the same scene and settings.
+    // Everything but the sample range, the window and the counts must match: the same scene
+    // and settings.
     let same = [
         "radiant:scene_hash",
         "radiant:seed",
@@ -564,54 +596,114 @@ pub fn merge(args: MergeArgs) -> Result<()> {
     let first = &parts[0];
     for p in &parts[1..] {
         for key in same {
-            if p.2.get(key) != first.2.get(key) {
+            if p.attrs.get(key) != first.attrs.get(key) {
                 return Err(InputError(format!(
                     "{} and {} differ in {key} ({} vs {}): they are not parts of one render",
-                    first.1.display(),
-                    p.1.display(),
-                    first.2.get(key).map_or("none", |v| v.as_str()),
-                    p.2.get(key).map_or("none", |v| v.as_str())
+                    first.path.display(),
+                    p.path.display(),
+                    first.attrs.get(key).map_or("none", |v| v.as_str()),
+                    p.attrs.get(key).map_or("none", |v| v.as_str())
                 ))
                 .into());
             }
         }
-        if (p.3.width, p.3.height) != (first.3.width, first.3.height) {
-            return Err(InputError(format!("{} and {} differ in size", first.1.display(), p.1.display())).into());
+        if (p.film.width, p.film.height) != (first.film.width, first.film.height) {
+            return Err(
+                InputError(format!("{} and {} differ in image size", first.path.display(), p.path.display())).into()
+            );
         }
     }
-    for w in parts.windows(2) {
-        let ((_, a_end), (b_start, _)) = (w[0].0, w[1].0);
-        if b_start < a_end {
+    // Parts of one window split by samples add up; the windows then tile a rectangle, each
+    // with the same samples.
+    let header = first.attrs.clone();
+    let mut by_window: BTreeMap<Window, Vec<Part>> = BTreeMap::new();
+    for p in parts {
+        by_window.entry(p.film.window).or_default().push(p);
+    }
+    let mut windows = Vec::new();
+    for (window, mut group) in by_window {
+        group.sort_by_key(|p| p.range);
+        for w in group.windows(2) {
+            let ((_, a_end), (b_start, _)) = (w[0].range, w[1].range);
+            let (a, b) = (w[0].path.display(), w[1].path.display());
+            if b_start < a_end {
+                return Err(InputError(format!("{a} and {b} overlap in samples {b_start}..{a_end}")).into());
+            }
+            if b_start > a_end {
+                return Err(InputError(format!("samples {a_end}..{b_start} are missing between {a} and {b}")).into());
+            }
+        }
+        let range = (group[0].range.0, group[group.len() - 1].range.1);
+        let mut film = group[0].film.clone();
+        for p in &group[1..] {
+            film.add_film(&p.film);
+        }
+        windows.push((window, range, group[0].path.clone(), film));
+    }
+    let (w0, r0, p0, _) = &windows[0];
+    for (w, r, p, _) in &windows[1..] {
+        if r != r0 {
             return Err(InputError(format!(
-                "{} and {} overlap in samples {b_start}..{a_end}",
-                w[0].1.display(),
-                w[1].1.display()
+                "window {w0} ({}...) has samples {}..{} but window {w} ({}...) has {}..{}: every window needs the same samples",
+                p0.display(),
+                r0.0,
+                r0.1,
+                p.display(),
+                r.0,
+                r.1
             ))
             .into());
         }
-        if b_start > a_end {
-            return Err(InputError(format!(
-                "samples {a_end}..{b_start} are missing between {} and {}",
-                w[0].1.display(),
-                w[1].1.display()
-            ))
-            .into());
+    }
+    for (i, (a, _, pa, _)) in windows.iter().enumerate() {
+        for (b, _, pb, _) in &windows[i + 1..] {
+            if a.overlaps(b) {
+                return Err(InputError(format!(
+                    "{} (window {a}) and {} (window {b}) overlap in pixels {}",
+                    pa.display(),
+                    pb.display(),
+                    a.intersect(b)
+                ))
+                .into());
+            }
         }
     }
-    let mut film = parts[0].3.clone();
-    for p in &parts[1..] {
-        film.add_film(&p.3);
+    let bounds = windows.iter().fold(*w0, |u, (w, ..)| u.union(w));
+    let covered: u64 = windows.iter().map(|(w, ..)| w.area()).sum();
+    if covered != bounds.area() {
+        return Err(InputError(format!(
+            "the parts' windows cover {covered} of the {} pixels of {bounds}: pixels are missing",
+            bounds.area()
+        ))
+        .into());
     }
-    let (start, end) = (parts[0].0 .0, parts[parts.len() - 1].0 .1);
-    let mut meta: image_io::Metadata =
-        first.2.iter().filter_map(|(k, v)| k.strip_prefix("radiant:").map(|k| (k.to_string(), v.clone()))).collect();
+    let (start, end) = *r0;
+    let first = &windows[0].3;
+    let mut film = Film::cropped(first.width, first.height, bounds);
+    film.spp = first.spp;
+    for (_, _, _, f) in &windows {
+        film.paste(f);
+    }
+    let mut meta: image_io::Metadata = BTreeMap::new();
+    for (k, v) in &header {
+        if let Some(k) = k.strip_prefix("radiant:") {
+            meta.insert(k.to_string(), v.clone());
+        }
+    }
     meta.insert("spp".into(), film.spp.to_string());
     meta.insert("samples".into(), format!("{start}..{end}"));
+    meta.insert("window".into(), bounds.to_string());
     meta.insert("discarded_samples".into(), film.discarded.to_string());
     image_io::write_exr(&args.output, &film, &meta, true)?;
     let png = args.png.unwrap_or_else(|| args.output.with_extension("png"));
     image_io::write_png(&png, &film)?;
-    eprintln!("merged {} parts, samples {start}..{end}: {}, {}", parts.len(), args.output.display(), png.display());
+    eprintln!(
+        "merged {} parts ({} windows), samples {start}..{end}, pixels {bounds}: {}, {}",
+        args.parts.len(),
+        windows.len(),
+        args.output.display(),
+        png.display()
+    );
     Ok(())
 }
 

@@ -30,10 +30,55 @@ fn from_fixed(s: i128) -> f64 {
     s as f64 * (-FRAC_BITS as f64).exp2()
 }
 
+/// A pixel rectangle `x0..x1` × `y0..y1` of the image (a crop window), rows from the top.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, PartialOrd, Ord, Hash)]
+pub struct Window {
+    pub x0: u32,
+    pub y0: u32,
+    pub x1: u32,
+    pub y1: u32,
+}
+
+impl Window {
+    pub fn full(width: u32, height: u32) -> Window {
+        Window { x0: 0, y0: 0, x1: width, y1: height }
+    }
+    pub fn width(&self) -> u32 {
+        self.x1 - self.x0
+    }
+    pub fn height(&self) -> u32 {
+        self.y1 - self.y0
+    }
+    pub fn area(&self) -> u64 {
+        self.width() as u64 * self.height() as u64
+    }
+    pub fn overlaps(&self, o: &Window) -> bool {
+        self.x0 < o.x1 && o.x0 < self.x1 && self.y0 < o.y1 && o.y0 < self.y1
+    }
+    /// The pixels in both (0×0 at the corner when they do not overlap).
+    pub fn intersect(&self, o: &Window) -> Window {
+        let (x0, y0) = (self.x0.max(o.x0), self.y0.max(o.y0));
+        Window { x0, y0, x1: self.x1.min(o.x1).max(x0), y1: self.y1.min(o.y1).max(y0) }
+    }
+    /// The smallest window holding both.
+    pub fn union(&self, o: &Window) -> Window {
+        Window { x0: self.x0.min(o.x0), y0: self.y0.min(o.y0), x1: self.x1.max(o.x1), y1: self.y1.max(o.y1) }
+    }
+}
+
+impl std::fmt::Display for Window {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        write!(f, "{},{},{},{}", self.x0, self.y0, self.x1, self.y1)
+    }
+}
+
+/// The film of an image `width` × `height`, holding the pixels of `window` (all of them unless
+/// the render is cropped).
 #[derive(Clone, Debug)]
 pub struct Film {
     pub width: u32,
     pub height: u32,
+    pub window: Window,
     /// Samples per pixel accumulated so far.
     pub spp: u32,
     /// Samples that came back NaN, infinite or absurdly large and were dropped (counted as
@@ -76,19 +121,36 @@ impl TileSums {
 
 impl Film {
     pub fn new(width: u32, height: u32) -> Film {
-        Film { width, height, spp: 0, discarded: 0, sums: vec![[0; CHANNELS]; (width * height) as usize] }
+        Film::cropped(width, height, Window::full(width, height))
+    }
+
+    /// A film that holds only `window` of the image (which must lie inside it).
+    pub fn cropped(width: u32, height: u32, window: Window) -> Film {
+        let n = window.area() as usize;
+        Film { width, height, window, spp: 0, discarded: 0, sums: vec![[0; CHANNELS]; n] }
     }
 
     /// A film from exact sums read back (a part of a split render).
-    pub fn from_sums(width: u32, height: u32, spp: u32, discarded: u64, sums: Vec<Sums>) -> Option<Film> {
-        (sums.len() == width as usize * height as usize).then_some(Film { width, height, spp, discarded, sums })
+    pub fn from_sums(
+        width: u32,
+        height: u32,
+        window: Window,
+        spp: u32,
+        discarded: u64,
+        sums: Vec<Sums>,
+    ) -> Option<Film> {
+        let inside = window.x0 < window.x1 && window.y0 < window.y1 && window.x1 <= width && window.y1 <= height;
+        (inside && sums.len() as u64 == window.area()).then_some(Film { width, height, window, spp, discarded, sums })
     }
 
+    /// Adds a tile's sums; pixels of the tile outside the window are dropped (a cropped render
+    /// traces whole tiles so that every pixel keeps its random numbers).
     pub fn merge(&mut self, t: &TileSums) {
-        for y in 0..t.h {
-            for x in 0..t.w {
-                let dst = &mut self.sums[((t.y0 + y) * self.width + t.x0 + x) as usize];
-                let src = &t.sums[(y * t.w + x) as usize];
+        let w = self.window;
+        for y in t.y0.max(w.y0)..(t.y0 + t.h).min(w.y1) {
+            for x in t.x0.max(w.x0)..(t.x0 + t.w).min(w.x1) {
+                let dst = &mut self.sums[((y - w.y0) * w.width() + x - w.x0) as usize];
+                let src = &t.sums[((y - t.y0) * t.w + x - t.x0) as usize];
                 for k in 0..CHANNELS {
                     dst[k] += src[k];
                 }
@@ -97,8 +159,9 @@ impl Film {
         self.discarded += t.discarded;
     }
 
-    /// Adds another film of the same size (another range of samples of the same image).
+    /// Adds another film of the same image and window (another range of samples).
     pub fn add_film(&mut self, other: &Film) {
+        assert_eq!(self.window, other.window, "add_film needs films of the same window");
         for (d, s) in self.sums.iter_mut().zip(&other.sums) {
             for k in 0..CHANNELS {
                 d[k] += s[k];
@@ -108,7 +171,20 @@ impl Film {
         self.discarded += other.discarded;
     }
 
-    /// Mean of layer `k` (see `integrator::LAYERS`) per pixel, row by row from the top.
+    /// Copies the pixels of `part` (a window inside this film's, with the same samples) into
+    /// place; what was there is replaced.
+    pub fn paste(&mut self, part: &Film) {
+        let (w, p) = (self.window, part.window);
+        assert!(p.x0 >= w.x0 && p.y0 >= w.y0 && p.x1 <= w.x1 && p.y1 <= w.y1, "paste: {p} is not inside {w}");
+        for y in p.y0..p.y1 {
+            let src = ((y - p.y0) * p.width()) as usize;
+            let dst = ((y - w.y0) * w.width() + p.x0 - w.x0) as usize;
+            self.sums[dst..dst + p.width() as usize].copy_from_slice(&part.sums[src..src + p.width() as usize]);
+        }
+        self.discarded += part.discarded;
+    }
+
+    /// Mean of layer `k` (see `integrator::LAYERS`) per pixel of the window, row by row from the top.
     pub fn layer(&self, k: usize) -> Vec<Color> {
         let inv = 1.0 / self.spp.max(1) as f64;
         self.sums

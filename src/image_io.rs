@@ -1,7 +1,7 @@
 //! EXR and PNG writing (atomically: a temporary file renamed into place, so a failed write
 //! never leaves a partial image at the final path), EXR reading, and image comparison.
 
-use crate::film::Film;
+use crate::film::{Film, Window};
 use crate::integrator::LAYERS;
 use crate::Color;
 use anyhow::{bail, Context, Result};
@@ -16,6 +16,9 @@ fn atomically(path: &Path, write: impl FnOnce(&Path) -> Result<()>) -> Result<()
     let result = write(&tmp).and_then(|_| {
         std::fs::File::open(&tmp)?.sync_all()?;
         std::fs::rename(&tmp, path)?;
+        // The rename itself is durable only once the folder is synced.
+        let dir = path.parent().filter(|d| !d.as_os_str().is_empty()).unwrap_or(Path::new("."));
+        std::fs::File::open(dir)?.sync_all()?;
         Ok(())
     });
     if result.is_err() {
@@ -52,18 +55,23 @@ pub fn write_exr(path: &Path, film: &Film, metadata: &Metadata, exact_sums: bool
     for (k, v) in metadata {
         attrs.other.insert(Text::from(format!("radiant:{k}").as_str()), AttributeValue::Text(Text::from(v.as_str())));
     }
+    // A crop is the EXR data window inside the full image's display window.
+    let w = film.window;
+    attrs.layer_position = Vec2(w.x0 as i32, w.y0 as i32);
     let layer = Layer::new(
-        (film.width as usize, film.height as usize),
+        (w.width() as usize, w.height() as usize),
         attrs,
         Encoding::FAST_LOSSLESS,
         AnyChannels::sort(channels),
     );
-    atomically(path, |tmp| Ok(Image::from_layer(layer).write().to_file(tmp)?))
+    let display = ImageAttributes::with_size((film.width as usize, film.height as usize));
+    atomically(path, |tmp| Ok(Image::new(display, layer).write().to_file(tmp)?))
 }
 
-/// Writes the beauty image as 8-bit sRGB: clamped to [0, 1], then the sRGB transfer curve.
+/// Writes the beauty image (of the film's window) as 8-bit sRGB: clamped to [0, 1], then the
+/// sRGB transfer curve.
 pub fn write_png(path: &Path, film: &Film) -> Result<()> {
-    let mut buf = image::RgbImage::new(film.width, film.height);
+    let mut buf = image::RgbImage::new(film.window.width(), film.window.height());
     for (px, c) in buf.pixels_mut().zip(film.beauty()) {
         *px = image::Rgb([0, 1, 2].map(|i| (srgb_encode(c[i]) * 255.0 + 0.5) as u8));
     }
@@ -81,9 +89,12 @@ pub fn srgb_encode(x: f32) -> f32 {
 }
 
 /// An EXR read back: channels by name, row by row from the top, and its string attributes.
+/// `width` × `height` is the data window; a crop sits at `position` in a `display` image.
 pub struct ExrImage {
     pub width: usize,
     pub height: usize,
+    pub position: (usize, usize),
+    pub display: (usize, usize),
     pub channels: BTreeMap<String, Vec<f32>>,
     /// Integer channels, unconverted (the exact sums of a part).
     pub words: BTreeMap<String, Vec<u32>>,
@@ -107,8 +118,10 @@ pub fn part_film(img: &ExrImage) -> std::result::Result<Film, String> {
     };
     let spp = num("radiant:spp")? as u32;
     let discarded = num("radiant:discarded_samples")?;
-    Film::from_sums(img.width as u32, img.height as u32, spp, discarded, sums)
-        .ok_or_else(|| "sums do not match the size".into())
+    let (x0, y0) = (img.position.0 as u32, img.position.1 as u32);
+    let window = Window { x0, y0, x1: x0 + img.width as u32, y1: y0 + img.height as u32 };
+    Film::from_sums(img.display.0 as u32, img.display.1 as u32, window, spp, discarded, sums)
+        .ok_or_else(|| format!("its data window {window} does not fit its {}x{} image", img.display.0, img.display.1))
 }
 
 impl ExrImage {
@@ -124,9 +137,12 @@ impl ExrImage {
         for (k, name) in LAYERS.iter().enumerate() {
             push(&format!("{name}."), film.layer(k));
         }
+        let w = film.window;
         ExrImage {
-            width: film.width as usize,
-            height: film.height as usize,
+            width: w.width() as usize,
+            height: w.height() as usize,
+            position: (w.x0 as usize, w.y0 as usize),
+            display: (film.width as usize, film.height as usize),
             channels,
             words: BTreeMap::new(),
             attributes: BTreeMap::new(),
@@ -151,7 +167,9 @@ impl ExrImage {
 }
 
 pub fn read_exr(path: &Path) -> Result<ExrImage> {
-    let image = read_all_flat_layers_from_file(path).with_context(|| format!("{}: cannot read EXR", path.display()))?;
+    // The exr crate's I/O errors repeat their source's text: keep one copy.
+    let image = read_all_flat_layers_from_file(path)
+        .map_err(|e| anyhow::anyhow!("{}: cannot read EXR: {e}", path.display()))?;
     let Some(layer) = image.layer_data.first() else { bail!("{}: EXR has no image data", path.display()) };
     let (mut channels, mut words) = (BTreeMap::new(), BTreeMap::new());
     for ch in &layer.channel_data.list {
@@ -173,7 +191,21 @@ pub fn read_exr(path: &Path) -> Result<ExrImage> {
             attributes.insert(k.to_string(), t.to_string());
         }
     }
-    Ok(ExrImage { width: layer.size.width(), height: layer.size.height(), channels, words, attributes })
+    // Positions are relative to the display window (a crop of it, or all of it).
+    let disp = image.attributes.display_window;
+    let pos = layer.attributes.layer_position - disp.position;
+    if pos.x() < 0 || pos.y() < 0 {
+        bail!("{}: the data window starts outside the display window", path.display());
+    }
+    Ok(ExrImage {
+        width: layer.size.width(),
+        height: layer.size.height(),
+        position: (pos.x() as usize, pos.y() as usize),
+        display: (disp.size.width(), disp.size.height()),
+        channels,
+        words,
+        attributes,
+    })
 }
 
 /// Differences of one RGB layer between two images.
@@ -193,6 +225,9 @@ pub struct LayerDiff {
 pub fn compare(a: &ExrImage, b: &ExrImage) -> Result<Vec<LayerDiff>> {
     if (a.width, a.height) != (b.width, b.height) {
         bail!("images differ in size: {}x{} against {}x{}", a.width, a.height, b.width, b.height);
+    }
+    if a.position != b.position {
+        bail!("images are crops at different places: {:?} against {:?}", a.position, b.position);
     }
     let mut out = Vec::new();
     for layer in a.layers() {

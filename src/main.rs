@@ -16,7 +16,14 @@ fn main() {
         Command::Merge(a) => cli::merge(a),
     };
     if let Err(e) = result {
-        eprintln!("error: {e:#}");
+        // Some errors (the exr crate's) repeat their source's text: print each cause once.
+        let mut line = String::new();
+        for cause in e.chain().map(|c| c.to_string()) {
+            if !line.ends_with(&cause) {
+                line += &if line.is_empty() { cause } else { format!(": {cause}") };
+            }
+        }
+        eprintln!("error: {line}");
         std::process::exit(cli::exit_code(&e));
     }
 }

@@ -190,6 +190,31 @@ fn missing_output_folder_is_refused_before_rendering() {
     assert!(err.contains("/nonexistent/folder") && !err.contains("rendered"), "{err}");
 }
 
+/// A full disk, simulated by a file-size limit (RLIMIT_FSIZE through `ulimit -f`, with SIGXFSZ
+/// ignored): writes past it fail with EFBIG, through the same error path as ENOSPC, without
+/// needing root or a small file system.
+#[test]
+fn full_disk_gives_a_clear_error_and_keeps_the_old_image() {
+    let dir = tempfile::tempdir().unwrap();
+    let exr = dir.path().join("x.exr");
+    let old = b"the image of an earlier render";
+    std::fs::write(&exr, old).unwrap();
+    let bin = env!("CARGO_BIN_EXE_radiant");
+    // 16 blocks: 8 KB in dash (512-byte blocks), 16 KB in bash; the EXR needs ~100 KB.
+    let script = format!(
+        "trap '' XFSZ; ulimit -f 16 && exec '{bin}' render --resolution 64x64 --spp 1 --checkpoint 0 -o '{}'",
+        exr.display()
+    );
+    let o = Command::new("sh").args(["-c", &script]).output().unwrap();
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert_eq!(o.status.code(), Some(1), "{err}");
+    assert!(err.contains("x.exr: cannot write") && err.to_lowercase().contains("file too large"), "{err}");
+    // The earlier image is untouched and no temporary file is left beside it.
+    assert_eq!(std::fs::read(&exr).unwrap(), old);
+    let names: Vec<_> = std::fs::read_dir(dir.path()).unwrap().map(|e| e.unwrap().file_name()).collect();
+    assert_eq!(names, ["x.exr"], "leftovers after a failed write");
+}
+
 #[test]
 fn absurd_requests_are_refused_before_allocating() {
     let run = |args: &[&str]| {

@@ -96,3 +96,87 @@ fn merge_command_equals_one_render_and_refuses_bad_sets() {
     assert!(code == Some(2) && err.contains("no exact sums"), "{err}");
     assert!(!dir.path().join("x.exr").exists());
 }
+
+#[test]
+fn crop_windows_and_sample_ranges_add_up_to_the_whole_render_bit_for_bit() {
+    use radiant::film::{Film, Window};
+    let scene = Scene::cornell_box();
+    for b in backends() {
+        let (acc, _) = build(&scene, &BuildOptions::new(b)).unwrap();
+        // 37×29 is not a whole number of 16-pixel tiles, and the windows cut tiles.
+        let base = RenderOptions { width: 37, height: 29, seed: 5, ..Default::default() };
+        let whole = render(&scene, acc.as_ref(), &RenderOptions { spp: 24, ..base }).unwrap();
+        let windows = [
+            Window { x0: 0, y0: 0, x1: 21, y1: 7 },
+            Window { x0: 21, y0: 0, x1: 37, y1: 7 },
+            Window { x0: 0, y0: 7, x1: 37, y1: 29 },
+        ];
+        let mut merged = Film::new(37, 29);
+        for w in windows {
+            let mut film = None::<Film>;
+            for (first, spp) in [(0, 5), (5, 19)] {
+                let part =
+                    render(&scene, acc.as_ref(), &RenderOptions { first_sample: first, spp, crop: Some(w), ..base })
+                        .unwrap();
+                assert_eq!(part.sums().len(), w.area() as usize, "a crop holds only its window");
+                match &mut film {
+                    None => film = Some(part),
+                    Some(f) => f.add_film(&part),
+                }
+            }
+            let film = film.unwrap();
+            merged.spp = film.spp;
+            merged.paste(&film);
+        }
+        assert!(merged.sums() == whole.sums(), "{b:?}: windows × sample ranges differ from one render");
+    }
+}
+
+#[test]
+fn merge_command_joins_crops_and_refuses_overlaps_and_holes() {
+    let dir = tempfile::tempdir().unwrap();
+    let p = |n: &str| dir.path().join(n).to_str().unwrap().to_string();
+    let part = |crop: &str, range: &str, out: &str| {
+        let out = p(out);
+        radiant(&["render", "--resolution", "24x20", "--seed", "4", "--samples", range, "--crop", crop, "-o", &out])
+    };
+    for (crop, range, out) in [
+        ("0,0,10,20", "0..16", "left.exr"),
+        ("10,0,24,20", "0..7", "right_a.exr"),
+        ("10,0,24,20", "7..16", "right_b.exr"),
+        ("8,0,24,20", "0..16", "wide_right.exr"),
+        ("10,0,24,12", "0..16", "short_right.exr"),
+    ] {
+        let (code, err) = part(crop, range, out);
+        assert_eq!(code, Some(0), "{err}");
+    }
+    let w = p("whole.exr");
+    let (code, _) = radiant(&["render", "--resolution", "24x20", "--seed", "4", "--samples", "0..16", "-o", &w]);
+    assert_eq!(code, Some(0));
+    let (code, err) = radiant(&["merge", &p("right_b.exr"), &p("left.exr"), &p("right_a.exr"), "-o", &p("m.exr")]);
+    assert_eq!(code, Some(0), "{err}");
+    let read = |n: &str| radiant::image_io::read_exr(dir.path().join(n).as_path()).unwrap();
+    let (m, whole) = (read("m.exr"), read("whole.exr"));
+    assert!(m.words == whole.words && m.channels == whole.channels, "merged crops differ from one render");
+    assert_eq!((m.width, m.height, m.position), (24, 20, (0, 0)));
+    // A crop is an EXR data window in the full display window.
+    let left = read("left.exr");
+    assert_eq!((left.width, left.height, left.position, left.display), (10, 20, (0, 0), (24, 20)));
+    let right = read("right_a.exr");
+    assert_eq!((right.width, right.position), (14, (10, 0)));
+
+    let refused = |parts: &[&str], want: &str| {
+        let mut a = vec!["merge".to_string()];
+        a.extend(parts.iter().map(|n| p(n)));
+        a.extend(["-o".to_string(), p("x.exr")]);
+        let (code, err) = radiant(&a.iter().map(|s| s.as_str()).collect::<Vec<_>>());
+        assert!(code == Some(2) && err.contains(want), "{parts:?}: {err}");
+    };
+    refused(&["left.exr", "wide_right.exr"], "overlap in pixels 8,0,10,20");
+    refused(&["left.exr", "short_right.exr"], "pixels are missing");
+    refused(&["left.exr", "right_a.exr"], "every window needs the same samples");
+    assert!(!dir.path().join("x.exr").exists());
+    // A crop outside the image is refused before rendering.
+    let (code, err) = part("0,0,25,20", "0..1", "y.exr");
+    assert!(code == Some(2) && err.contains("leaves the 24x20 image"), "{err}");
+}

@@ -4,7 +4,7 @@
 
 use crate::accel::Intersector;
 use crate::camera::Camera;
-use crate::film::{Film, TileSums};
+use crate::film::{Film, TileSums, Window};
 use crate::integrator::{Estimator, PathTracer};
 use crate::light::Lights;
 use crate::rng::Sampler;
@@ -38,6 +38,15 @@ pub struct RenderOptions {
     /// Stop after the first sample block that ends past this many seconds (`spp` is then the
     /// most it renders). Whole blocks only, so the image equals `--spp` at the same count.
     pub time_limit: Option<f64>,
+    /// Render only this window of the image (a crop, or a part of a render split by region).
+    pub crop: Option<Window>,
+}
+
+impl RenderOptions {
+    /// The pixels this render covers: the crop window, else the whole image.
+    pub fn window(&self) -> Window {
+        self.crop.unwrap_or(Window::full(self.width, self.height))
+    }
 }
 
 /// Bytes of film per pixel: 3 layers × RGB as i128 sums.
@@ -59,7 +68,7 @@ pub fn available_memory() -> u64 {
 /// Refuses requests that cannot be served before anything is allocated: a film larger than
 /// half the available memory.
 pub fn check_limits(opts: &RenderOptions) -> Result<(), String> {
-    let pixels = opts.width as u64 * opts.height as u64;
+    let pixels = opts.window().area();
     let need = pixels.saturating_mul(FILM_BYTES_PER_PIXEL);
     let avail = available_memory();
     if need > avail / 2 {
@@ -89,12 +98,13 @@ impl Default for RenderOptions {
             estimator: Estimator::Mis,
             rr_depth: Some(3),
             time_limit: None,
+            crop: None,
         }
     }
 }
 
 pub fn render(scene: &Scene, accel: &dyn Intersector, opts: &RenderOptions) -> anyhow::Result<Film> {
-    render_from(scene, accel, opts, Film::new(opts.width, opts.height), |_| true)
+    render_from(scene, accel, opts, Film::cropped(opts.width, opts.height, opts.window()), |_| true)
 }
 
 /// Renders `opts`'s samples on top of `film` (empty, or a checkpoint's samples), calling
@@ -108,6 +118,14 @@ pub fn render_from(
     mut after_block: impl FnMut(&Film) -> bool + Send,
 ) -> anyhow::Result<Film> {
     anyhow::ensure!((film.width, film.height) == (opts.width, opts.height), "the film is not the image's size");
+    let window = opts.window();
+    anyhow::ensure!(
+        window.x0 < window.x1 && window.y0 < window.y1 && window.x1 <= opts.width && window.y1 <= opts.height,
+        "the crop window {window} is empty or leaves the {}x{} image",
+        opts.width,
+        opts.height
+    );
+    anyhow::ensure!(film.window == window, "the film holds window {}, the render {window}", film.window);
     anyhow::ensure!(
         opts.rr_depth.is_some() || opts.max_depth > 0,
         "without Russian roulette paths need a bound: give --max-depth D > 0"
@@ -125,10 +143,15 @@ pub fn render_from(
     let mut tracer = PathTracer::new(scene, opts.max_depth);
     tracer.estimator = opts.estimator;
     tracer.rr_depth = opts.rr_depth;
-    let tiles: Vec<(u32, u32)> = (0..opts.height.div_ceil(TILE))
+    // A tile's stream is numbered by its place in the whole image, and a crop traces every tile
+    // it touches in full, so each pixel of a crop gets the bits it gets in the whole image.
+    let tiles: Vec<(u32, u32, u32)> = (0..opts.height.div_ceil(TILE))
         .flat_map(|ty| (0..opts.width.div_ceil(TILE)).map(move |tx| (tx * TILE, ty * TILE)))
+        .enumerate()
+        .map(|(i, (x, y))| (i as u32, x, y))
+        .filter(|&(_, x, y)| window.overlaps(&Window { x0: x, y0: y, x1: x + TILE, y1: y + TILE }))
         .collect();
-    let total = opts.width as u64 * opts.height as u64 * opts.spp as u64;
+    let total = window.area() * opts.spp as u64;
     let bar = if opts.progress {
         // A time-limited render does not know its sample count in advance.
         let len = if opts.time_limit.is_some() { None } else { Some(total) };
@@ -157,11 +180,10 @@ pub fn render_from(
             let (lo, hi) = ((first.max(b0) - b0) as u32, (end.min(b0 + BLOCK as u64) - b0) as u32);
             let parts: Vec<TileSums> = tiles
                 .par_iter()
-                .enumerate()
-                .map(|(ti, &(x0, y0))| {
+                .map(|&(ti, x0, y0)| {
                     let (w, h) = (TILE.min(opts.width - x0), TILE.min(opts.height - y0));
                     let mut sums = TileSums::new(x0, y0, w, h);
-                    let mut rng = Sampler::for_stream(opts.seed, ti as u32, block as u32);
+                    let mut rng = Sampler::for_stream(opts.seed, ti, block as u32);
                     let mut rays = Vec::with_capacity(w as usize);
                     let mut hits = vec![None; w as usize];
                     // Camera rays of one tile row go to the backend together (Embree traces
@@ -182,7 +204,8 @@ pub fn render_from(
                             }
                         }
                     }
-                    bar.inc((w * h * (hi - lo)) as u64);
+                    let tile = Window { x0, y0, x1: x0 + w, y1: y0 + h };
+                    bar.inc(tile.intersect(&window).area() * (hi - lo) as u64);
                     sums
                 })
                 .collect();
