@@ -27,6 +27,11 @@ fn atomically(path: &Path, write: impl FnOnce(&Path) -> Result<()>) -> Result<()
     result.with_context(|| format!("{}: cannot write", path.display()))
 }
 
+/// Writes `bytes` to `path` atomically (a model file, say).
+pub fn write_atomically(path: &Path, bytes: &[u8]) -> Result<()> {
+    atomically(path, |tmp| Ok(std::fs::write(tmp, bytes)?))
+}
+
 /// String attributes for the EXR header, stored as `radiant:<key>`.
 pub type Metadata = BTreeMap<String, String>;
 

@@ -16,6 +16,7 @@ pub mod integrator;
 pub mod light;
 pub mod render;
 pub mod rng;
+pub mod rrf;
 pub mod sampling;
 pub mod scene;
 

@@ -1,9 +1,10 @@
-//! Area lights: emitting quads and triangles, one-sided (they emit on the side of their
-//! geometric normal), chosen by power and sampled uniformly by area.
+//! Lights: area lights (emitting quads and triangles, one-sided: they emit on the side of
+//! their geometric normal), chosen by power and sampled uniformly by area; and point lights,
+//! which only light sampling can reach (a delta in position), chosen by power among themselves.
 
 use crate::geometry::Triangle;
 use crate::sampling::uniform_triangle;
-use crate::scene::{Scene, Shape};
+use crate::scene::{PointLight, Scene, Shape};
 use crate::{luminance, Color};
 use glam::Vec3A;
 
@@ -41,6 +42,21 @@ pub struct Lights {
     cdf: Vec<f32>,
     /// Index into `emitters` per primitive, or `u32::MAX`.
     of_prim: Vec<u32>,
+    points: Vec<PointLight>,
+    /// Running sum of the point lights' selection probabilities (by power).
+    point_cdf: Vec<f32>,
+}
+
+/// A point light seen from a shading point: the irradiance factor `intensity / dist²` and
+/// the probability of having chosen it.
+#[derive(Clone, Copy, Debug)]
+pub struct PointSample {
+    pub p: Vec3A,
+    pub wi: Vec3A,
+    pub dist: f32,
+    /// `I / d²`: times the BRDF and the cosine, the reflected radiance.
+    pub li: Color,
+    pub pmf: f32,
 }
 
 impl Lights {
@@ -74,11 +90,52 @@ impl Lights {
                 acc as f32
             })
             .collect();
-        Lights { emitters, pmf, cdf, of_prim }
+        let points: Vec<PointLight> =
+            scene.point_lights.iter().copied().filter(|l| l.intensity.max_element() > 0.0).collect();
+        let total: f64 = points.iter().map(|l| luminance(l.intensity) as f64).sum();
+        let mut acc = 0.0f64;
+        let point_cdf = points
+            .iter()
+            .map(|l| {
+                acc += luminance(l.intensity) as f64 / total;
+                acc as f32
+            })
+            .collect();
+        Lights { emitters, pmf, cdf, of_prim, points, point_cdf }
     }
 
+    /// No light at all, area or point.
     pub fn is_empty(&self) -> bool {
-        self.emitters.is_empty()
+        self.emitters.is_empty() && self.points.is_empty()
+    }
+
+    pub fn points(&self) -> &[PointLight] {
+        &self.points
+    }
+
+    /// How many random numbers `sample_point` needs: one to choose among several point lights.
+    #[inline]
+    pub fn point_dims(&self) -> usize {
+        usize::from(self.points.len() > 1)
+    }
+
+    /// Chooses a point light by power with `u_sel` (unused when there is one).
+    #[inline]
+    pub fn sample_point(&self, x: Vec3A, u_sel: f32) -> Option<PointSample> {
+        let i = match self.points.len() {
+            0 => return None,
+            1 => 0,
+            n => self.point_cdf.partition_point(|&c| c <= u_sel).min(n - 1),
+        };
+        let pmf = self.point_cdf[i] - if i > 0 { self.point_cdf[i - 1] } else { 0.0 };
+        let l = &self.points[i];
+        let to = l.position - x;
+        let d2 = to.length_squared();
+        let dist = d2.sqrt();
+        if dist == 0.0 || pmf <= 0.0 || !d2.is_finite() {
+            return None;
+        }
+        Some(PointSample { p: l.position, wi: to / dist, dist, li: l.intensity / d2, pmf })
     }
 
     pub fn emitters(&self) -> &[Emitter] {
@@ -89,6 +146,7 @@ impl Lights {
     /// point faces away from `x` (the light is one-sided).
     #[inline]
     pub fn sample(&self, x: Vec3A, u_sel: f32, u: f32, v: f32) -> Option<LightSample> {
+        // Area lights only; point lights are `sample_point`.
         if self.emitters.is_empty() {
             return None;
         }
@@ -113,7 +171,7 @@ impl Lights {
     /// Solid-angle density with which `sample` from `x` picks the point `p` on `prim`.
     #[inline]
     pub fn pdf(&self, prim: u32, x: Vec3A, p: Vec3A) -> f32 {
-        let i = self.of_prim[prim as usize];
+        let i = self.of_prim.get(prim as usize).copied().unwrap_or(u32::MAX);
         if i == u32::MAX {
             return 0.0;
         }

@@ -14,6 +14,7 @@ fn main() {
         Command::Info(a) => cli::info(a),
         Command::Converge(a) => cli::converge(a),
         Command::Merge(a) => cli::merge(a),
+        Command::Rrf(c) => cli::rrf(c),
     };
     if let Err(e) = result {
         // Some errors (the exr crate's) repeat their source's text: print each cause once.

@@ -46,6 +46,35 @@ struct PrimInfo {
     scale: f32,
 }
 
+/// Radiance reflected toward `wo` at `x` from one point light chosen with `u_sel`, divided by
+/// the probability of the choice; zero when it is shadowed (the shadow ray leaves from
+/// `origin`, the offset `x`) or behind the shading normal `n`.
+#[allow(clippy::too_many_arguments)]
+#[inline]
+pub fn point_light(
+    lights: &Lights,
+    accel: &dyn Intersector,
+    mat: &crate::scene::Material,
+    x: Vec3A,
+    origin: Vec3A,
+    n: Vec3A,
+    wo: Vec3A,
+    u_sel: f32,
+) -> Color {
+    let Some(ps) = lights.sample_point(x, u_sel) else { return Color::ZERO };
+    let cos = n.dot(ps.wi);
+    if cos <= 0.0 {
+        return Color::ZERO;
+    }
+    let f = mat.bsdf.eval(n, wo, ps.wi);
+    let to = ps.p - origin;
+    let dist = to.length();
+    if f.max_element() <= 0.0 || accel.occluded(&Ray { o: origin, d: to / dist }, 0.0, dist) {
+        return Color::ZERO;
+    }
+    f * ps.li * (cos / ps.pmf)
+}
+
 #[derive(Clone, Debug)]
 pub struct PathTracer {
     /// Maximum number of scattering events on a path; 0 = unbounded.
@@ -132,6 +161,12 @@ impl PathTracer {
                         out[layer(scatters + 1)] += beta * f * ls.le * (cos * w / ls.pdf);
                     }
                 }
+            }
+
+            // Point lights: light sampling is the only way to reach them, whatever the estimator.
+            if !lights.points().is_empty() {
+                let u_sel = if lights.point_dims() > 0 { rng.next_f32() } else { 0.0 };
+                out[layer(scatters + 1)] += beta * point_light(lights, accel, mat, x, origin, n, wo, u_sel);
             }
 
             // BRDF sampling continues the path.

@@ -3,8 +3,10 @@
 //! the film adds the blocks in order, so the image is bit-identical for any thread count.
 
 use crate::accel::Intersector;
-use crate::camera::Camera;
+use crate::camera::{Camera, CameraDesc};
 use crate::film::{Film, TileSums, Window};
+use crate::geometry::{Hit, Ray};
+use crate::integrator::Layers;
 use crate::integrator::{Estimator, PathTracer};
 use crate::light::Lights;
 use crate::rng::Sampler;
@@ -114,8 +116,34 @@ pub fn render_from(
     scene: &Scene,
     accel: &dyn Intersector,
     opts: &RenderOptions,
+    film: Film,
+    after_block: impl FnMut(&Film) -> bool + Send,
+) -> anyhow::Result<Film> {
+    anyhow::ensure!(
+        opts.rr_depth.is_some() || opts.max_depth > 0,
+        "without Russian roulette paths need a bound: give --max-depth D > 0"
+    );
+    let lights = Lights::new(scene);
+    let mut tracer = PathTracer::new(scene, opts.max_depth);
+    tracer.estimator = opts.estimator;
+    tracer.rr_depth = opts.rr_depth;
+    let shade = |ray: Ray, hit: Option<Hit>, rng: &mut Sampler| tracer.li(scene, &lights, accel, ray, hit, rng);
+    render_shaded(&scene.camera, accel, opts, film, after_block, &shade)
+}
+
+/// What a sample of a pixel is worth: the layers of radiance along a camera ray, given its
+/// closest hit (the path tracer, or the radiance regression renderer).
+pub type Shader<'a> = dyn Fn(Ray, Option<Hit>, &mut Sampler) -> Layers + Sync + 'a;
+
+/// The scheduler itself: tiles × sample blocks, camera rays traced row by row, `shade` per
+/// sample. Everything in `render_from` but what a sample computes.
+pub fn render_shaded(
+    camera: &CameraDesc,
+    accel: &dyn Intersector,
+    opts: &RenderOptions,
     mut film: Film,
     mut after_block: impl FnMut(&Film) -> bool + Send,
+    shade: &Shader,
 ) -> anyhow::Result<Film> {
     anyhow::ensure!((film.width, film.height) == (opts.width, opts.height), "the film is not the image's size");
     let window = opts.window();
@@ -126,10 +154,6 @@ pub fn render_from(
         opts.height
     );
     anyhow::ensure!(film.window == window, "the film holds window {}, the render {window}", film.window);
-    anyhow::ensure!(
-        opts.rr_depth.is_some() || opts.max_depth > 0,
-        "without Russian roulette paths need a bound: give --max-depth D > 0"
-    );
     check_limits(opts).map_err(anyhow::Error::msg)?;
     let start = std::time::Instant::now();
     // FTZ/DAZ on every rendering thread, as Embree recommends (and for the BVH too, so both
@@ -138,11 +162,7 @@ pub fn render_from(
         .num_threads(opts.threads)
         .start_handler(|_| crate::accel::embree::enable_ftz_daz())
         .build()?;
-    let camera = Camera::new(&scene.camera, opts.width, opts.height);
-    let lights = Lights::new(scene);
-    let mut tracer = PathTracer::new(scene, opts.max_depth);
-    tracer.estimator = opts.estimator;
-    tracer.rr_depth = opts.rr_depth;
+    let camera = Camera::new(camera, opts.width, opts.height);
     // A tile's stream is numbered by its place in the whole image, and a crop traces every tile
     // it touches in full, so each pixel of a crop gets the bits it gets in the whole image.
     let tiles: Vec<(u32, u32, u32)> = (0..opts.height.div_ceil(TILE))
@@ -197,7 +217,7 @@ pub fn render_from(
                             }
                             accel.intersect_coherent(&rays, &mut hits);
                             for x in 0..w as usize {
-                                let l = tracer.li(scene, &lights, accel, rays[x], hits[x], &mut rng);
+                                let l = shade(rays[x], hits[x], &mut rng);
                                 if s >= lo {
                                     sums.add(y as usize * w as usize + x, &l);
                                 }

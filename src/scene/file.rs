@@ -1,6 +1,6 @@
 //! The TOML scene format. Every table denies unknown keys; every number must be finite.
 
-use super::{obj, Material, RenderSettings, Scene, SceneError};
+use super::{obj, Material, PointLight, RenderSettings, Scene, SceneError};
 use crate::bsdf::{Bsdf, Lambert, Phong};
 use crate::camera::{self, CameraDesc};
 use crate::Color;
@@ -23,6 +23,26 @@ struct SceneFile {
     triangles: Vec<PolygonFile>,
     #[serde(default)]
     meshes: Vec<MeshFile>,
+    #[serde(default)]
+    point_lights: Vec<PointLightFile>,
+    rrf: Option<RrfFile>,
+}
+
+#[derive(Deserialize)]
+#[serde(deny_unknown_fields)]
+struct PointLightFile {
+    position: [f32; 3],
+    /// Radiant intensity, W/sr per channel.
+    intensity: [f32; 3],
+}
+
+/// Settings for radiance regression functions (`radiant rrf`).
+#[derive(Deserialize)]
+#[serde(deny_unknown_fields)]
+struct RrfFile {
+    /// The box the point light moves in: training positions are drawn inside it.
+    light_min: [f32; 3],
+    light_max: [f32; 3],
 }
 
 #[derive(Deserialize)]
@@ -146,8 +166,27 @@ pub(super) fn parse(src: &str, path: &str, dir: &Path) -> Result<Scene, SceneErr
         quad_materials: Vec::new(),
         triangles: Vec::new(),
         triangle_materials: Vec::new(),
+        point_lights: Vec::new(),
+        light_box: None,
         warnings: Vec::new(),
     };
+    for (i, l) in file.point_lights.iter().enumerate() {
+        let item = format!("point_lights[{i}]");
+        let position = finite3(l.position).map_err(|m| invalid(&format!("{item}.position"), m))?;
+        let intensity = finite3(l.intensity).map_err(|m| invalid(&format!("{item}.intensity"), m))?;
+        if intensity.min_element() < 0.0 {
+            return Err(invalid(&format!("{item}.intensity"), "must not be negative".into()));
+        }
+        scene.point_lights.push(PointLight { position, intensity });
+    }
+    if let Some(r) = &file.rrf {
+        let lo = finite3(r.light_min).map_err(|m| invalid("rrf.light_min", m))?;
+        let hi = finite3(r.light_max).map_err(|m| invalid("rrf.light_max", m))?;
+        if lo.cmpgt(hi).any() {
+            return Err(invalid("rrf", format!("light_min {lo} exceeds light_max {hi}")));
+        }
+        scene.light_box = Some(crate::geometry::Aabb { min: lo, max: hi });
+    }
     let mut index = BTreeMap::new();
     for (name, m) in &file.materials {
         let item = format!("materials.{name}");
@@ -191,8 +230,12 @@ pub(super) fn parse(src: &str, path: &str, dir: &Path) -> Result<Scene, SceneErr
     if scene.prim_count() == 0 {
         return Err(invalid("scene", "has no quads, triangles or meshes".into()));
     }
-    if (0..scene.prim_count() as u32).all(|p| scene.material(p).emission.max_element() <= 0.0) {
-        return Err(invalid("scene", "has no emitting surface (give a material an emission)".into()));
+    let emitting_surface = (0..scene.prim_count() as u32).any(|p| scene.material(p).emission.max_element() > 0.0);
+    if !emitting_surface && scene.point_lights.iter().all(|l| l.intensity.max_element() <= 0.0) {
+        return Err(invalid(
+            "scene",
+            "has no light (give a material an emission, or add a [[point_lights]] entry)".into(),
+        ));
     }
     Ok(scene)
 }

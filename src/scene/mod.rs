@@ -53,6 +53,13 @@ impl Default for RenderSettings {
     }
 }
 
+/// A point light: radiant intensity `intensity` (W/sr) in every direction from `position`.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct PointLight {
+    pub position: Vec3A,
+    pub intensity: Color,
+}
+
 /// One primitive's geometry.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub enum Shape {
@@ -71,6 +78,9 @@ pub struct Scene {
     pub quad_materials: Vec<u32>,
     pub triangles: Vec<Triangle>,
     pub triangle_materials: Vec<u32>,
+    pub point_lights: Vec<PointLight>,
+    /// Where the point light may move (`[rrf]` in the file): radiance regression trains there.
+    pub light_box: Option<Aabb>,
     /// Non-fatal notes from loading (split non-planar or concave quads), shown to the user.
     pub warnings: Vec<String>,
 }
@@ -114,11 +124,20 @@ impl Scene {
     /// A hash of what the image depends on (camera, materials, geometry; not the file name or
     /// render settings): parts of one render must agree on it. FNV-1a over the exact values.
     pub fn content_hash(&self) -> u64 {
-        let text = format!(
+        fnv(&format!("{}{:?}", self.geometry_text(), self.point_lights))
+    }
+
+    /// The same without the point lights: what a radiance regression model, trained for a
+    /// moving light, depends on.
+    pub fn geometry_hash(&self) -> u64 {
+        fnv(&self.geometry_text())
+    }
+
+    fn geometry_text(&self) -> String {
+        format!(
             "{:?}{:?}{:?}{:?}{:?}{:?}",
             self.camera, self.materials, self.quads, self.quad_materials, self.triangles, self.triangle_materials
-        );
-        text.bytes().fold(0xcbf2_9ce4_8422_2325u64, |h, b| (h ^ b as u64).wrapping_mul(0x0000_0100_0000_01b3))
+        )
     }
 
     pub fn prim_count(&self) -> usize {
@@ -234,6 +253,11 @@ impl Scene {
         self.triangle_materials.push(material);
         Ok(())
     }
+}
+
+/// FNV-1a over the bytes of `text`.
+fn fnv(text: &str) -> u64 {
+    text.bytes().fold(0xcbf2_9ce4_8422_2325u64, |h, b| (h ^ b as u64).wrapping_mul(0x0000_0100_0000_01b3))
 }
 
 /// The built-in Cornell box plus the faces of OBJ text `data` (one white material): how the

@@ -1,0 +1,209 @@
+//! Radiance regression functions: point lights in the path tracer, models that reload to the
+//! same outputs, refuse other scenes, give zero where there is no indirect light, and stay
+//! under a stated error on held-out lights.
+
+mod common;
+use glam::Vec3A;
+use radiant::accel::{build, Backend, BuildOptions};
+use radiant::image_io::{compare, ExrImage};
+use radiant::render::{render, RenderOptions};
+use radiant::rrf::{self, TrainConfig};
+use radiant::scene::Scene;
+use std::process::Command;
+
+const POINT_SCENE: &str = concat!(env!("CARGO_MANIFEST_DIR"), "/scenes/cornell_point.toml");
+
+/// A diffuse floor (kd 0.5) under a point light of intensity 1 at height 1, seen from above.
+fn floor_scene() -> Scene {
+    Scene::from_toml(
+        r#"
+[camera]
+position = [0, 3, 0]
+look_at = [0, 0, 0]
+up = [0, 0, 1]
+fov_y = 30
+[materials.floor]
+type = "lambert"
+kd = [0.5, 0.5, 0.5]
+[[quads]]
+material = "floor"
+vertices = [[-10, 0, -10], [-10, 0, 10], [10, 0, 10], [10, 0, -10]]
+[[point_lights]]
+position = [0, 1, 0]
+intensity = [1, 1, 1]
+[rrf]
+light_min = [-1, 0.5, -1]
+light_max = [1, 2, 1]
+"#,
+        "floor",
+    )
+    .unwrap()
+}
+
+#[test]
+fn point_light_gives_the_analytic_radiance() {
+    // Below the light at distance 1: L = kd/π · I/d² · cos = 0.5/π exactly, one shadow ray.
+    let scene = floor_scene();
+    let lights = radiant::light::Lights::new(&scene);
+    for b in common::backends() {
+        let (acc, _) = build(&scene, &BuildOptions::new(b)).unwrap();
+        let tracer = radiant::integrator::PathTracer::new(&scene, 0);
+        let ray = radiant::geometry::Ray { o: Vec3A::new(0.0, 3.0, 0.0), d: -Vec3A::Y };
+        let hit = acc.intersect(&ray, 0.0, f32::INFINITY);
+        let mut rng = radiant::rng::Sampler::for_stream(1, 0, 0);
+        let l = tracer.li(&scene, &lights, acc.as_ref(), ray, hit, &mut rng);
+        let want = 0.5 / std::f32::consts::PI;
+        assert!((l[1].x - want).abs() < 1e-6 * want, "{b:?}: direct {} vs {want}", l[1].x);
+        // One plane cannot light itself.
+        assert_eq!(l[2], Vec3A::ZERO, "{b:?}");
+        // Off-axis at 45°: cos θ = 1/√2 and d² = 2, so L = kd/π · cos/d².
+        let (o, p) = (Vec3A::new(1.0, 3.0, 0.0), Vec3A::new(1.0, 0.0, 0.0));
+        let ray = radiant::geometry::Ray { o, d: (p - o).normalize() };
+        let l = tracer.li(&scene, &lights, acc.as_ref(), ray, acc.intersect(&ray, 0.0, 1e9), &mut rng);
+        let want = 0.5 / std::f32::consts::PI * std::f32::consts::FRAC_1_SQRT_2 / 2.0;
+        assert!((l[1].x - want).abs() < 1e-5 * want, "{b:?}: off-axis {} vs {want}", l[1].x);
+    }
+}
+
+fn small_config() -> TrainConfig {
+    TrainConfig { lights: 12, points: 400, paths: 128, max_iter: 30, max_depth: 2, ..TrainConfig::default() }
+}
+
+#[test]
+fn no_indirect_light_gives_a_zero_indirect_layer() {
+    let scene = floor_scene();
+    let (acc, _) = build(&scene, &BuildOptions::new(Backend::default_available())).unwrap();
+    let model = rrf::fit(&scene, acc.as_ref(), &small_config(), &|| {}, &|_| {}).unwrap();
+    assert_eq!(model.networks(), 0, "zero indirect light needs no network");
+    let opts = RenderOptions { width: 16, height: 16, spp: 2, ..Default::default() };
+    let film = rrf::render(&scene, acc.as_ref(), &model, &opts).unwrap();
+    assert!(film.layer(2).iter().all(|c| *c == Vec3A::ZERO), "indirect layer not zero");
+    assert!(film.layer(1).iter().all(|c| c.x > 0.0), "direct light is missing");
+}
+
+/// Trains a small model of the point-lit Cornell box (about 4k samples, a few seconds).
+fn cornell_model() -> (Scene, Box<dyn radiant::accel::Intersector>, rrf::Model) {
+    let scene = Scene::load(std::path::Path::new(POINT_SCENE)).unwrap();
+    let (acc, _) = build(&scene, &BuildOptions::new(Backend::default_available())).unwrap();
+    let model = rrf::fit(&scene, acc.as_ref(), &small_config(), &|| {}, &|_| {}).unwrap();
+    (scene, acc, model)
+}
+
+#[test]
+fn saved_model_reloads_to_the_same_outputs_and_held_out_error_is_bounded() {
+    let (scene, acc, model) = cornell_model();
+    assert!(model.networks() > 0);
+    let json = serde_json::to_string(&model).unwrap();
+    let back: rrf::Model = serde_json::from_str(&json).unwrap();
+    assert!(back == model, "the model changed on a round trip through its file");
+
+    // Held out: a light position off the training hypercube's samples.
+    let lit = rrf::with_light(&scene, Vec3A::new(330.0, 430.0, 210.0));
+    let opts = RenderOptions { width: 32, height: 32, spp: 32, ..Default::default() };
+    let a = rrf::render(&lit, acc.as_ref(), &model, &opts).unwrap();
+    let b = rrf::render(&lit, acc.as_ref(), &back, &opts).unwrap();
+    assert!(a.sums() == b.sums(), "the reloaded model renders other bits");
+
+    // The reference: the path tracer at 1024 spp. Bounds: relMSE 0.02 on the indirect layer
+    // and 0.01 on the image (this model scores about 7.5e-3 and 4.9e-3); the same model
+    // with its outputs 1.5× too large must fail the bound, so the test can see a wrong model.
+    let reference = render(&lit, acc.as_ref(), &RenderOptions { spp: 1024, seed: 9, ..opts }).unwrap();
+    let rel = |film: &radiant::film::Film, layer: &str| {
+        let diffs = compare(&ExrImage::from_film(film), &ExrImage::from_film(&reference)).unwrap();
+        diffs.iter().find(|d| d.layer == layer).unwrap().rel_mse
+    };
+    // Direct light is exact per camera ray: only pixel sampling at edges differs.
+    assert!(rel(&a, "direct") < 3e-3, "direct relMSE {:.3e}: the shadow rays are wrong", rel(&a, "direct"));
+    assert!(rel(&a, "indirect") < 0.02, "indirect relMSE {:.3e}", rel(&a, "indirect"));
+    assert!(rel(&a, "beauty") < 0.01, "image relMSE {:.3e}", rel(&a, "beauty"));
+    let mut wrong = model.clone();
+    for t in &mut wrong.trees {
+        for n in &mut t.nodes {
+            if let rrf::Node::Leaf(leaf) = n {
+                leaf.out_scale = leaf.out_scale.map(|s| s * 1.5);
+            }
+        }
+    }
+    let w = rrf::render(&lit, acc.as_ref(), &wrong, &opts).unwrap();
+    assert!(rel(&w, "indirect") > 0.02, "a 1.5× wrong model passes: relMSE {:.3e}", rel(&w, "indirect"));
+}
+
+fn radiant(args: &[&str]) -> (Option<i32>, String) {
+    let o = Command::new(env!("CARGO_BIN_EXE_radiant")).args(args).output().unwrap();
+    (o.status.code(), String::from_utf8_lossy(&o.stderr).into_owned())
+}
+
+#[test]
+fn rrf_commands_train_render_and_refuse_another_scene() {
+    let dir = tempfile::tempdir().unwrap();
+    let p = |n: &str| dir.path().join(n).to_str().unwrap().to_string();
+    let model = p("box.rrf");
+    let (code, err) = radiant(&[
+        "rrf",
+        "train",
+        POINT_SCENE,
+        "--lights",
+        "6",
+        "--points",
+        "200",
+        "--paths",
+        "32",
+        "--max-split-depth",
+        "0",
+        "-o",
+        &model,
+    ]);
+    assert_eq!(code, Some(0), "{err}");
+    assert!(err.contains("trained") && err.contains("networks"), "{err}");
+    let out = p("r.exr");
+    let (code, err) = radiant(&[
+        "rrf",
+        "render",
+        POINT_SCENE,
+        "--model",
+        &model,
+        "--light",
+        "300,450,250",
+        "--resolution",
+        "24x24",
+        "-o",
+        &out,
+    ]);
+    assert_eq!(code, Some(0), "{err}");
+    let img = radiant::image_io::read_exr(std::path::Path::new(&out)).unwrap();
+    for c in ["R", "direct.R", "indirect.R", "emitted.R"] {
+        assert!(img.channels.contains_key(c), "no {c} channel");
+    }
+    assert!(img.channels["indirect.R"].iter().any(|&v| v > 0.0));
+    assert!(img.channels.values().flatten().all(|v| v.is_finite()));
+
+    // Another scene (the glossy box): refused, naming the model.
+    let glossy = concat!(env!("CARGO_MANIFEST_DIR"), "/scenes/cornell_glossy_point.toml");
+    let (code, err) =
+        radiant(&["rrf", "render", glossy, "--model", &model, "--light", "300,450,250", "-o", &p("x.exr")]);
+    assert!(code == Some(2) && err.contains("box.rrf") && err.contains("another scene"), "{err}");
+    // Not a model file; a scene without a point light; a light outside the box warns.
+    std::fs::write(p("junk.rrf"), "{}").unwrap();
+    let (code, err) = radiant(&["rrf", "render", POINT_SCENE, "--model", &p("junk.rrf"), "--light", "1,2,3"]);
+    assert!(code == Some(2) && err.contains("junk.rrf") && err.contains("not a radiant rrf model"), "{err}");
+    let default_box = concat!(env!("CARGO_MANIFEST_DIR"), "/scenes/cornell_box.toml");
+    let (code, err) = radiant(&["rrf", "train", default_box, "-o", &p("y.rrf")]);
+    assert!(code == Some(2) && err.contains("exactly one point light"), "{err}");
+    let (code, err) = radiant(&[
+        "rrf",
+        "render",
+        POINT_SCENE,
+        "--model",
+        &model,
+        "--light",
+        "278,540,280",
+        "--resolution",
+        "8x8",
+        "-o",
+        &out,
+    ]);
+    assert!(code == Some(0) && err.contains("outside the box"), "{err}");
+    // --light needs a scene with one point light.
+    let (code, err) = radiant(&["render", "--light", "1,2,3", "--resolution", "8x8", "-o", &p("z.exr")]);
+    assert!(code == Some(2) && err.contains("--light"), "{err}");
+}
