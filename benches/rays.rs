@@ -31,7 +31,7 @@ fn trace_single(acc: &dyn Intersector, rays: &[Ray], hits: &mut [Option<Hit>]) {
 
 #[cfg(has_embree)]
 mod embree_benches {
-    pub use radiant::accel::embree::{EmbreeAccel, EmbreeOptions, QuadMode};
+    pub use radiant::accel::embree::{EmbreeAccel, EmbreeOptions, QuadMode, TriangleMode};
 }
 
 fn bench_scene(c: &mut Criterion, label: &str, scene: &Scene, quad_modes: bool) {
@@ -62,6 +62,16 @@ fn bench_scene(c: &mut Criterion, label: &str, scene: &Scene, quad_modes: bool) 
                         b.iter(|| e.intersect_packets(w, rays, 0.0, &mut hits, coherent))
                     });
                 }
+            }
+        }
+        // Triangles through radiant's watertight test in a user geometry (`--triangles user`).
+        if !scene.triangles.is_empty() {
+            let user = EmbreeAccel::build(scene, EmbreeOptions { triangles: TriangleMode::User, ..Default::default() })
+                .unwrap();
+            for (kind, rays) in &sets {
+                g.bench_function(BenchmarkId::new(format!("{kind}/embree-user-triangles"), 1), |b| {
+                    b.iter(|| trace_single(&user, rays, &mut hits))
+                });
             }
         }
         // The cost of watertight traversal (RTC_SCENE_FLAG_ROBUST) on random rays.

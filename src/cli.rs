@@ -4,7 +4,7 @@ use anyhow::Result;
 use clap::{Args, Parser, Subcommand};
 use glam::Vec3A;
 use indicatif::{ProgressBar, ProgressDrawTarget, ProgressStyle};
-use radiant::accel::embree::{self, QuadMode};
+use radiant::accel::embree::{self, QuadMode, TriangleMode};
 use radiant::accel::{self, Backend, BuildOptions};
 use radiant::film::{Film, Window};
 use radiant::image_io;
@@ -69,7 +69,7 @@ pub struct RrfTrainArgs {
     #[arg(long, value_name = "K", default_value_t = 1000, value_parser = clap::value_parser!(u32).range(1..=1_000_000))]
     pub points: u32,
     /// Paths per point for its indirect radiance.
-    #[arg(long, value_name = "M", default_value_t = 256, value_parser = clap::value_parser!(u32).range(2..=1_000_000))]
+    #[arg(long, value_name = "M", default_value_t = 512, value_parser = clap::value_parser!(u32).range(2..=1_000_000))]
     pub paths: u32,
     /// Relative RMS validation error a leaf must reach before splitting stops.
     #[arg(long, value_name = "E", default_value_t = 0.05)]
@@ -186,6 +186,10 @@ pub struct RenderArgs {
     /// How the embree backend represents quads (native and triangles are for comparison).
     #[arg(long, value_enum, default_value_t = QuadMode::User)]
     pub quads: QuadMode,
+    /// How the embree backend represents triangles: Embree's own (fast) or radiant's
+    /// watertight test in a user geometry (no ray escapes a closed mesh).
+    #[arg(long, value_enum, default_value_t = TriangleMode::Native)]
+    pub triangles: TriangleMode,
     /// Move the scene's point light here (a scene with one point light).
     #[arg(long, value_name = "X,Y,Z", value_parser = parse_point)]
     pub light: Option<Vec3A>,
@@ -412,6 +416,7 @@ pub fn render(args: RenderArgs) -> Result<()> {
     let t0 = Instant::now();
     let mut build = BuildOptions::new(args.backend.unwrap_or_else(Backend::default_available));
     build.embree.quads = args.quads;
+    build.embree.triangles = args.triangles;
     build.embree.packet = args.packet;
     if !embree::AVAILABLE {
         eprintln!("note: {}", embree::MISSING);

@@ -6,7 +6,7 @@ mod common;
 use common::{random_rays, rel_mse};
 use glam::Vec3A;
 use radiant::accel::bvh::Bvh;
-use radiant::accel::embree::{EmbreeAccel, EmbreeOptions, QuadMode};
+use radiant::accel::embree::{EmbreeAccel, EmbreeOptions, QuadMode, TriangleMode};
 use radiant::accel::Intersector;
 use radiant::geometry::{Hit, Ray};
 use radiant::scene::{Scene, Shape};
@@ -17,6 +17,11 @@ fn shipped(name: &str) -> Scene {
 
 fn embree(scene: &Scene, quads: QuadMode) -> EmbreeAccel {
     EmbreeAccel::build(scene, EmbreeOptions { quads, ..EmbreeOptions::default() }).unwrap()
+}
+
+/// Embree with radiant's own tests for both quads and triangles (`--triangles user`).
+fn embree_user_triangles(scene: &Scene) -> EmbreeAccel {
+    EmbreeAccel::build(scene, EmbreeOptions { triangles: TriangleMode::User, ..EmbreeOptions::default() }).unwrap()
 }
 
 /// Distance from `p` to the nearest edge of a primitive.
@@ -80,8 +85,13 @@ fn embree_user_native_and_bvh_agree_on_random_rays() {
         let bvh = Bvh::build(&scene);
         let reference = trace(&bvh);
         let tol = 1e-4 * scene.bounds().extent().length();
-        for mode in [QuadMode::User, QuadMode::Native] {
-            let e = embree(&scene, mode);
+        // (quads, triangles): user/native, native/native, user/user.
+        for (mode, user_tris) in [(QuadMode::User, false), (QuadMode::Native, false), (QuadMode::User, true)] {
+            if user_tris && scene.triangles.is_empty() {
+                continue;
+            }
+            let e = if user_tris { embree_user_triangles(&scene) } else { embree(&scene, mode) };
+            let mode = format!("{mode:?}{}", if user_tris { " + user triangles" } else { "" });
             let hits = trace(&e);
             let (bad, edge) = disagreements(&scene, &rays, &hits, &reference, tol);
             assert_eq!(bad, 0, "{name} {mode:?}: {bad} disagreements away from edges ({edge} at edges)");
@@ -107,8 +117,10 @@ fn packets_of_4_8_16_agree_with_single_rays() {
     let cam = radiant::camera::Camera::new(&scene.camera, 64, 64);
     let camera_rays: Vec<Ray> = (0..64 * 64).map(|i| cam.ray((i % 64) as f32 + 0.5, (i / 64) as f32 + 0.5)).collect();
     let random = random_rays(&scene, 20_000, 2);
-    for mode in [QuadMode::User, QuadMode::Native, QuadMode::Triangles] {
-        let e = embree(&scene, mode);
+    for (mode, user_tris) in
+        [(QuadMode::User, false), (QuadMode::Native, false), (QuadMode::Triangles, false), (QuadMode::User, true)]
+    {
+        let e = if user_tris { embree_user_triangles(&scene) } else { embree(&scene, mode) };
         for (kind, rays) in [("camera", &camera_rays), ("random", &random)] {
             let single: Vec<Option<Hit>> = rays.iter().map(|r| e.intersect(r, 0.0, f32::INFINITY)).collect();
             let tmax: Vec<f32> =

@@ -175,6 +175,13 @@ fn closed_meshes_are_watertight_on_every_backend() {
             // aimed exactly at vertices through (measured: 31 of 1e7, all at vertices; see
             // docs/stability.md). Bound it so a regression shows.
             assert!(counts[0] <= 100, "embree triangles, robust: {} escapes", counts[0]);
+            // `--triangles user`: radiant's watertight test inside Embree's traversal.
+            let mut opts = BuildOptions::new(Backend::Embree);
+            opts.embree.triangles = radiant::accel::embree::TriangleMode::User;
+            let (acc, _) = accel::build(&s, &opts).unwrap();
+            let lost = escapes(acc.as_ref(), n, 10_000_000, 1);
+            eprintln!("embree user triangles: {lost} of 1e7 rays escaped");
+            assert_eq!(lost, 0, "embree user triangles");
         } else {
             // Quads run radiant's own test in Embree's callbacks: none may escape.
             assert_eq!(counts, [0, 0], "embree quads");

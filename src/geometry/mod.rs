@@ -4,7 +4,7 @@ pub mod quad;
 pub mod triangle;
 
 pub use quad::Quad;
-pub use triangle::Triangle;
+pub use triangle::{TriRay, Triangle};
 
 use glam::Vec3A;
 

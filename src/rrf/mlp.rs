@@ -10,15 +10,46 @@ use serde::{Deserialize, Serialize};
 
 /// Layer sizes `[inputs, hidden..., outputs]` and the weights, layer by layer: the row-major
 /// matrix (outputs × inputs), then the biases.
-#[derive(Clone, Debug, Serialize, Deserialize, PartialEq)]
+#[derive(Clone, Debug, Serialize, Deserialize)]
 pub struct Mlp {
     pub sizes: Vec<usize>,
     pub weights: Vec<f64>,
+    /// The weights in f32 for rendering, made on first use.
+    #[serde(skip)]
+    w32: std::sync::OnceLock<Vec<f32>>,
+}
+
+impl PartialEq for Mlp {
+    fn eq(&self, o: &Mlp) -> bool {
+        self.sizes == o.sizes && self.weights == o.weights
+    }
 }
 
 /// Number of weights of an MLP with these layer sizes.
 pub fn weight_count(sizes: &[usize]) -> usize {
     sizes.windows(2).map(|w| w[1] * (w[0] + 1)).sum()
+}
+
+/// e^x to ~2e-7 relative for |x| < 87: 2^round(y) from the exponent bits times a degree-6
+/// polynomial for 2^f, |f| ≤ 1/2. Inline and branch-free, so the layer loop vectorises
+/// (libm's expf is a call per unit).
+#[inline(always)]
+fn fast_exp(x: f32) -> f32 {
+    let y = (x * std::f32::consts::LOG2_E).clamp(-126.0, 126.0);
+    // Round to nearest by the 1.5·2²³ trick: f32::round is a libm call without SSE4.1.
+    let n = (y + 12_582_912.0) - 12_582_912.0;
+    let f = y - n;
+    let p = 1.0
+        + f * (std::f32::consts::LN_2
+            + f * (0.240_226_5 + f * (0.055_504_11 + f * (0.009_618_129 + f * (0.001_333_356 + f * 0.000_154_035_3)))));
+    f32::from_bits(((n as i32 + 127) << 23) as u32) * p
+}
+
+/// tanh from one fast exp: within 1e-6 of tanh.
+#[inline(always)]
+fn fast_tanh(x: f32) -> f32 {
+    let e = fast_exp(2.0 * x.clamp(-9.0, 9.0));
+    (e - 1.0) / (e + 1.0)
 }
 
 impl Mlp {
@@ -30,7 +61,51 @@ impl Mlp {
             weights.extend((0..w[0] * w[1]).map(|_| (2.0 * rng.next_f32() as f64 - 1.0) * r));
             weights.extend(std::iter::repeat_n(0.0, w[1]));
         }
-        Mlp { sizes: sizes.to_vec(), weights }
+        Mlp { sizes: sizes.to_vec(), weights, w32: Default::default() }
+    }
+
+    /// The outputs in f32 (rendering): the network's error is percent, far above f32's.
+    /// Weights are kept transposed (a column of outputs per input) so the inner loop runs
+    /// over a layer's units and vectorises.
+    #[inline]
+    pub fn eval_f32(&self, x: &[f32], out: &mut [f32]) {
+        const MAX: usize = 32;
+        let w = self.w32.get_or_init(|| {
+            let mut t = Vec::with_capacity(self.weights.len());
+            let mut off = 0;
+            for s in self.sizes.windows(2) {
+                let (n_in, n_out) = (s[0], s[1]);
+                for i in 0..n_in {
+                    t.extend((0..n_out).map(|j| self.weights[off + j * n_in + i] as f32));
+                }
+                t.extend(self.weights[off + n_in * n_out..off + n_out * (n_in + 1)].iter().map(|&b| b as f32));
+                off += n_out * (n_in + 1);
+            }
+            t
+        });
+        let mut a = [0.0f32; MAX];
+        a[..x.len()].copy_from_slice(x);
+        let mut off = 0;
+        let last = self.sizes.len() - 2;
+        for (l, s) in self.sizes.windows(2).enumerate() {
+            let (n_in, n_out) = (s[0], s[1]);
+            let mut z = [0.0f32; MAX];
+            z[..n_out].copy_from_slice(&w[off + n_in * n_out..off + n_out * (n_in + 1)]);
+            for (i, &ai) in a[..n_in].iter().enumerate() {
+                let col = &w[off + i * n_out..off + (i + 1) * n_out];
+                for (zj, wj) in z[..n_out].iter_mut().zip(col) {
+                    *zj += ai * wj;
+                }
+            }
+            if l != last {
+                for zj in &mut z[..n_out] {
+                    *zj = fast_tanh(*zj);
+                }
+            }
+            a = z;
+            off += n_out * (n_in + 1);
+        }
+        out.copy_from_slice(&a[..out.len()]);
     }
 
     pub fn inputs(&self) -> usize {
@@ -247,6 +322,22 @@ impl Mlp {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn f32_forward_matches_f64() {
+        let net = Mlp::new(&[4, 20, 10, 3], &mut Sampler::for_stream(5, 0, 0));
+        for x in [[0.1, -0.5, 0.9, 0.0], [1.0, 1.0, -1.0, -1.0], [5.0, -7.0, 3.0, 0.2]] {
+            let mut y = [0.0f32; 3];
+            net.eval_f32(&x.map(|v| v as f32), &mut y);
+            let want = net.eval(&x);
+            for k in 0..3 {
+                assert!((y[k] as f64 - want[k]).abs() < 1e-5 * (1.0 + want[k].abs()), "{y:?} vs {want:?}");
+            }
+        }
+        for x in [-20.0f32, -3.0, -0.3, 0.0, 1e-4, 0.7, 2.5, 100.0] {
+            assert!((fast_tanh(x) - x.tanh()).abs() < 1e-6, "tanh({x}): {} vs {}", fast_tanh(x), x.tanh());
+        }
+    }
 
     #[test]
     fn backprop_jacobian_matches_finite_differences() {

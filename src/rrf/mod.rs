@@ -58,7 +58,7 @@ impl Default for TrainConfig {
         TrainConfig {
             lights: 64,
             points: 1000,
-            paths: 256,
+            paths: 512,
             target: 0.05,
             max_depth: 6,
             seed: 1,
@@ -100,6 +100,13 @@ impl Scaler {
             }
         }
         Scaler { dims, lo, hi }
+    }
+
+    fn apply_f32(&self, x: &[f64; FEATURES], out: &mut [f32; FEATURES]) -> usize {
+        for (k, (&d, (lo, hi))) in self.dims.iter().zip(self.lo.iter().zip(&self.hi)).enumerate() {
+            out[k] = (2.0 * (x[d] - lo) / (hi - lo) - 1.0) as f32;
+        }
+        self.dims.len()
     }
 
     fn apply(&self, x: &[f64; FEATURES], out: &mut Vec<f64>) {
@@ -207,7 +214,7 @@ impl Model {
     }
 
     /// Indirect radiance toward the viewer for the sample inputs `x` on `prim`.
-    pub fn eval(&self, prim: u32, x: &[f64; FEATURES], buf: &mut Vec<f64>) -> Color {
+    pub fn eval(&self, prim: u32, x: &[f64; FEATURES]) -> Color {
         let Some(&t) = self.prim_tree.get(prim as usize) else { return Color::ZERO };
         let Some(tree) = self.trees.get(t as usize) else { return Color::ZERO };
         let mut i = 0usize;
@@ -216,11 +223,12 @@ impl Model {
                 Node::Split { axis, at, lo, hi } => i = if x[*axis] < *at { *lo as usize } else { *hi as usize },
                 Node::Leaf(leaf) => {
                     let Some(net) = &leaf.net else { return Color::ZERO };
-                    leaf.scaler.apply(x, buf);
-                    let mut y = [0.0; 3];
-                    net.eval_into(buf, &mut y);
+                    let mut input = [0.0f32; FEATURES];
+                    let n = leaf.scaler.apply_f32(x, &mut input);
+                    let mut y = [0.0f32; 3];
+                    net.eval_f32(&input[..n], &mut y);
                     // Radiance is never negative; the network's linear output can be.
-                    let c = |k: usize| (y[k] * leaf.out_scale[k]).max(0.0) as f32;
+                    let c = |k: usize| (y[k] as f64 * leaf.out_scale[k]).max(0.0) as f32;
                     return Color::new(c(0), c(1), c(2));
                 }
             }
@@ -534,11 +542,10 @@ pub fn shade(
     let origin = offset_origin(x, n, scene.prim_scale(hit.prim));
     out[1] = point_light(lights, accel, mat, x, origin, n, wo, 0.0);
     let Some(light) = lights.points().first() else { return out };
-    let mut buf = Vec::with_capacity(FEATURES);
     // Indirect light is linear in the intensity: a brighter light than trained scales it.
     let trained = Color::from(model.intensity);
     let scale = Color::select(trained.cmpgt(Color::ZERO), light.intensity / trained, Color::ZERO);
-    out[2] = model.eval(hit.prim, &features(scene, &ray, &hit, light.position), &mut buf) * scale;
+    out[2] = model.eval(hit.prim, &features(scene, &ray, &hit, light.position)) * scale;
     out
 }
 

@@ -6,7 +6,7 @@
 //! All of radiant's `unsafe` lives in this module, each block with a `// SAFETY:` line.
 
 #[cfg(has_embree)]
-mod quads;
+mod user;
 #[cfg(has_embree)]
 #[rustfmt::skip]
 mod sys;
@@ -74,9 +74,20 @@ pub enum QuadMode {
     Triangles,
 }
 
+/// How the backend represents triangles.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, clap::ValueEnum)]
+pub enum TriangleMode {
+    /// Embree's native triangles (the default: its fastest kernels).
+    Native,
+    /// One user geometry running radiant's watertight test (Woop et al.): no ray escapes
+    /// closed meshes, where Embree's own test lets ~3 in 1e6 vertex-aimed rays through.
+    User,
+}
+
 #[derive(Clone, Copy, Debug)]
 pub struct EmbreeOptions {
     pub quads: QuadMode,
+    pub triangles: TriangleMode,
     /// RTC_SCENE_FLAG_ROBUST: watertight traversal. On by default: the default test lets
     /// rays escape closed meshes (DESIGN §7: 1–3 per 1M), for a few percent of speed.
     pub robust: bool,
@@ -86,15 +97,15 @@ pub struct EmbreeOptions {
 
 impl Default for EmbreeOptions {
     fn default() -> Self {
-        EmbreeOptions { quads: QuadMode::User, robust: true, packet: 16 }
+        EmbreeOptions { quads: QuadMode::User, triangles: TriangleMode::Native, robust: true, packet: 16 }
     }
 }
 
 #[cfg(has_embree)]
 mod imp {
-    use super::quads::{self, QuadSet};
     use super::sys::*;
-    use super::{EmbreeOptions, QuadMode};
+    use super::user::{self, PrimSet};
+    use super::{EmbreeOptions, QuadMode, TriangleMode};
     use crate::accel::Intersector;
     use crate::geometry::{Hit, Ray};
     use crate::scene::Scene;
@@ -212,7 +223,8 @@ mod imp {
         nquads: u32,
         packet: usize,
         // Buffers Embree reads while the scene lives: never touched after attachment.
-        _quads: Option<Box<QuadSet>>,
+        _quads: Option<Box<PrimSet<crate::geometry::Quad>>>,
+        _triangles: Option<Box<PrimSet<crate::geometry::Triangle>>>,
         _buffers: Vec<Box<[u32]>>,
     }
 
@@ -276,6 +288,7 @@ mod imp {
                 nquads: scene.quads.len() as u32,
                 packet: opts.packet,
                 _quads: None,
+                _triangles: None,
                 _buffers: Vec::new(),
             };
             let flags = if opts.robust { RTC_SCENE_FLAG_ROBUST } else { RTC_SCENE_FLAG_NONE };
@@ -290,8 +303,8 @@ mod imp {
             if !scene.quads.is_empty() {
                 accel.quad_geom = match opts.quads {
                     QuadMode::User => {
-                        let set = Box::new(QuadSet { quads: scene.quads.clone() });
-                        let id = quads::attach(&device, raw, &set);
+                        let set = Box::new(PrimSet { prims: scene.quads.clone() });
+                        let id = user::attach(&device, raw, &set);
                         accel._quads = Some(set);
                         id
                     }
@@ -309,9 +322,19 @@ mod imp {
                 };
             }
             if !scene.triangles.is_empty() {
-                let verts = padded(scene.triangles.iter().flat_map(|t| t.v.into_iter().flat_map(f)));
-                let index = padded(0..3 * scene.triangles.len() as u32);
-                accel.tri_geom = accel.attach_mesh(RTC_GEOMETRY_TYPE_TRIANGLE, verts, index, 3, scene.triangles.len());
+                accel.tri_geom = match opts.triangles {
+                    TriangleMode::Native => {
+                        let verts = padded(scene.triangles.iter().flat_map(|t| t.v.into_iter().flat_map(f)));
+                        let index = padded(0..3 * scene.triangles.len() as u32);
+                        accel.attach_mesh(RTC_GEOMETRY_TYPE_TRIANGLE, verts, index, 3, scene.triangles.len())
+                    }
+                    TriangleMode::User => {
+                        let set = Box::new(PrimSet { prims: scene.triangles.clone() });
+                        let id = user::attach(&device, raw, &set);
+                        accel._triangles = Some(set);
+                        id
+                    }
+                };
             }
             // SAFETY: a live scene whose geometries are committed and whose buffers are owned
             // by `accel`.

@@ -1,16 +1,65 @@
-//! Quads as ONE Embree user geometry: primitive i is `QuadSet::quads[i]`, and the callbacks
-//! run radiant's own Lagae–Dutré test (`Quad::intersect_lane`) over the ray lanes Embree
-//! hands them: N = 1 for rtcIntersect1, 4/8/16 for packets, in structure-of-arrays layout.
-//! Nothing in a callback can panic: a panic across the FFI boundary aborts the process.
+//! radiant's own primitives as ONE Embree user geometry each: quads (always; the Lagae–Dutré
+//! test) and, with `--triangles user`, triangles (the watertight Woop test). Primitive i is
+//! `PrimSet::prims[i]`, and the callbacks run radiant's test over the ray lanes Embree hands
+//! them: N = 1 for rtcIntersect1, 4/8/16 for packets, in structure-of-arrays layout. Nothing
+//! in a callback can panic: a panic across the FFI boundary aborts the process.
 
 use super::imp::Device;
 use super::sys::*;
-use crate::geometry::Quad;
+use crate::geometry::{Aabb, Quad, TriRay, Triangle};
+use glam::Vec3A;
 use std::ffi::c_void;
 
-/// The user data behind the geometry; must outlive the scene (EmbreeAccel owns it, boxed).
-pub struct QuadSet {
-    pub quads: Vec<Quad>,
+/// A primitive radiant intersects itself inside Embree's traversal.
+pub trait UserPrim: Sync {
+    fn bounds(&self) -> Aabb;
+    fn normal_raw(&self) -> Vec3A;
+    /// (hit, t, a, b) for one lane; `EARLY` allows early exits (single rays), else the
+    /// branch-free form that vectorises across lanes. (a, b) are meaningless without a hit.
+    fn lane<const EARLY: bool>(&self, o: [f32; 3], d: [f32; 3], tmin: f32, tmax: f32) -> (bool, f32, f32, f32);
+    /// The hit's (u, v) from the lane's (a, b).
+    fn uv(&self, a: f32, b: f32) -> (f32, f32);
+}
+
+impl UserPrim for Quad {
+    fn bounds(&self) -> Aabb {
+        Quad::bounds(self)
+    }
+    fn normal_raw(&self) -> Vec3A {
+        Quad::normal_raw(self)
+    }
+    #[inline(always)]
+    fn lane<const EARLY: bool>(&self, o: [f32; 3], d: [f32; 3], tmin: f32, tmax: f32) -> (bool, f32, f32, f32) {
+        self.intersect_lane::<EARLY>(o, d, tmin, tmax)
+    }
+    fn uv(&self, a: f32, b: f32) -> (f32, f32) {
+        self.bilinear(a, b)
+    }
+}
+
+impl UserPrim for Triangle {
+    fn bounds(&self) -> Aabb {
+        Triangle::bounds(self)
+    }
+    fn normal_raw(&self) -> Vec3A {
+        Triangle::normal_raw(self)
+    }
+    #[inline(always)]
+    fn lane<const EARLY: bool>(&self, o: [f32; 3], d: [f32; 3], tmin: f32, tmax: f32) -> (bool, f32, f32, f32) {
+        // The watertight test decides edges in double precision: it stays scalar per lane.
+        match self.intersect(&TriRay::new(o.into(), d.into()), tmin, tmax) {
+            Some((t, b1, b2)) => (true, t, b1, b2),
+            None => (false, 0.0, 0.0, 0.0),
+        }
+    }
+    fn uv(&self, a: f32, b: f32) -> (f32, f32) {
+        (a, b)
+    }
+}
+
+/// The user data behind a geometry; must outlive the scene (EmbreeAccel owns it, boxed).
+pub struct PrimSet<T> {
+    pub prims: Vec<T>,
 }
 
 /// Fields of RTCRayHitN as 32-bit words: ray field k of lane i at k·N + i, hit field k at
@@ -29,16 +78,16 @@ const RAYHIT_WORDS: usize = 20;
 const RAY_WORDS: usize = 12;
 
 /// Creates the user geometry for `set`, attaches it to `scene` and returns its ID.
-pub fn attach(device: &Device, scene: RTCScene, set: &QuadSet) -> u32 {
-    // SAFETY: a live device and scene; the user pointer is the boxed QuadSet, which
+pub fn attach<T: UserPrim>(device: &Device, scene: RTCScene, set: &PrimSet<T>) -> u32 {
+    // SAFETY: a live device and scene; the user pointer is the boxed PrimSet, which
     // EmbreeAccel keeps alive (and unmoved) until after rtcReleaseScene.
     unsafe {
         let g = rtcNewGeometry(device_raw(device), RTC_GEOMETRY_TYPE_USER);
-        rtcSetGeometryUserPrimitiveCount(g, set.quads.len() as u32);
-        rtcSetGeometryUserData(g, set as *const QuadSet as *mut c_void);
-        rtcSetGeometryBoundsFunction(g, Some(bounds), std::ptr::null_mut());
-        rtcSetGeometryIntersectFunction(g, Some(intersect));
-        rtcSetGeometryOccludedFunction(g, Some(occluded));
+        rtcSetGeometryUserPrimitiveCount(g, set.prims.len() as u32);
+        rtcSetGeometryUserData(g, set as *const PrimSet<T> as *mut c_void);
+        rtcSetGeometryBoundsFunction(g, Some(bounds::<T>), std::ptr::null_mut());
+        rtcSetGeometryIntersectFunction(g, Some(intersect::<T>));
+        rtcSetGeometryOccludedFunction(g, Some(occluded::<T>));
         rtcCommitGeometry(g);
         let id = rtcAttachGeometry(scene, g);
         rtcReleaseGeometry(g);
@@ -50,12 +99,12 @@ fn device_raw(d: &Device) -> RTCDevice {
     d.raw_handle()
 }
 
-unsafe extern "C" fn bounds(args: *const RTCBoundsFunctionArguments) {
-    // SAFETY: Embree passes valid arguments whose user pointer is our QuadSet (set through
+unsafe extern "C" fn bounds<T: UserPrim>(args: *const RTCBoundsFunctionArguments) {
+    // SAFETY: Embree passes valid arguments whose user pointer is our PrimSet<T> (set through
     // rtcSetGeometryUserData; the bounds function's own pointer is unused) and a primID below
     // the primitive count we gave.
-    let (args, set) = unsafe { (&*args, &*((*args).geometryUserPtr as *const QuadSet)) };
-    let Some(q) = set.quads.get(args.primID as usize) else { return };
+    let (args, set) = unsafe { (&*args, &*((*args).geometryUserPtr as *const PrimSet<T>)) };
+    let Some(q) = set.prims.get(args.primID as usize) else { return };
     let b = q.bounds();
     // Widen by a few ulps of the coordinates: Embree's box test is not conservative for the
     // zero-thickness boxes of axis-aligned quads (a ceiling hit at t = 0.0355 was culled
@@ -71,7 +120,7 @@ unsafe extern "C" fn bounds(args: *const RTCBoundsFunctionArguments) {
 /// The lane loop: loads each lane's ray from the SoA words, runs the branch-free test, and
 /// writes hits where the lane is valid. Fixed `N` lets LLVM vectorise the first loop.
 #[inline(always)]
-fn lanes<const N: usize>(q: &Quad, valid: &[i32], words: &mut [u32], ids: [u32; 3], occlusion: bool) {
+fn lanes<T: UserPrim, const N: usize>(q: &T, valid: &[i32], words: &mut [u32], ids: [u32; 3], occlusion: bool) {
     let f = |w: &[u32], k: usize, i: usize| f32::from_bits(w[k * N + i]);
     let mut hit = [false; N];
     let (mut t, mut alpha, mut beta) = ([0f32; N], [0f32; N], [0f32; N]);
@@ -80,9 +129,9 @@ fn lanes<const N: usize>(q: &Quad, valid: &[i32], words: &mut [u32], ids: [u32; 
         let d = [f(words, DIR, i), f(words, DIR + 1, i), f(words, DIR + 2, i)];
         // Single rays take the early exits; packets the branch-free form that vectorises.
         let (h, tt, a, b) = if N == 1 {
-            q.intersect_lane::<true>(o, d, f(words, TNEAR, i), f(words, TFAR, i))
+            q.lane::<true>(o, d, f(words, TNEAR, i), f(words, TFAR, i))
         } else {
-            q.intersect_lane::<false>(o, d, f(words, TNEAR, i), f(words, TFAR, i))
+            q.lane::<false>(o, d, f(words, TNEAR, i), f(words, TFAR, i))
         };
         hit[i] = h & (valid[i] == -1);
         (t[i], alpha[i], beta[i]) = (tt, a, b);
@@ -96,7 +145,7 @@ fn lanes<const N: usize>(q: &Quad, valid: &[i32], words: &mut [u32], ids: [u32; 
             words[TFAR * N + i] = f32::NEG_INFINITY.to_bits();
             continue;
         }
-        let (u, v) = q.bilinear(alpha[i], beta[i]);
+        let (u, v) = q.uv(alpha[i], beta[i]);
         words[TFAR * N + i] = t[i].to_bits();
         words[NG * N + i] = ng.x.to_bits();
         words[(NG + 1) * N + i] = ng.y.to_bits();
@@ -110,12 +159,12 @@ fn lanes<const N: usize>(q: &Quad, valid: &[i32], words: &mut [u32], ids: [u32; 
 }
 
 /// Dispatches on the lane count Embree uses (1, 4, 8, 16); any other N runs a generic loop.
-fn run(q: &Quad, valid: &[i32], words: &mut [u32], ids: [u32; 3], occlusion: bool) {
+fn run<T: UserPrim>(q: &T, valid: &[i32], words: &mut [u32], ids: [u32; 3], occlusion: bool) {
     match valid.len() {
-        1 => lanes::<1>(q, valid, words, ids, occlusion),
-        4 => lanes::<4>(q, valid, words, ids, occlusion),
-        8 => lanes::<8>(q, valid, words, ids, occlusion),
-        16 => lanes::<16>(q, valid, words, ids, occlusion),
+        1 => lanes::<T, 1>(q, valid, words, ids, occlusion),
+        4 => lanes::<T, 4>(q, valid, words, ids, occlusion),
+        8 => lanes::<T, 8>(q, valid, words, ids, occlusion),
+        16 => lanes::<T, 16>(q, valid, words, ids, occlusion),
         n => {
             // Generic width: handle one lane at a time through a 1-lane view.
             for i in 0..n {
@@ -124,7 +173,7 @@ fn run(q: &Quad, valid: &[i32], words: &mut [u32], ids: [u32; 3], occlusion: boo
                 for k in 0..fields {
                     one[k] = words[k * n + i];
                 }
-                lanes::<1>(q, &valid[i..i + 1], &mut one[..fields], ids, occlusion);
+                lanes::<T, 1>(q, &valid[i..i + 1], &mut one[..fields], ids, occlusion);
                 for k in 0..fields {
                     words[k * n + i] = one[k];
                 }
@@ -133,13 +182,13 @@ fn run(q: &Quad, valid: &[i32], words: &mut [u32], ids: [u32; 3], occlusion: boo
     }
 }
 
-unsafe extern "C" fn intersect(args: *const RTCIntersectFunctionNArguments) {
+unsafe extern "C" fn intersect<T: UserPrim>(args: *const RTCIntersectFunctionNArguments) {
     // SAFETY: Embree passes valid arguments: `valid` has N entries, `rayhit` is an
-    // RTCRayHitN of N lanes (20 words a lane), the user pointer is our QuadSet, and
+    // RTCRayHitN of N lanes (20 words a lane), the user pointer is our PrimSet<T>, and
     // `context` is the one we passed (instID readable).
-    let (a, set) = unsafe { (&*args, &*((*args).geometryUserPtr as *const QuadSet)) };
+    let (a, set) = unsafe { (&*args, &*((*args).geometryUserPtr as *const PrimSet<T>)) };
     let n = a.N as usize;
-    let Some(q) = set.quads.get(a.primID as usize) else { return };
+    let Some(q) = set.prims.get(a.primID as usize) else { return };
     // SAFETY: as above: the slices cover exactly the memory Embree handed us for this call.
     let (valid, words, inst) = unsafe {
         (
@@ -151,11 +200,11 @@ unsafe extern "C" fn intersect(args: *const RTCIntersectFunctionNArguments) {
     run(q, valid, words, [a.primID, a.geomID, inst], false);
 }
 
-unsafe extern "C" fn occluded(args: *const RTCOccludedFunctionNArguments) {
+unsafe extern "C" fn occluded<T: UserPrim>(args: *const RTCOccludedFunctionNArguments) {
     // SAFETY: as for `intersect`, with `ray` an RTCRayN of N lanes (12 words a lane).
-    let (a, set) = unsafe { (&*args, &*((*args).geometryUserPtr as *const QuadSet)) };
+    let (a, set) = unsafe { (&*args, &*((*args).geometryUserPtr as *const PrimSet<T>)) };
     let n = a.N as usize;
-    let Some(q) = set.quads.get(a.primID as usize) else { return };
+    let Some(q) = set.prims.get(a.primID as usize) else { return };
     // SAFETY: as above.
     let (valid, words) = unsafe {
         (std::slice::from_raw_parts(a.valid, n), std::slice::from_raw_parts_mut(a.ray as *mut u32, RAY_WORDS * n))
