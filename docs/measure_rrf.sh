@@ -34,10 +34,15 @@ print("high 278,510,280")
 PY
 )
 
-for scene in cornell_point cornell_glossy_point; do
+# The glossy box's indirect estimates are noisier (caustic paths through the n = 1000 block):
+# 2048 paths a point there (37% noise against 64% at the default 512).
+scenes="${SCENES:-cornell_point cornell_glossy_point}"
+for scene in $scenes; do
   f=scenes/$scene.toml
-  echo "== $scene: training =="
-  "$r" rrf train "$f" -o "$out/$scene.rrf" 2>&1 | grep -v '^  quad\|^  triangles' | tee "$out/$scene-train.log"
+  paths=512
+  [ "$scene" = cornell_glossy_point ] && paths=2048
+  echo "== $scene: training (--paths $paths) =="
+  "$r" rrf train "$f" --paths $paths -o "$out/$scene.rrf" 2>&1 | grep -v '^  quad\|^  triangles' | tee "$out/$scene-train.log"
   ls -l "$out/$scene.rrf" | awk '{print "model file: " $5 " bytes"}'
   echo "== $scene: held-out lights at $res (reference: path tracer, 4096 spp) =="
   printf '%-10s %-14s %11s %11s %11s %9s %9s %9s\n' case light "rrf image" "rrf indir" "ref noise" "rrf s" "pt s" speedup

@@ -21,8 +21,17 @@ pub type Sums = [i128; CHANNELS];
 
 #[inline]
 fn to_fixed(x: f32) -> i128 {
-    // Scaling by a power of two is exact in f64; only bits below 2⁻⁴⁰ are rounded away.
-    (x as f64 * (FRAC_BITS as f64).exp2()).round() as i128
+    // Scaling by a power of two is exact in f64; only bits below 2⁻⁴⁰ are rounded away, to
+    // nearest even. Below 2⁵¹ (radiance up to 2¹¹) adding and subtracting 1.5·2⁵² rounds in
+    // the FPU and the hardware conversion to i64 is exact: f64::round and the f64 → i128
+    // conversion are library calls that cost 5% of a render.
+    const MAGIC: f64 = 6_755_399_441_055_744.0;
+    let y = x as f64 * (FRAC_BITS as f64).exp2();
+    if y.abs() < 2_251_799_813_685_248.0 {
+        ((y + MAGIC) - MAGIC) as i64 as i128
+    } else {
+        y.round_ties_even() as i128
+    }
 }
 
 #[inline]
@@ -232,6 +241,18 @@ mod tests {
         assert_eq!(film.discarded, 3);
         assert!(film.beauty().iter().all(|c| c.is_finite()));
         assert_eq!(film.beauty()[0], Color::splat(0.5));
+    }
+
+    #[test]
+    fn fixed_point_rounds_to_nearest_even_on_both_paths() {
+        let unit = (-FRAC_BITS as f64).exp2();
+        for x in [0.0f32, 1.0, -1.0, 0.1, -0.1, 3.3e-7, 1e-13, 2047.9, 2048.0, 1e6, -1e12, 1e13] {
+            let want = (x as f64 / unit).round_ties_even() as i128;
+            assert_eq!(to_fixed(x), want, "{x}");
+        }
+        // Ties: 2.5 and 3.5 units go to the even neighbour.
+        assert_eq!(to_fixed((2.5 * unit) as f32), 2);
+        assert_eq!(to_fixed((3.5 * unit) as f32), 4);
     }
 
     #[test]

@@ -207,3 +207,23 @@ fn rrf_commands_train_render_and_refuse_another_scene() {
     let (code, err) = radiant(&["render", "--light", "1,2,3", "--resolution", "8x8", "-o", &p("z.exr")]);
     assert!(code == Some(2) && err.contains("--light"), "{err}");
 }
+
+#[test]
+fn rrf_error_grows_outside_the_training_box() {
+    // A failure case guarded: 20 mm from the green wall (the box keeps 80 mm) the wall's hot
+    // spot and colour bleeding are outside anything trained. docs/rrf.md measures 12× the
+    // worst held-out indirect error there with the full model; this small model must show at
+    // least 2× its in-box error.
+    let (scene, acc, model) = cornell_model();
+    let opts = RenderOptions { width: 32, height: 32, spp: 16, ..Default::default() };
+    let error = |p: Vec3A| {
+        let lit = rrf::with_light(&scene, p);
+        let a = rrf::render(&lit, acc.as_ref(), &model, &opts).unwrap();
+        let reference = render(&lit, acc.as_ref(), &RenderOptions { spp: 1024, seed: 9, ..opts }).unwrap();
+        let diffs = compare(&ExrImage::from_film(&a), &ExrImage::from_film(&reference)).unwrap();
+        diffs.iter().find(|d| d.layer == "indirect").unwrap().rel_mse
+    };
+    let (inside, outside) = (error(Vec3A::new(330.0, 430.0, 210.0)), error(Vec3A::new(20.0, 440.0, 280.0)));
+    eprintln!("indirect relMSE inside the box {inside:.3e}, by the wall {outside:.3e}");
+    assert!(outside > 2.0 * inside, "inside {inside:.3e}, outside {outside:.3e}");
+}
