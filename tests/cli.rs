@@ -238,6 +238,27 @@ fn absurd_requests_are_refused_before_allocating() {
     assert_eq!(code, Some(2), "{err}");
     assert!(err.contains("huge.obj") && err.contains("10.0 GB"), "{err}");
     assert!(!std::path::Path::new(out).exists());
+    // Max depth 1e9 needs no memory (paths are traced iteratively); without roulette the paths
+    // end when their throughput underflows (after ~300 bounces off 0.7-albedo walls), so the
+    // image equals the one bounded at 1e4 bit for bit, and the render finishes.
+    let deep = |depth: &str, name: &str| {
+        let p = dir.path().join(name);
+        let (code, err) = run(&[
+            "render",
+            "--resolution",
+            "8x8",
+            "--spp",
+            "4",
+            "--no-roulette",
+            "--max-depth",
+            depth,
+            "-o",
+            p.to_str().unwrap(),
+        ]);
+        assert_eq!(code, Some(0), "{err}");
+        radiant::image_io::read_exr(&p).unwrap().channels
+    };
+    assert!(deep("1000000000", "deep.exr") == deep("10000", "bounded.exr"), "depth 1e9 and 1e4 differ");
 }
 
 #[test]

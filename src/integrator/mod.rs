@@ -184,6 +184,11 @@ impl PathTracer {
                 }
                 beta /= q;
             }
+            // Without roulette only the depth bound ends a path: stop once its throughput has
+            // underflowed to zero (exact: it adds nothing more), so a bound of 1e9 terminates.
+            if self.rr_depth.is_none() && beta == Color::ZERO {
+                break;
+            }
             prev_pdf = s.pdf;
             prev_x = x;
             // Bounce and shadow rays go one at a time: random rays gain nothing from packets
