@@ -65,6 +65,12 @@ fn point_light_gives_the_analytic_radiance() {
     }
 }
 
+/// relMSE of one layer of `a` against `reference`.
+fn layer_rel_mse(a: &radiant::film::Film, reference: &radiant::film::Film, layer: &str) -> f64 {
+    let diffs = compare(&ExrImage::from_film(a), &ExrImage::from_film(reference)).unwrap();
+    diffs.iter().find(|d| d.layer == layer).unwrap().rel_mse
+}
+
 fn small_config() -> TrainConfig {
     TrainConfig { lights: 12, points: 400, paths: 128, max_iter: 30, max_depth: 2, ..TrainConfig::default() }
 }
@@ -108,10 +114,7 @@ fn saved_model_reloads_to_the_same_outputs_and_held_out_error_is_bounded() {
     // and 0.01 on the image (this model scores about 7.5e-3 and 4.9e-3); the same model
     // with its outputs 1.5× too large must fail the bound, so the test can see a wrong model.
     let reference = render(&lit, acc.as_ref(), &RenderOptions { spp: 1024, seed: 9, ..opts }).unwrap();
-    let rel = |film: &radiant::film::Film, layer: &str| {
-        let diffs = compare(&ExrImage::from_film(film), &ExrImage::from_film(&reference)).unwrap();
-        diffs.iter().find(|d| d.layer == layer).unwrap().rel_mse
-    };
+    let rel = |film: &radiant::film::Film, layer: &str| layer_rel_mse(film, &reference, layer);
     // Direct light is exact per camera ray: only pixel sampling at edges differs.
     assert!(rel(&a, "direct") < 3e-3, "direct relMSE {:.3e}: the shadow rays are wrong", rel(&a, "direct"));
     assert!(rel(&a, "indirect") < 0.02, "indirect relMSE {:.3e}", rel(&a, "indirect"));
@@ -156,19 +159,10 @@ fn rrf_commands_train_render_and_refuse_another_scene() {
     assert_eq!(code, Some(0), "{err}");
     assert!(err.contains("trained") && err.contains("networks"), "{err}");
     let out = p("r.exr");
-    let (code, err) = radiant(&[
-        "rrf",
-        "render",
-        POINT_SCENE,
-        "--model",
-        &model,
-        "--light",
-        "300,450,250",
-        "--resolution",
-        "24x24",
-        "-o",
-        &out,
-    ]);
+    let render_at = |light: &str, res: &str| {
+        radiant(&["rrf", "render", POINT_SCENE, "--model", &model, "--light", light, "--resolution", res, "-o", &out])
+    };
+    let (code, err) = render_at("300,450,250", "24x24");
     assert_eq!(code, Some(0), "{err}");
     let img = radiant::image_io::read_exr(std::path::Path::new(&out)).unwrap();
     for c in ["R", "direct.R", "indirect.R", "emitted.R"] {
@@ -189,19 +183,7 @@ fn rrf_commands_train_render_and_refuse_another_scene() {
     let default_box = concat!(env!("CARGO_MANIFEST_DIR"), "/scenes/cornell_box.toml");
     let (code, err) = radiant(&["rrf", "train", default_box, "-o", &p("y.rrf")]);
     assert!(code == Some(2) && err.contains("exactly one point light"), "{err}");
-    let (code, err) = radiant(&[
-        "rrf",
-        "render",
-        POINT_SCENE,
-        "--model",
-        &model,
-        "--light",
-        "278,540,280",
-        "--resolution",
-        "8x8",
-        "-o",
-        &out,
-    ]);
+    let (code, err) = render_at("278,540,280", "8x8");
     assert!(code == Some(0) && err.contains("outside the box"), "{err}");
     // --light needs a scene with one point light.
     let (code, err) = radiant(&["render", "--light", "1,2,3", "--resolution", "8x8", "-o", &p("z.exr")]);
@@ -220,8 +202,7 @@ fn rrf_error_grows_outside_the_training_box() {
         let lit = rrf::with_light(&scene, p);
         let a = rrf::render(&lit, acc.as_ref(), &model, &opts).unwrap();
         let reference = render(&lit, acc.as_ref(), &RenderOptions { spp: 1024, seed: 9, ..opts }).unwrap();
-        let diffs = compare(&ExrImage::from_film(&a), &ExrImage::from_film(&reference)).unwrap();
-        diffs.iter().find(|d| d.layer == "indirect").unwrap().rel_mse
+        layer_rel_mse(&a, &reference, "indirect")
     };
     let (inside, outside) = (error(Vec3A::new(330.0, 430.0, 210.0)), error(Vec3A::new(20.0, 440.0, 280.0)));
     eprintln!("indirect relMSE inside the box {inside:.3e}, by the wall {outside:.3e}");
