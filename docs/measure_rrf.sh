@@ -45,27 +45,29 @@ for scene in $scenes; do
   "$r" rrf train "$f" --paths $paths -o "$out/$scene.rrf" 2>&1 | grep -v '^  quad\|^  triangles' | tee "$out/$scene-train.log"
   ls -l "$out/$scene.rrf" | awk '{print "model file: " $5 " bytes"}'
   echo "== $scene: held-out lights at $res (reference: path tracer, 4096 spp) =="
-  printf '%-10s %-14s %11s %11s %11s %9s %9s %9s\n' case light "rrf image" "rrf indir" "ref noise" "rrf s" "pt s" speedup
+  echo "| case | light | image relMSE | indirect relMSE | ref noise | rrf s | pt s | speedup |"
+  echo "| --- | --- | --- | --- | --- | --- | --- | --- |"
   while read -r kind light; do
     tag="$scene-${light//,/_}"
     # References are kept between runs (they depend only on the path tracer).
     [ -f "$out/$tag-ref.exr" ] ||
       "$r" render "$f" --light "$light" --resolution $res --spp 4096 --seed 99 --checkpoint 0 -o "$out/$tag-ref.exr" 2>/dev/null
-    t_rrf=$("$r" rrf render "$f" --model "$out/$scene.rrf" --light "$light" --resolution $res --spp 16 -o "$out/$tag-rrf.exr" 2>&1 | secs)
-    t_pt=$("$r" render "$f" --light "$light" --resolution $res --spp 64 --seed 1 --checkpoint 0 -o "$out/$tag-pt64.exr" 2>&1 | secs)
+    # Frame times: medians of 5 RRF frames and 3 path-traced 64-spp renders, side by side.
+    t_rrf=$(for i in 1 2 3 4 5; do "$r" rrf render "$f" --model "$out/$scene.rrf" --light "$light" --resolution $res --spp 16 -o "$out/$tag-rrf.exr" 2>&1 | secs; done | sort -g | sed -n 3p)
+    t_pt=$(for i in 1 2 3; do "$r" render "$f" --light "$light" --resolution $res --spp 64 --seed 1 --checkpoint 0 -o "$out/$tag-pt64.exr" 2>&1 | secs; done | sort -g | sed -n 2p)
     e_img=$(rel "$out/$tag-rrf.exr" "$out/$tag-ref.exr" beauty)
     e_ind=$(rel "$out/$tag-rrf.exr" "$out/$tag-ref.exr" indirect)
     e_pt=$(rel "$out/$tag-pt64.exr" "$out/$tag-ref.exr" beauty)
     # relMSE falls as 1/time for the path tracer (docs/performance.md: slope -1.00), so it
     # reaches the RRF's error after t64 * e64 / e_rrf seconds; the reference's own error is
-    # e64 * 64 / 4096.
+    # e64 * 64 / 4096. Rows are markdown, as docs/rrf.md shows them.
     python3 -c "
 e_img, e_ind, e_pt, t_rrf, t_pt = $e_img, $e_ind, $e_pt, $t_rrf, $t_pt
 t_same = t_pt * e_pt / e_img
-print(f'{\"$kind\":10s} {\"$light\":14s} {e_img:11.3e} {e_ind:11.3e} {e_pt * 64 / 4096:11.1e} {t_rrf:9.3f} {t_same:9.2f} {t_same / t_rrf:8.1f}x')"
+print(f'| $kind | $light | {e_img:.2e} | {e_ind:.2e} | {e_pt * 64 / 4096:.1e} | {t_rrf:.3f} | {t_same:.2f} | {t_same / t_rrf:.0f}x |')"
   done <<<"$held_out" | tee "$out/$scene-table.txt"
   # Side-by-side figures: the worst held-out light, and the light under the ceiling.
-  worst=$(grep '^held-out' "$out/$scene-table.txt" | sort -g -k3 | tail -1 | awk '{print $2}')
+  worst=$(grep '^| held-out' "$out/$scene-table.txt" | sort -t'|' -g -k4 | tail -1 | awk -F'|' '{gsub(/ /, "", $3); print $3}')
   for pick in "worst $worst" "ceiling 278,545,280"; do
     read -r name light <<<"$pick"
     tag="$scene-${light//,/_}"
