@@ -102,6 +102,21 @@ fn saved_model_reloads_to_the_same_outputs_and_held_out_error_is_bounded() {
     let json = serde_json::to_string(&model).unwrap();
     let back: rrf::Model = serde_json::from_str(&json).unwrap();
     assert!(back == model, "the model changed on a round trip through its file");
+    // A damaged file is refused before it is used (never an out-of-bounds panic or a loop).
+    let mut broken = model.clone();
+    let nodes = &mut broken.trees[0].nodes;
+    nodes[0] = rrf::Node::Split { axis: 0, at: 1.0, lo: 0, hi: 0 };
+    assert!(broken.check(&scene).unwrap_err().contains("not valid"));
+    let mut broken = model.clone();
+    if let Some(rrf::Node::Leaf(l)) = broken
+        .trees
+        .iter_mut()
+        .flat_map(|t| t.nodes.iter_mut())
+        .find(|n| matches!(n, rrf::Node::Leaf(l) if l.net.is_some()))
+    {
+        l.net.as_mut().unwrap().weights.pop();
+    }
+    assert!(broken.check(&scene).unwrap_err().contains("does not fit"));
 
     // Held out: a light position off the training hypercube's samples.
     let lit = rrf::with_light(&scene, Vec3A::new(330.0, 430.0, 210.0));

@@ -210,6 +210,55 @@ impl Model {
         if self.prim_tree.len() != scene.prim_count() {
             return Err("has another primitive count than the scene".into());
         }
+        self.validate()
+    }
+
+    /// Checks the structure a file could get wrong, so that rendering cannot index out of
+    /// bounds or loop: children after their parent, networks whose weights fit their sizes,
+    /// scalers that match the network's inputs.
+    pub fn validate(&self) -> Result<(), String> {
+        for (ti, tree) in self.trees.iter().enumerate() {
+            if tree.nodes.is_empty() {
+                return Err(format!("tree {ti} ({}) has no nodes", tree.object));
+            }
+            for (i, node) in tree.nodes.iter().enumerate() {
+                let bad = |m: String| Err(format!("tree {ti} ({}) node {i}: {m}", tree.object));
+                match node {
+                    Node::Split { axis, at, lo, hi } => {
+                        let ok = |c: u32| (c as usize) > i && (c as usize) < tree.nodes.len();
+                        if *axis >= 3 || !at.is_finite() || !ok(*lo) || !ok(*hi) {
+                            return bad(format!("a split on axis {axis} at {at} to nodes {lo}, {hi} is not valid"));
+                        }
+                    }
+                    Node::Leaf(leaf) => {
+                        let sc = &leaf.scaler;
+                        if sc.lo.len() != sc.dims.len()
+                            || sc.hi.len() != sc.dims.len()
+                            || sc.dims.iter().any(|&d| d >= FEATURES)
+                            || sc.lo.iter().chain(&sc.hi).any(|v| !v.is_finite())
+                            || leaf.out_scale.iter().any(|v| !v.is_finite())
+                        {
+                            return bad("its input or output scaling is not valid".into());
+                        }
+                        if let Some(net) = &leaf.net {
+                            let s = &net.sizes;
+                            if s.len() < 2
+                                || s.iter().any(|&n| n == 0 || n > 32)
+                                || s[0] != sc.dims.len()
+                                || s[s.len() - 1] != 3
+                                || net.weights.len() != weight_count(s)
+                                || net.weights.iter().any(|w| !w.is_finite())
+                            {
+                                return bad(format!("its network {s:?} does not fit its weights or inputs"));
+                            }
+                        }
+                    }
+                }
+            }
+        }
+        if let Some(&t) = self.prim_tree.iter().find(|&&t| t != u32::MAX && t as usize >= self.trees.len()) {
+            return Err(format!("names tree {t} of {}", self.trees.len()));
+        }
         Ok(())
     }
 
