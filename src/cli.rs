@@ -14,6 +14,14 @@ use radiant::render::{self, RenderOptions};
 use radiant::rrf;
 use radiant::scene::{Scene, SceneError, CORNELL_BOX_NAME};
 use std::collections::BTreeMap;
+use std::io::Write;
+
+/// println! that returns the error instead of panicking (a closed pipe: `radiant info | head`).
+macro_rules! out {
+    ($($t:tt)*) => {
+        writeln!(std::io::stdout(), $($t)*)?
+    };
+}
 use std::io::IsTerminal;
 use std::path::{Path, PathBuf};
 use std::sync::atomic::{AtomicBool, Ordering};
@@ -557,19 +565,12 @@ pub fn compare(args: CompareArgs) -> Result<()> {
     let diffs = image_io::compare(&a, &b)
         .map_err(|e| InputError(format!("{} vs {}: {e:#}", args.a.display(), args.b.display())))?;
     if args.json {
-        println!("{}", serde_json::to_string_pretty(&diffs)?);
+        out!("{}", serde_json::to_string_pretty(&diffs)?);
     } else {
-        println!("{:<10} {:>12} {:>12}  {:<30}  {:<30}", "layer", "rmse", "relmse", "mean A (rgb)", "mean B (rgb)");
+        out!("{:<10} {:>12} {:>12}  {:<30}  {:<30}", "layer", "rmse", "relmse", "mean A (rgb)", "mean B (rgb)");
         for d in &diffs {
             let m = |v: [f64; 3]| format!("{:.5} {:.5} {:.5}", v[0], v[1], v[2]);
-            println!(
-                "{:<10} {:>12.5e} {:>12.5e}  {:<30}  {:<30}",
-                d.layer,
-                d.rmse,
-                d.rel_mse,
-                m(d.mean_a),
-                m(d.mean_b)
-            );
+            out!("{:<10} {:>12.5e} {:>12.5e}  {:<30}  {:<30}", d.layer, d.rmse, d.rel_mse, m(d.mean_a), m(d.mean_b));
         }
     }
     Ok(())
@@ -580,43 +581,57 @@ pub fn info(args: InfoArgs) -> Result<()> {
     let lights = Lights::new(&scene);
     let b = scene.bounds();
     let name = if args.scene.is_none() { CORNELL_BOX_NAME.to_string() } else { scene.source.clone() };
-    println!("scene:      {name}");
-    println!("quads:      {}", scene.quads.len());
-    println!("triangles:  {}", scene.triangles.len());
-    println!("lights:     {} emitting primitives", lights.emitters().len());
-    println!("materials:  {}", scene.materials.len());
-    println!(
+    out!("scene:      {name}");
+    out!("quads:      {}", scene.quads.len());
+    out!("triangles:  {}", scene.triangles.len());
+    out!("lights:     {} emitting primitives, {} point lights", lights.emitters().len(), lights.points().len());
+    if let Some(b) = scene.light_box {
+        out!(
+            "rrf box:    [{:.6}, {:.6}, {:.6}] to [{:.6}, {:.6}, {:.6}]",
+            b.min.x,
+            b.min.y,
+            b.min.z,
+            b.max.x,
+            b.max.y,
+            b.max.z
+        );
+    }
+    out!("materials:  {}", scene.materials.len());
+    out!(
         "bounds:     [{:.6}, {:.6}, {:.6}] to [{:.6}, {:.6}, {:.6}]",
-        b.min.x, b.min.y, b.min.z, b.max.x, b.max.y, b.max.z
+        b.min.x,
+        b.min.y,
+        b.min.z,
+        b.max.x,
+        b.max.y,
+        b.max.z
     );
     let s = scene.settings;
-    println!("render:     {}x{}, {} spp, max depth {}, seed {}", s.width, s.height, s.spp, s.max_depth, s.seed);
-    println!(
-        "backends:   {}bvh (radiant's own BVH, pure Rust)",
-        if embree::AVAILABLE { "embree (default), " } else { "" }
-    );
-    print_embree();
-    Ok(())
+    out!("render:     {}x{}, {} spp, max depth {}, seed {}", s.width, s.height, s.spp, s.max_depth, s.seed);
+    out!("backends:   {}bvh (radiant's own BVH, pure Rust)", if embree::AVAILABLE { "embree (default), " } else { "" });
+    print_embree()
 }
 
 #[cfg(has_embree)]
-fn print_embree() {
+fn print_embree() -> Result<()> {
     match embree::Device::new() {
         Ok(d) => {
             let [p4, p8, p16] = d.native_packets();
-            println!(
+            out!(
                 "embree:     {} (ISA {}; native packets 4/8/16: {p4}/{p8}/{p16})",
                 d.version(),
                 embree::selected_isa()
             );
         }
-        Err(e) => println!("embree:     unavailable: {e}"),
+        Err(e) => out!("embree:     unavailable: {e}"),
     }
+    Ok(())
 }
 
 #[cfg(not(has_embree))]
-fn print_embree() {
-    println!("embree:     {}", embree::MISSING);
+fn print_embree() -> Result<()> {
+    out!("embree:     {}", embree::MISSING);
+    Ok(())
 }
 
 pub fn converge(args: ConvergeArgs) -> Result<()> {
@@ -662,12 +677,12 @@ pub fn converge(args: ConvergeArgs) -> Result<()> {
         );
     })?;
     converge::write_csv(&args.output, &points, &configs)?;
-    println!("{:<16} {:>12} {:>16} {:>14}", "config", "slope", "s to relMSE 1e-3", "M samples/s");
+    out!("{:<16} {:>12} {:>16} {:>14}", "config", "slope", "s to relMSE 1e-3", "M samples/s");
     for (ci, c) in configs.iter().enumerate() {
         let m = converge::means(&points, ci, "beauty");
         let fit = converge::log_log_fit(&m.iter().map(|&(_, t, e, _)| (t, e)).collect::<Vec<_>>());
         let rate = m.iter().map(|x| x.3).sum::<f64>() / m.len() as f64;
-        println!("{:<16} {:>12.3} {:>16.3} {:>14.3}", c.label(), fit.0, converge::time_to(1e-3, fit), rate / 1e6);
+        out!("{:<16} {:>12.3} {:>16.3} {:>14.3}", c.label(), fit.0, converge::time_to(1e-3, fit), rate / 1e6);
     }
     if let Some(png) = &args.plot {
         converge::plot(png, &points, &configs, &format!("radiant converge: {}", scene.source))?;

@@ -17,6 +17,13 @@ fn main() {
         Command::Rrf(c) => cli::rrf(c),
     };
     if let Err(e) = result {
+        // A reader that stopped early (`radiant info | head`) is not an error.
+        let broken_pipe = e
+            .chain()
+            .any(|c| c.downcast_ref::<std::io::Error>().is_some_and(|io| io.kind() == std::io::ErrorKind::BrokenPipe));
+        if broken_pipe {
+            std::process::exit(0);
+        }
         // Some errors (the exr crate's) repeat their source's text: print each cause once.
         let mut line = String::new();
         for cause in e.chain().map(|c| c.to_string()) {

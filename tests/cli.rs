@@ -272,3 +272,19 @@ fn time_limit_writes_the_actual_sample_count() {
     let spp: u32 = img.attributes["radiant:spp"].parse().unwrap();
     assert!(spp >= 16 && spp.is_multiple_of(16), "{spp}");
 }
+
+#[test]
+fn closed_stdout_is_not_a_panic() {
+    // `radiant info | head -1`: the reader is gone before radiant writes.
+    let mut child = radiant()
+        .arg("info")
+        .stdout(std::process::Stdio::piped())
+        .stderr(std::process::Stdio::piped())
+        .spawn()
+        .unwrap();
+    drop(child.stdout.take());
+    let o = child.wait_with_output().unwrap();
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(!err.contains("panicked"), "{err}");
+    assert_eq!(o.status.code(), Some(0), "{err}");
+}
