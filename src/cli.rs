@@ -377,6 +377,24 @@ fn scene_stem(path: Option<&Path>) -> String {
     path.and_then(|p| p.file_stem()).map_or("cornell_box".into(), |s| s.to_string_lossy().into_owned())
 }
 
+/// Refuses an output path whose folder does not exist, before any work is done for it.
+fn check_folder(out: &Path) -> Result<()> {
+    let dir = out.parent().filter(|d| !d.as_os_str().is_empty()).unwrap_or(Path::new("."));
+    if !dir.is_dir() {
+        return Err(InputError(format!("{}: the folder {} does not exist", out.display(), dir.display())).into());
+    }
+    Ok(())
+}
+
+/// The EXR (default `<stem>.exr`) and PNG (default: the EXR's path with .png) outputs, checked.
+fn output_paths(exr: Option<PathBuf>, png: Option<PathBuf>, stem: &str) -> Result<(PathBuf, PathBuf)> {
+    let exr = exr.unwrap_or_else(|| PathBuf::from(format!("{stem}.exr")));
+    let png = png.unwrap_or_else(|| exr.with_extension("png"));
+    check_folder(&exr)?;
+    check_folder(&png)?;
+    Ok((exr, png))
+}
+
 pub fn render(args: RenderArgs) -> Result<()> {
     let scene = move_light(load_scene(args.scene.as_deref())?, args.light)?;
     let s = scene.settings;
@@ -411,15 +429,7 @@ pub fn render(args: RenderArgs) -> Result<()> {
         )
         .into());
     }
-    let exr = args.output.unwrap_or_else(|| PathBuf::from(format!("{}.exr", scene_stem(args.scene.as_deref()))));
-    let png = args.png.unwrap_or_else(|| exr.with_extension("png"));
-    // Find an unwritable destination before the render, not after it.
-    for out in [&exr, &png] {
-        let dir = out.parent().filter(|d| !d.as_os_str().is_empty()).unwrap_or(Path::new("."));
-        if !dir.is_dir() {
-            return Err(InputError(format!("{}: the folder {} does not exist", out.display(), dir.display())).into());
-        }
-    }
+    let (exr, png) = output_paths(args.output, args.png, &scene_stem(args.scene.as_deref()))?;
 
     let t0 = Instant::now();
     let mut build = BuildOptions::new(args.backend.unwrap_or_else(Backend::default_available));
@@ -870,12 +880,7 @@ fn rrf_train(args: RrfTrainArgs) -> Result<()> {
         seed: args.seed,
         ..rrf::TrainConfig::default()
     };
-    let out_dir = args.output.parent().filter(|d| !d.as_os_str().is_empty()).unwrap_or(Path::new("."));
-    if !out_dir.is_dir() {
-        return Err(
-            InputError(format!("{}: the folder {} does not exist", args.output.display(), out_dir.display())).into()
-        );
-    }
+    check_folder(&args.output)?;
     let pool = rayon::ThreadPoolBuilder::new().num_threads(args.threads).build()?;
     let (accel, _) = accel::build(&scene, &BuildOptions::new(args.backend.unwrap_or_else(Backend::default_available)))?;
     let draw =
@@ -949,8 +954,7 @@ pub fn read_model(path: &Path) -> Result<rrf::Model> {
 }
 
 fn rrf_render(args: RrfRenderArgs) -> Result<()> {
-    let mut scene = load_rrf_scene(args.scene.as_deref())?;
-    scene.point_lights[0].position = args.light;
+    let scene = move_light(load_rrf_scene(args.scene.as_deref())?, Some(args.light))?;
     let model = read_model(&args.model)?;
     model.check(&scene).map_err(|m| InputError(format!("{}: {m}", args.model.display())))?;
     let (lo, hi) = (Vec3A::from(model.light_min), Vec3A::from(model.light_max));
@@ -972,9 +976,7 @@ fn rrf_render(args: RrfRenderArgs) -> Result<()> {
         ..RenderOptions::default()
     };
     render::check_limits(&opts).map_err(|m| InputError(format!("--resolution {m}")))?;
-    let stem = format!("{}_rrf", scene_stem(args.scene.as_deref()));
-    let exr = args.output.unwrap_or_else(|| PathBuf::from(format!("{stem}.exr")));
-    let png = args.png.unwrap_or_else(|| exr.with_extension("png"));
+    let (exr, png) = output_paths(args.output, args.png, &format!("{}_rrf", scene_stem(args.scene.as_deref())))?;
     let (accel, _) = accel::build(&scene, &BuildOptions::new(args.backend.unwrap_or_else(Backend::default_available)))?;
     let t0 = Instant::now();
     let film = rrf::render(&scene, accel.as_ref(), &model, &opts)?;

@@ -39,11 +39,11 @@ pub enum Estimator {
 
 /// What the inner loop needs of a primitive, computed once per render rather than per hit.
 #[derive(Clone, Copy, Debug)]
-struct PrimInfo {
+pub struct PrimInfo {
     /// Unit geometric normal.
-    normal: Vec3A,
+    pub normal: Vec3A,
     /// Largest vertex coordinate magnitude, for the self-intersection offset.
-    scale: f32,
+    pub scale: f32,
 }
 
 /// Radiance reflected toward `wo` at `x` from one point light chosen with `u_sel`, divided by
@@ -92,6 +92,12 @@ impl PathTracer {
             .map(|p| PrimInfo { normal: scene.normal_raw(p).normalize(), scale: scene.prim_scale(p) })
             .collect();
         PathTracer { max_depth, rr_depth: Some(3), estimator: Estimator::Mis, prims }
+    }
+
+    /// The cached normal and offset scale of a primitive.
+    #[inline]
+    pub fn prim(&self, prim: u32) -> PrimInfo {
+        self.prims[prim as usize]
     }
 
     /// Radiance along a camera ray whose closest hit `first` the caller traced, split into

@@ -164,9 +164,9 @@ impl Mlp {
     }
 
     pub fn eval(&self, x: &[f64]) -> Vec<f64> {
-        let mut acts = Vec::new();
-        self.forward_into(x, &mut acts);
-        acts.pop().unwrap_or_default()
+        let mut y = vec![0.0; self.outputs()];
+        self.eval_into(x, &mut y);
+        y
     }
 
     /// The outputs and, for each output k, its gradient with respect to every weight,

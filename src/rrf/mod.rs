@@ -331,12 +331,8 @@ fn prim_material(scene: &Scene, prim: u32) -> u32 {
     }
 }
 
-/// The inputs of a camera-ray hit: x, v (toward the viewer), l, n (facing v).
-pub fn features(scene: &Scene, ray: &Ray, hit: &Hit, light: Vec3A) -> [f64; FEATURES] {
-    let x = ray.o + ray.d * hit.t;
-    let v = -ray.d;
-    let ng = scene.normal_raw(hit.prim).normalize();
-    let n = if ng.dot(v) > 0.0 { ng } else { -ng };
+/// The inputs of a shading point: x, v (toward the viewer), l, n (facing v).
+pub fn features(x: Vec3A, v: Vec3A, light: Vec3A, n: Vec3A) -> [f64; FEATURES] {
     let mut f = [0.0; FEATURES];
     for (i, c) in [x, v, light, n].iter().enumerate() {
         f[3 * i] = c.x as f64;
@@ -400,7 +396,9 @@ pub fn gather(
                 let m = cfg.paths as f64;
                 let y = sum.map(|s| s / m);
                 let noise = [0, 1, 2].map(|c| ((sq[c] / m - y[c] * y[c]).max(0.0) * m / (m - 1.0).max(1.0)) / m);
-                out.push(Sample { prim: hit.prim, x: features(scene, &ray, &hit, l), y, noise });
+                let (x, v, ng) = (ray.o + ray.d * hit.t, -ray.d, tracer.prim(hit.prim).normal);
+                let n = if ng.dot(v) > 0.0 { ng } else { -ng };
+                out.push(Sample { prim: hit.prim, x: features(x, v, l, n), y, noise });
             }
             progress();
             out
@@ -568,12 +566,16 @@ pub fn train(
 }
 
 /// One RRF sample along a camera ray: emitted light seen directly, direct light by a shadow
-/// ray to the point light, indirect light from the model.
-pub fn shade(
+/// ray to the point light, indirect light from the model times `scale` (the light's
+/// intensity over the trained one: indirect light is linear in it).
+#[allow(clippy::too_many_arguments)]
+fn shade(
     scene: &Scene,
+    tracer: &PathTracer,
     lights: &Lights,
     accel: &dyn Intersector,
     model: &Model,
+    scale: Color,
     ray: Ray,
     hit: Option<Hit>,
 ) -> Layers {
@@ -581,20 +583,17 @@ pub fn shade(
     let Some(hit) = hit else { return out };
     let x = ray.o + ray.d * hit.t;
     let wo = -ray.d;
-    let ng = scene.normal_raw(hit.prim).normalize();
+    let info = tracer.prim(hit.prim);
     let mat = scene.material(hit.prim);
-    let front = ng.dot(wo) > 0.0;
+    let front = info.normal.dot(wo) > 0.0;
     if front {
         out[0] = mat.emission;
     }
-    let n = if front { ng } else { -ng };
-    let origin = offset_origin(x, n, scene.prim_scale(hit.prim));
+    let n = if front { info.normal } else { -info.normal };
+    let origin = offset_origin(x, n, info.scale);
     out[1] = point_light(lights, accel, mat, x, origin, n, wo, 0.0);
     let Some(light) = lights.points().first() else { return out };
-    // Indirect light is linear in the intensity: a brighter light than trained scales it.
-    let trained = Color::from(model.intensity);
-    let scale = Color::select(trained.cmpgt(Color::ZERO), light.intensity / trained, Color::ZERO);
-    out[2] = model.eval(hit.prim, &features(scene, &ray, &hit, light.position)) * scale;
+    out[2] = model.eval(hit.prim, &features(x, wo, light.position, n)) * scale;
     out
 }
 
@@ -651,7 +650,13 @@ pub fn render(
 ) -> anyhow::Result<crate::film::Film> {
     model.check(scene).map_err(anyhow::Error::msg)?;
     let lights = Lights::new(scene);
-    let shade = |ray, hit, _: &mut Sampler| shade(scene, &lights, accel, model, ray, hit);
+    let tracer = PathTracer::new(scene, 1);
+    let trained = Color::from(model.intensity);
+    let scale = match lights.points().first() {
+        Some(l) => Color::select(trained.cmpgt(Color::ZERO), l.intensity / trained, Color::ZERO),
+        None => Color::ZERO,
+    };
+    let shade = |ray, hit, _: &mut Sampler| shade(scene, &tracer, &lights, accel, model, scale, ray, hit);
     let film = crate::film::Film::cropped(opts.width, opts.height, opts.window());
     crate::render::render_shaded(&scene.camera, accel, opts, film, |_| true, &shade)
 }
