@@ -595,31 +595,20 @@ pub fn info(args: InfoArgs) -> Result<()> {
     out!("quads:      {}", scene.quads.len());
     out!("triangles:  {}", scene.triangles.len());
     out!("lights:     {} emitting primitives, {} point lights", lights.emitters().len(), lights.points().len());
-    if let Some(b) = scene.light_box {
-        out!(
-            "rrf box:    [{:.6}, {:.6}, {:.6}] to [{:.6}, {:.6}, {:.6}]",
-            b.min.x,
-            b.min.y,
-            b.min.z,
-            b.max.x,
-            b.max.y,
-            b.max.z
-        );
+    if let Some(lb) = scene.light_box {
+        out!("rrf box:    {}", box_text(&lb));
     }
     out!("materials:  {}", scene.materials.len());
-    out!(
-        "bounds:     [{:.6}, {:.6}, {:.6}] to [{:.6}, {:.6}, {:.6}]",
-        b.min.x,
-        b.min.y,
-        b.min.z,
-        b.max.x,
-        b.max.y,
-        b.max.z
-    );
+    out!("bounds:     {}", box_text(&b));
     let s = scene.settings;
     out!("render:     {}x{}, {} spp, max depth {}, seed {}", s.width, s.height, s.spp, s.max_depth, s.seed);
     out!("backends:   {}bvh (radiant's own BVH, pure Rust)", if embree::AVAILABLE { "embree (default), " } else { "" });
     print_embree()
+}
+
+fn box_text(b: &radiant::geometry::Aabb) -> String {
+    let (lo, hi) = (b.min, b.max);
+    format!("[{:.6}, {:.6}, {:.6}] to [{:.6}, {:.6}, {:.6}]", lo.x, lo.y, lo.z, hi.x, hi.y, hi.z)
 }
 
 #[cfg(has_embree)]
