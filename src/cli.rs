@@ -188,6 +188,10 @@ pub struct RenderArgs {
     /// Turn Russian roulette off (needs --max-depth D > 0).
     #[arg(long)]
     pub no_roulette: bool,
+    /// Draw bounces from the BRDF alone, not also toward point lights' mirror images in
+    /// glossy quads (the same image in expectation; for validation).
+    #[arg(long)]
+    pub no_mirror_sampling: bool,
     /// Embree packet width for camera rays: 1 (single rays), 4, 8 or 16.
     #[arg(long, value_name = "W", default_value_t = 16, value_parser = parse_packet)]
     pub packet: usize,
@@ -410,6 +414,7 @@ pub fn render(args: RenderArgs) -> Result<()> {
         progress: std::io::stderr().is_terminal(),
         estimator: args.estimator,
         rr_depth: (!args.no_roulette).then_some(args.rr_depth),
+        mirror_sampling: !args.no_mirror_sampling,
         time_limit: args.time_limit,
         crop: args.crop,
     };
@@ -448,6 +453,7 @@ pub fn render(args: RenderArgs) -> Result<()> {
     meta.insert("max_depth".into(), opts.max_depth.to_string());
     meta.insert("estimator".into(), format!("{:?}", opts.estimator).to_lowercase());
     meta.insert("rr_depth".into(), opts.rr_depth.map_or("off".into(), |d| d.to_string()));
+    meta.insert("mirror_sampling".into(), if opts.mirror_sampling { "on" } else { "off" }.into());
     meta.insert("scene".into(), scene.source.clone());
     meta.insert("scene_hash".into(), format!("{:016x}", scene.content_hash()));
     meta.insert("backend".into(), accel.name().to_string());
@@ -720,6 +726,7 @@ pub fn merge(args: MergeArgs) -> Result<()> {
         "radiant:max_depth",
         "radiant:estimator",
         "radiant:rr_depth",
+        "radiant:mirror_sampling",
         "radiant:version",
     ];
     let first = &parts[0];

@@ -44,6 +44,15 @@ impl Bsdf {
         }
     }
 
+    /// The probability that `sample` draws from the diffuse (cosine) lobe.
+    #[inline]
+    pub fn diffuse_share(&self) -> f32 {
+        match self {
+            Bsdf::Lambert(_) => 1.0,
+            Bsdf::Phong(b) => b.diffuse_share(),
+        }
+    }
+
     /// Draws ωi with `u_lobe` choosing the lobe and (u, v) placing the direction in it.
     #[inline]
     pub fn sample(&self, n: Vec3A, wo: Vec3A, u_lobe: f32, u: f32, v: f32) -> BsdfSample {

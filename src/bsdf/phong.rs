@@ -26,6 +26,11 @@ impl Phong {
         Phong { kd, ks, exponent, ps }
     }
 
+    /// The probability of sampling the cosine lobe.
+    pub fn diffuse_share(&self) -> f32 {
+        1.0 - self.ps
+    }
+
     pub fn eval(&self, n: Vec3A, wo: Vec3A, wi: Vec3A) -> Color {
         if n.dot(wi) <= 0.0 || n.dot(wo) <= 0.0 {
             return Color::ZERO;

@@ -6,13 +6,17 @@
 //! and `indirect` (≥ 2). The beauty image is their sum, sample by sample.
 
 use crate::accel::Intersector;
+use crate::bsdf::BsdfSample;
 use crate::geometry::{offset_origin, Hit, Ray};
-use crate::light::Lights;
+use crate::light::{mirror, Lights};
 use crate::rng::Sampler;
 use crate::sampling::power_heuristic;
 use crate::scene::Scene;
 use crate::Color;
 use glam::Vec3A;
+
+/// The largest f32 below 1.
+const ONE_BELOW: f32 = 1.0 - f32::EPSILON / 2.0;
 
 /// The three layers of one sample, in the order `LAYERS` names them.
 pub type Layers = [Color; 3];
@@ -83,6 +87,8 @@ pub struct PathTracer {
     /// (then `max_depth` must be set).
     pub rr_depth: Option<u32>,
     pub estimator: Estimator,
+    /// Bounces also aim at point lights' mirror images in glossy quads (`light::mirror`).
+    pub mirror_sampling: bool,
     prims: Vec<PrimInfo>,
 }
 
@@ -91,7 +97,7 @@ impl PathTracer {
         let prims = (0..scene.prim_count() as u32)
             .map(|p| PrimInfo { normal: scene.normal_raw(p).normalize(), scale: scene.prim_scale(p) })
             .collect();
-        PathTracer { max_depth, rr_depth: Some(3), estimator: Estimator::Mis, prims }
+        PathTracer { max_depth, rr_depth: Some(3), estimator: Estimator::Mis, mirror_sampling: true, prims }
     }
 
     /// The cached normal and offset scale of a primitive.
@@ -147,6 +153,18 @@ impl PathTracer {
             let n = if front { ng } else { -ng };
             let origin = offset_origin(x, n, info.scale);
 
+            // The bounce density: the BRDF's, or its mixture with the lobes toward point
+            // lights' images in glossy quads; the MIS weights use the same density.
+            let lobes = match self.mirror_sampling && !lights.mirrors().is_empty() {
+                true => Some(lights.mirrors().active(x, n)).filter(|a| !a.is_empty()),
+                false => None,
+            };
+            let share = lobes.map_or(0.0, |_| mirror::SHARE * mat.bsdf.diffuse_share());
+            let bounce_pdf = |wi: Vec3A| match lobes {
+                Some(a) if share > 0.0 => (1.0 - share) * mat.bsdf.pdf(n, wo, wi) + share * a.pdf(wi),
+                _ => mat.bsdf.pdf(n, wo, wi),
+            };
+
             // Next-event estimation: a path with one more scattering event.
             let (u_sel, (u, v)) = (rng.next_f32(), rng.next_2d());
             let nee = if self.estimator == Estimator::Bsdf { None } else { lights.sample(x, u_sel, u, v) };
@@ -161,7 +179,7 @@ impl PathTracer {
                     let shadow = Ray { o: origin, d: to / dist };
                     if !accel.occluded(&shadow, 0.0, dist) {
                         let w = match self.estimator {
-                            Estimator::Mis => power_heuristic(ls.pdf, mat.bsdf.pdf(n, wo, ls.wi)),
+                            Estimator::Mis => power_heuristic(ls.pdf, bounce_pdf(ls.wi)),
                             _ => 1.0,
                         };
                         out[layer(scatters + 1)] += beta * f * ls.le * (cos * w / ls.pdf);
@@ -177,13 +195,35 @@ impl PathTracer {
 
             // BRDF sampling continues the path.
             let (u_lobe, (u, v)) = (rng.next_f32(), rng.next_2d());
-            let s = mat.bsdf.sample(n, wo, u_lobe, u, v);
+            let from_lobes = u_lobe < share;
+            let s = match lobes {
+                Some(a) if share > 0.0 => {
+                    // One-sample mixture: `u_lobe` picks the lobes or the BRDF, rescaled for the pick.
+                    let wi = if from_lobes {
+                        a.sample(u_lobe / share, u, v)
+                    } else {
+                        mat.bsdf.sample(n, wo, ((u_lobe - share) / (1.0 - share)).min(ONE_BELOW), u, v).wi
+                    };
+                    let pdf = bounce_pdf(wi);
+                    let cos = n.dot(wi);
+                    let ok = cos > 0.0 && pdf > 0.0;
+                    BsdfSample {
+                        wi,
+                        weight: if ok { mat.bsdf.eval(n, wo, wi) * (cos / pdf) } else { Color::ZERO },
+                        pdf,
+                    }
+                }
+                _ => mat.bsdf.sample(n, wo, u_lobe, u, v),
+            };
             if s.weight.max_element() <= 0.0 {
                 break;
             }
             beta *= s.weight;
             scatters += 1;
-            if self.rr_depth.is_some_and(|d| scatters >= d) {
+            // A bounce drawn toward a mirror image carries light its throughput does not show:
+            // the density that made it small is the one that aims it at a caustic, so roulette
+            // on it would kill most such paths and multiply the rest into fireflies.
+            if !from_lobes && self.rr_depth.is_some_and(|d| scatters >= d) {
                 let q = beta.max_element().min(1.0);
                 if rng.next_f32() >= q {
                     break;

@@ -37,6 +37,8 @@ pub struct RenderOptions {
     /// Russian roulette from this many scattering events on; `None` turns it off (then
     /// `max_depth` must bound the paths).
     pub rr_depth: Option<u32>,
+    /// Bounces also aim at point lights' mirror images in glossy quads.
+    pub mirror_sampling: bool,
     /// Stop after the first sample block that ends past this many seconds (`spp` is then the
     /// most it renders). Whole blocks only, so the image equals `--spp` at the same count.
     pub time_limit: Option<f64>,
@@ -99,6 +101,7 @@ impl Default for RenderOptions {
             progress: false,
             estimator: Estimator::Mis,
             rr_depth: Some(3),
+            mirror_sampling: true,
             time_limit: None,
             crop: None,
         }
@@ -127,6 +130,7 @@ pub fn render_from(
     let mut tracer = PathTracer::new(scene, opts.max_depth);
     tracer.estimator = opts.estimator;
     tracer.rr_depth = opts.rr_depth;
+    tracer.mirror_sampling = opts.mirror_sampling;
     let shade = |ray: Ray, hit: Option<Hit>, rng: &mut Sampler| tracer.li(scene, &lights, accel, ray, hit, rng);
     render_shaded(&scene.camera, accel, opts, film, after_block, &shade)
 }

@@ -1,6 +1,11 @@
 //! Lights: area lights (emitting quads and triangles, one-sided: they emit on the side of
 //! their geometric normal), chosen by power and sampled uniformly by area; and point lights,
-//! which only light sampling can reach (a delta in position), chosen by power among themselves.
+//! which only light sampling can reach (a delta in position), chosen by power among themselves,
+//! and their mirror images in glossy quads (`mirror`), which guide the path tracer's bounces.
+
+pub mod mirror;
+
+use mirror::Mirrors;
 
 use crate::geometry::Triangle;
 use crate::sampling::uniform_triangle;
@@ -45,6 +50,7 @@ pub struct Lights {
     points: Vec<PointLight>,
     /// Running sum of the point lights' selection probabilities (by power).
     point_cdf: Vec<f32>,
+    mirrors: Mirrors,
 }
 
 /// A point light seen from a shading point: the irradiance factor `intensity / dist²` and
@@ -101,7 +107,8 @@ impl Lights {
                 acc as f32
             })
             .collect();
-        Lights { emitters, pmf, cdf, of_prim, points, point_cdf }
+        let mirrors = Mirrors::new(scene, &points);
+        Lights { emitters, pmf, cdf, of_prim, points, point_cdf, mirrors }
     }
 
     /// No light at all, area or point.
@@ -111,6 +118,11 @@ impl Lights {
 
     pub fn points(&self) -> &[PointLight] {
         &self.points
+    }
+
+    /// The point lights' images in glossy quads.
+    pub fn mirrors(&self) -> &Mirrors {
+        &self.mirrors
     }
 
     /// How many random numbers `sample_point` needs: one to choose among several point lights.

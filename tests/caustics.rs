@@ -1,0 +1,91 @@
+//! Mirror sampling (`light::mirror`): bounces drawn toward point lights' images in glossy
+//! quads leave every layer unbiased and remove the caustics' fireflies.
+
+use glam::Vec3A;
+use radiant::accel::bvh::Bvh;
+use radiant::geometry::Ray;
+use radiant::integrator::PathTracer;
+use radiant::light::Lights;
+use radiant::rng::Sampler;
+use radiant::scene::Scene;
+
+/// A diffuse floor, a glossy mirror standing at x = 1 facing −x, a point light between them
+/// and a small area light above (so the MIS weights, which use the bounce density, count).
+const SCENE: &str = r#"
+[camera]
+position = [0.3, 1.0, -1.0]
+look_at = [0.3, 0, 0]
+fov_y = 0.01
+[materials.floor]
+type = "lambert"
+kd = [0.5, 0.5, 0.5]
+[materials.mirror]
+type = "phong"
+kd = [0.05, 0.05, 0.05]
+ks = [0.9, 0.9, 0.9]
+exponent = 200
+[materials.lamp]
+type = "lambert"
+emission = [4, 4, 4]
+[[quads]]
+material = "floor"
+vertices = [[-2, 0, -2], [-2, 0, 2], [2, 0, 2], [2, 0, -2]]
+[[quads]]
+material = "mirror"
+vertices = [[1, 0.2, -0.5], [1, 1.2, -0.5], [1, 1.2, 0.5], [1, 0.2, 0.5]]
+[[quads]]
+material = "lamp"
+vertices = [[-0.2, 2, -0.2], [0.2, 2, -0.2], [0.2, 2, 0.2], [-0.2, 2, 0.2]]
+[[point_lights]]
+position = [0.5, 1.0, 0.0]
+intensity = [2, 2, 2]
+"#;
+
+/// Per layer (direct, indirect): mean and variance of one sample's luminance at the floor point
+/// (0.3, 0, 0), which sees the point light's reflection in the mirror.
+fn estimate(mirror_sampling: bool, n: usize, seed: u64) -> [(f64, f64); 2] {
+    let scene = Scene::from_toml(SCENE, "caustic").unwrap();
+    let accel = Bvh::build(&scene);
+    let lights = Lights::new(&scene);
+    assert!(!lights.mirrors().is_empty());
+    let mut tracer = PathTracer::new(&scene, 0);
+    tracer.mirror_sampling = mirror_sampling;
+    let o = Vec3A::new(0.3, 1.0, -1.0);
+    let ray = Ray { o, d: (Vec3A::new(0.3, 0.0, 0.0) - o).normalize() };
+    let first = radiant::accel::Intersector::intersect(&accel, &ray, 0.0, f32::INFINITY);
+    assert!(first.is_some());
+    let mut rng = Sampler::for_stream(seed, 0, 0);
+    let mut acc = [(0.0f64, 0.0f64); 2];
+    for _ in 0..n {
+        let l = tracer.li(&scene, &lights, &accel, ray, first, &mut rng);
+        for (k, a) in acc.iter_mut().enumerate() {
+            let y = radiant::luminance(l[k + 1]) as f64;
+            a.0 += y;
+            a.1 += y * y;
+        }
+    }
+    acc.map(|(s, s2)| {
+        let m = s / n as f64;
+        (m, (s2 / n as f64 - m * m) * n as f64 / (n - 1) as f64)
+    })
+}
+
+#[test]
+fn mirror_sampling_is_unbiased_and_removes_caustic_noise() {
+    // 4e5 samples each way; the two means of each layer must agree within 4.5 standard errors
+    // of their difference (two-sided p ≈ 7e-6 per layer under the normal approximation).
+    let n = 400_000;
+    let on = estimate(true, n, 1);
+    let off = estimate(false, n, 2);
+    for (k, name) in ["direct", "indirect"].iter().enumerate() {
+        let ((m1, v1), (m0, v0)) = (on[k], off[k]);
+        let z = (m1 - m0).abs() / (v1 / n as f64 + v0 / n as f64).sqrt();
+        assert!(z < 4.5, "{name}: {m1} with mirror sampling, {m0} without: z = {z:.2}");
+        assert!(m1 > 0.0, "{name}: nothing measured");
+    }
+    // The caustic is in the indirect layer (floor ← mirror ← light); measured: 133× less
+    // variance. A factor of 10 must hold. (With the lobes' share left out of the density the
+    // indirect means differ by z = 32.)
+    let ratio = off[1].1 / on[1].1;
+    assert!(ratio > 10.0, "indirect variance only {ratio:.2}× lower with mirror sampling");
+}
