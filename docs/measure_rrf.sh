@@ -1,5 +1,5 @@
 #!/usr/bin/env bash
-# Reproduces the measurements in docs/rrf.md (about 15 minutes on 2 cores) and its figures.
+# Reproduces the measurements in docs/rrf.md (about 20 minutes on 2 cores) and its figures.
 # For each scene: train a model with the defaults, then for 10 held-out light positions (and
 # three where it is expected to fail) compare the RRF render with a converged path-traced
 # reference, and time the path tracer to the same error.
@@ -34,15 +34,16 @@ print("high 278,510,280")
 PY
 )
 
-# The glossy box's indirect estimates are noisier (caustic paths through the n = 1000 block):
-# 2048 paths a point there (37% noise against 64% at the default 512).
+# The glossy box takes 128 light positions: with 64 its two lights nearest the back and red
+# walls missed the target (2.6e-3, 2.3e-3).
 scenes="${SCENES:-cornell_point cornell_glossy_point}"
 for scene in $scenes; do
   f=scenes/$scene.toml
-  paths=512
-  [ "$scene" = cornell_glossy_point ] && paths=2048
-  echo "== $scene: training (--paths $paths) =="
-  "$r" rrf train "$f" --paths $paths -o "$out/$scene.rrf" 2>&1 | grep -v '^  quad\|^  triangles' | tee "$out/$scene-train.log"
+  paths=${PATHS:-512}
+  lights=${LIGHTS:-64}
+  [ "$scene" = cornell_glossy_point ] && lights=${LIGHTS:-128}
+  echo "== $scene: training (--paths $paths --lights $lights) =="
+  "$r" rrf train "$f" --paths $paths --lights $lights -o "$out/$scene.rrf" 2>&1 | grep -v '^  quad\|^  triangles' | tee "$out/$scene-train.log"
   ls -l "$out/$scene.rrf" | awk '{print "model file: " $5 " bytes"}'
   echo "== $scene: held-out lights at $res (reference: path tracer, 4096 spp) =="
   echo "| case | light | image relMSE | indirect relMSE | ref noise | rrf s | pt s | speedup |"

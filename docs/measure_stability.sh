@@ -1,5 +1,5 @@
 #!/usr/bin/env bash
-# Reproduces the measurements in docs/stability.md (about 6 minutes on 2 cores) and the
+# Reproduces the measurements in docs/stability.md (about 8 minutes on 2 cores) and the
 # figures in docs/img/.
 # Usage: docs/measure_stability.sh [OUT_DIR]   (default /tmp/radiant-stability)
 set -euo pipefail
@@ -39,3 +39,16 @@ sed 's/\[552.8, 548.8, 559.2\], \[556, 548.8, 0\]/[556, 548.8, 559.2], [556, 548
 "$r" render --resolution 128x128 --spp 1024 --seed 6 -o "$out/snapped2.exr" 2>/dev/null
 echo "measured vs snapped: $(relmse "$out/measured.exr" "$out/snapped.exr" beauty)"
 echo "two seeds, snapped:  $(relmse "$out/snapped2.exr" "$out/snapped.exr" beauty)"
+
+echo "== Caustics: glossy point-light box 128x128, 256 spp, beauty relMSE x seconds, with and without mirror sampling =="
+f=scenes/cornell_glossy_point.toml
+"$r" render "$f" --resolution 128x128 --spp 8192 --seed 99 --checkpoint 0 -o "$out/glossy-point-ref.exr" 2>/dev/null
+for ms in "" "--no-mirror-sampling"; do
+  for run in 1 2 3; do
+    "$r" render "$f" --resolution 128x128 --spp 256 $ms --seed $run --checkpoint 0 -o "$out/glossy-point-$run.exr" 2>&1 | secs
+  done >"$out/times.txt"
+  t=$(sort -g "$out/times.txt" | sed -n 2p)
+  read -r e p <<<"$(relmse "$out/glossy-point-1.exr" "$out/glossy-point-ref.exr" beauty)"
+  python3 -c "print(f'{\"${ms:-mirror sampling}\":22s} relMSE {$e:.4e} time {$t:.3f} s (median of 3)  relMSE*s {$e*$t:.4e}  p99.99/mean {$p:.1f}')"
+  "$r" render "$f" --resolution 128x128 --spp 64 $ms --seed 1 -o "$out/fig.exr" --png "docs/img/caustics${ms:+-off}-64spp.png" 2>/dev/null
+done
