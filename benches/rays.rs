@@ -35,10 +35,16 @@ mod embree_benches {
 }
 
 fn bench_scene(c: &mut Criterion, label: &str, scene: &Scene, quad_modes: bool) {
-    let sets = [("coherent", camera_rays(scene)), ("random", common::random_rays(scene, RAYS, 5))];
+    let bvh = Bvh::build(scene);
+    // Incoherent rays two ways: uniform in the scene's box in every direction, and the
+    // diffuse bounces a path tracer traces from surface points.
+    let sets = [
+        ("coherent", camera_rays(scene)),
+        ("random", common::random_rays(scene, RAYS, 5)),
+        ("bounce", common::bounce_rays(scene, &bvh, RAYS, 6)),
+    ];
     let mut g = c.benchmark_group(format!("rays/{label}"));
     g.throughput(Throughput::Elements(RAYS as u64));
-    let bvh = Bvh::build(scene);
     let mut hits = vec![None; RAYS];
     for (kind, rays) in &sets {
         g.bench_function(BenchmarkId::new(format!("{kind}/bvh"), 1), |b| {

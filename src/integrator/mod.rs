@@ -113,6 +113,25 @@ impl PathTracer {
         scene: &Scene,
         lights: &Lights,
         accel: &dyn Intersector,
+        ray: Ray,
+        first: Option<Hit>,
+        rng: &mut Sampler,
+    ) -> Layers {
+        // Two instances of one loop: scenes without mirror images run none of their code.
+        if self.mirror_sampling && !lights.mirrors().is_empty() {
+            self.trace::<true>(scene, lights, accel, ray, first, rng)
+        } else {
+            self.trace::<false>(scene, lights, accel, ray, first, rng)
+        }
+    }
+
+    /// `li`'s loop; `MIRRORS`: bounces also aim at point lights' mirror images.
+    #[inline(always)]
+    fn trace<const MIRRORS: bool>(
+        &self,
+        scene: &Scene,
+        lights: &Lights,
+        accel: &dyn Intersector,
         mut ray: Ray,
         first: Option<Hit>,
         rng: &mut Sampler,
@@ -155,7 +174,7 @@ impl PathTracer {
 
             // The bounce density: the BRDF's, or its mixture with the lobes toward point
             // lights' images in glossy quads; the MIS weights use the same density.
-            let lobes = match self.mirror_sampling && !lights.mirrors().is_empty() {
+            let lobes = match MIRRORS {
                 true => Some(lights.mirrors().active(x, n)).filter(|a| !a.is_empty()),
                 false => None,
             };
@@ -195,7 +214,7 @@ impl PathTracer {
 
             // BRDF sampling continues the path.
             let (u_lobe, (u, v)) = (rng.next_f32(), rng.next_2d());
-            let from_lobes = u_lobe < share;
+            let from_lobes = MIRRORS && u_lobe < share;
             let s = match lobes {
                 Some(a) if share > 0.0 => {
                     // One-sample mixture: `u_lobe` picks the lobes or the BRDF, rescaled for the pick.

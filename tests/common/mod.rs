@@ -89,6 +89,32 @@ pub fn random_rays(scene: &Scene, n: usize, seed: u64) -> Vec<Ray> {
         .collect()
 }
 
+/// Incoherent rays as a path tracer traces them: `random_rays` find surface points (through
+/// `accel`), and from each a cosine-distributed direction leaves on the side the ray came from,
+/// from the offset origin the path tracer uses.
+pub fn bounce_rays(scene: &Scene, accel: &dyn radiant::accel::Intersector, n: usize, seed: u64) -> Vec<Ray> {
+    use radiant::sampling::{cosine_hemisphere, Frame};
+    let mut rng = Sampler::for_stream(seed, 1, 0);
+    let mut out = Vec::with_capacity(n);
+    let mut k = 0u64;
+    while out.len() < n {
+        let probes = random_rays(scene, n, seed.wrapping_add(1000 + k));
+        k += 1;
+        for r in probes {
+            let Some(h) = accel.intersect(&r, 0.0, f32::INFINITY) else { continue };
+            let x = r.o + r.d * h.t;
+            let ng = scene.normal_raw(h.prim).normalize();
+            let nf = if ng.dot(r.d) < 0.0 { ng } else { -ng };
+            let o = radiant::geometry::offset_origin(x, nf, scene.prim_scale(h.prim));
+            out.push(Ray { o, d: Frame::new(nf).to_world(cosine_hemisphere(rng.next_f32(), rng.next_f32())) });
+            if out.len() == n {
+                break;
+            }
+        }
+    }
+    out
+}
+
 /// The Cornell box's light and ceiling over an n×n height field of 2n² triangles (708 gives
 /// 1,002,528): the procedural mesh of the benchmarks.
 pub fn height_field(n: usize) -> Scene {
