@@ -92,6 +92,8 @@ fn bench_scene(c: &mut Criterion, label: &str, scene: &Scene, quad_modes: bool) 
 }
 
 fn rays(c: &mut Criterion) {
+    // As on every rendering thread (both backends).
+    radiant::accel::embree::enable_ftz_daz();
     bench_scene(c, "cornell", &Scene::cornell_box(), true);
     let mesh = common::height_field(708);
     bench_scene(c, "mesh1M", &mesh, false);
