@@ -601,6 +601,13 @@ pub fn info(args: InfoArgs) -> Result<()> {
     out!("quads:      {}", scene.quads.len());
     out!("triangles:  {}", scene.triangles.len());
     out!("lights:     {} emitting primitives, {} point lights", lights.emitters().len(), lights.points().len());
+    if !lights.mirrors().is_empty() {
+        out!(
+            "mirrors:    {} images of point lights in glossy quads (Phong exponent >= {}): bounces aim at them",
+            lights.mirrors().len(),
+            radiant::light::mirror::MIN_EXPONENT
+        );
+    }
     if let Some(lb) = scene.light_box {
         out!("rrf box:    {}", box_text(&lb));
     }
