@@ -29,6 +29,9 @@ pub const MIN_EXPONENT: f32 = 50.0;
 /// The most mirrors active at one point; past it only the first ones count (a choice made
 /// from x alone, so the density stays exact and the estimate unbiased).
 pub const MAX_ACTIVE: usize = 16;
+/// The most mirror images a scene keeps: every vertex tests each one, so a scene of thousands
+/// of glossy quads keeps the brightest (by the flux a quad could reflect from its light).
+pub const MAX_MIRRORS: usize = 64;
 /// The mirror lobes' share of a bounce, times the BRDF's diffuse share: half of what cosine
 /// sampling would draw goes to the lobes. The mixture never more than halves the density of
 /// the BRDF's own sampling, so no sample weighs more than twice what it did without them.
@@ -88,10 +91,22 @@ impl Mirrors {
                     continue; // the light lies in the plane: no reflection reaches anything
                 }
                 let image = l.position - 2.0 * h_light * n;
-                list.push(Mirror { corner: v[0], n, h_light, image, exponent: p.exponent, edges });
+                // Irradiance times area, bounded where the light is close.
+                let d2 = (centre - l.position).length_squared();
+                let flux = crate::luminance(p.ks) * crate::luminance(l.intensity) * q.area() / (d2 + q.area());
+                list.push((flux, Mirror { corner: v[0], n, h_light, image, exponent: p.exponent, edges }));
             }
         }
-        Mirrors { list }
+        // Over the cap, keep the brightest, in scene order.
+        if list.len() > MAX_MIRRORS {
+            let mut order: Vec<usize> = (0..list.len()).collect();
+            order.sort_by(|&a, &b| list[b].0.total_cmp(&list[a].0));
+            let mut keep = vec![false; list.len()];
+            order[..MAX_MIRRORS].iter().for_each(|&i| keep[i] = true);
+            let mut k = keep.into_iter();
+            list.retain(|_| k.next().unwrap_or(false));
+        }
+        Mirrors { list: list.into_iter().map(|(_, m)| m).collect() }
     }
 
     pub fn is_empty(&self) -> bool {
@@ -188,6 +203,33 @@ mod tests {
             assert!(((mirror.image - l).cross(mirror.n)).length() < 1e-2);
         }
         assert!(Mirrors::new(&Scene::cornell_box(), &[]).is_empty());
+    }
+
+    #[test]
+    fn mirror_images_are_capped_to_the_brightest() {
+        // 100 glossy quads in a row under one light: the 64 nearest it are kept.
+        let mut toml = String::from(
+            "[camera]\nposition = [0, 5, 10]\nlook_at = [0, 0, 0]\nfov_y = 40\n\
+             [materials.g]\ntype = \"phong\"\nkd = [0.1, 0.1, 0.1]\nks = [0.8, 0.8, 0.8]\nexponent = 500\n\
+             [[point_lights]]\nposition = [0, 1, 0]\nintensity = [1, 1, 1]\n",
+        );
+        for i in 0..100 {
+            let x = i as f32 - 49.5;
+            toml += &format!(
+                "[[quads]]\nmaterial = \"g\"\nvertices = [[{}, 0, -0.4], [{}, 0, 0.4], [{}, 0, 0.4], [{}, 0, -0.4]]\n",
+                x - 0.4,
+                x - 0.4,
+                x + 0.4,
+                x + 0.4
+            );
+        }
+        let scene = Scene::from_toml(&toml, "row").unwrap();
+        let m = Mirrors::new(&scene, &scene.point_lights);
+        assert_eq!(m.len(), MAX_MIRRORS);
+        // Kept: the quads whose centres lie within 32 of the light, in scene order.
+        let xs: Vec<f32> = m.list.iter().map(|q| q.edges.iter().map(|e| e.0.x).sum::<f32>() / 4.0).collect();
+        assert!(xs.iter().all(|x| x.abs() < 32.5), "{xs:?}");
+        assert!(xs.windows(2).all(|w| w[0] < w[1]));
     }
 
     #[test]
