@@ -1,6 +1,7 @@
 //! Mirror sampling (`light::mirror`): bounces drawn toward point lights' images in glossy
 //! quads leave every layer unbiased and remove the caustics' fireflies.
 
+mod common;
 use glam::Vec3A;
 use radiant::accel::bvh::Bvh;
 use radiant::geometry::Ray;
@@ -88,4 +89,35 @@ fn mirror_sampling_is_unbiased_and_removes_caustic_noise() {
     // indirect means differ by z = 32.)
     let ratio = off[1].1 / on[1].1;
     assert!(ratio > 10.0, "indirect variance only {ratio:.2}× lower with mirror sampling");
+}
+
+#[test]
+fn mirror_sampling_stays_finite_in_extreme_configurations() {
+    // A light almost touching the mirror (lobe exponents at their 1e7 cap), an exponent of
+    // 1e4, and the whole scene moved to 1e5: no sample is NaN or infinite, and light arrives.
+    for (height, exponent, shift) in [(1e-4f32, 200.0f32, 0.0f32), (0.5, 1e4, 0.0), (0.5, 200.0, 1e5)] {
+        let toml = SCENE
+            .replace("exponent = 200", &format!("exponent = {exponent}"))
+            .replace("position = [0.5, 1.0, 0.0]", &format!("position = [{}, 1.0, 0.0]", 1.0 - height));
+        let mut scene = Scene::from_toml(&toml, "extreme").unwrap();
+        let d = Vec3A::splat(shift);
+        for q in &mut scene.quads {
+            let v = q.vertices().map(|p| p + d);
+            *q = radiant::geometry::Quad::new(v);
+        }
+        for l in &mut scene.point_lights {
+            l.position += d;
+        }
+        scene.camera.position += d;
+        scene.camera.look_at += d;
+        scene.camera.fov_y = 60.0;
+        assert!(!Lights::new(&scene).mirrors().is_empty());
+        for b in common::backends() {
+            let film = common::render_with(&scene, b, 16, 16, 32, 1, 0, 0);
+            let label = format!("height {height} exponent {exponent} shift {shift} {b:?}");
+            assert_eq!(film.discarded, 0, "{label}");
+            let sum: f32 = film.layer(2).iter().map(|c| c.x + c.y + c.z).sum();
+            assert!(sum.is_finite() && sum > 0.0, "{label}: indirect {sum}");
+        }
+    }
 }

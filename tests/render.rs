@@ -61,7 +61,13 @@ fn max_depth_one_leaves_no_indirect_light() {
 #[test]
 fn shipped_scenes_render_without_nan() {
     let dir = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("scenes");
-    for name in ["cornell_box.toml", "cornell_glossy.toml", "cornell_mesh.toml"] {
+    for name in [
+        "cornell_box.toml",
+        "cornell_glossy.toml",
+        "cornell_mesh.toml",
+        "cornell_point.toml",
+        "cornell_glossy_point.toml",
+    ] {
         let scene = Scene::load(&dir.join(name)).unwrap();
         for b in backends() {
             let film = render_with(&scene, b, 32, 32, 16, 1, 0, 0);
