@@ -34,16 +34,14 @@ print("high 278,510,280")
 PY
 )
 
-# The glossy box takes 128 light positions: with 64 its two lights nearest the back and red
-# walls missed the target (2.6e-3, 2.3e-3).
+# Training light positions: the scene's `[rrf] lights` (the glossy box asks for 128), or
+# LIGHTS=N to override.
 scenes="${SCENES:-cornell_point cornell_glossy_point}"
 for scene in $scenes; do
   f=scenes/$scene.toml
   paths=${PATHS:-512}
-  lights=${LIGHTS:-64}
-  [ "$scene" = cornell_glossy_point ] && lights=${LIGHTS:-128}
-  echo "== $scene: training (--paths $paths --lights $lights) =="
-  "$r" rrf train "$f" --paths $paths --lights $lights -o "$out/$scene.rrf" 2>&1 | grep -v '^  quad\|^  triangles' | tee "$out/$scene-train.log"
+  echo "== $scene: training (--paths $paths${LIGHTS:+ --lights $LIGHTS}) =="
+  "$r" rrf train "$f" --paths $paths ${LIGHTS:+--lights $LIGHTS} -o "$out/$scene.rrf" 2>&1 | grep -v '^  quad\|^  triangles' | tee "$out/$scene-train.log"
   ls -l "$out/$scene.rrf" | awk '{print "model file: " $5 " bytes"}'
   echo "== $scene: held-out lights at $res (reference: path tracer, 4096 spp) =="
   echo "| case | light | image relMSE | indirect relMSE | ref noise | rrf s | pt s | speedup |"

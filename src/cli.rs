@@ -70,9 +70,10 @@ pub struct RrfTrainArgs {
     /// Scene file (TOML) with one point light and an [rrf] light box [default: the built-in
     /// point-lit Cornell box, scenes/cornell_point.toml].
     pub scene: Option<PathBuf>,
-    /// Light positions (a Latin hypercube in the light box).
-    #[arg(long, value_name = "N", default_value_t = 64, value_parser = clap::value_parser!(u32).range(1..=100_000))]
-    pub lights: u32,
+    /// Light positions (a Latin hypercube in the light box) [default: the scene's
+    /// `[rrf] lights`, else 64].
+    #[arg(long, value_name = "N", value_parser = clap::value_parser!(u32).range(1..=100_000))]
+    pub lights: Option<u32>,
     /// Surface points per light position (camera rays through random image points).
     #[arg(long, value_name = "K", default_value_t = 1000, value_parser = clap::value_parser!(u32).range(1..=1_000_000))]
     pub points: u32,
@@ -875,7 +876,7 @@ fn rrf_train(args: RrfTrainArgs) -> Result<()> {
         return Err(InputError(format!("--target {} must lie between 0 and 1", args.target)).into());
     }
     let cfg = rrf::TrainConfig {
-        lights: args.lights as usize,
+        lights: args.lights.or(scene.rrf_lights).unwrap_or(64) as usize,
         points: args.points as usize,
         paths: args.paths,
         target: args.target,

@@ -223,3 +223,33 @@ fn rrf_error_grows_outside_the_training_box() {
     eprintln!("indirect relMSE inside the box {inside:.3e}, by the wall {outside:.3e}");
     assert!(outside > 2.0 * inside, "inside {inside:.3e}, outside {outside:.3e}");
 }
+
+#[test]
+fn scene_sets_the_training_light_count() {
+    // The glossy box asks for 128; `[rrf] lights` is `rrf train`'s default, `--lights` wins,
+    // and a count of 0 is refused naming the item.
+    let glossy = Scene::load(&std::path::Path::new(POINT_SCENE).with_file_name("cornell_glossy_point.toml")).unwrap();
+    assert_eq!(glossy.rrf_lights, Some(128));
+    let dir = tempfile::tempdir().unwrap();
+    let src = std::fs::read_to_string(POINT_SCENE).unwrap();
+    let scene = dir.path().join("three.toml");
+    std::fs::write(&scene, src.replace("[rrf]\n", "[rrf]\nlights = 3\n")).unwrap();
+    let model = dir.path().join("m.rrf");
+    let train = |extra: &[&str]| {
+        let mut args =
+            vec!["rrf", "train", scene.to_str().unwrap(), "--points", "40", "--paths", "4", "--max-split-depth", "0"];
+        args.extend_from_slice(extra);
+        args.extend_from_slice(&["-o", model.to_str().unwrap()]);
+        radiant(&args)
+    };
+    let (code, err) = train(&[]);
+    assert_eq!(code, Some(0), "{err}");
+    assert!(err.contains(": 3 light positions"), "{err}");
+    let (code, err) = train(&["--lights", "2"]);
+    assert_eq!(code, Some(0), "{err}");
+    assert!(err.contains(": 2 light positions"), "{err}");
+    std::fs::write(&scene, src.replace("[rrf]\n", "[rrf]\nlights = 0\n")).unwrap();
+    let (code, err) = train(&[]);
+    assert_eq!(code, Some(2), "{err}");
+    assert!(err.contains("rrf.lights") && err.contains("three.toml"), "{err}");
+}

@@ -43,6 +43,8 @@ struct RrfFile {
     /// The box the point light moves in: training positions are drawn inside it.
     light_min: [f32; 3],
     light_max: [f32; 3],
+    /// How many light positions `rrf train` draws unless `--lights` says.
+    lights: Option<u32>,
 }
 
 #[derive(Deserialize)]
@@ -168,6 +170,7 @@ pub(super) fn parse(src: &str, path: &str, dir: &Path) -> Result<Scene, SceneErr
         triangle_materials: Vec::new(),
         point_lights: Vec::new(),
         light_box: None,
+        rrf_lights: None,
         warnings: Vec::new(),
     };
     for (i, l) in file.point_lights.iter().enumerate() {
@@ -186,6 +189,12 @@ pub(super) fn parse(src: &str, path: &str, dir: &Path) -> Result<Scene, SceneErr
             return Err(invalid("rrf", format!("light_min {lo} exceeds light_max {hi}")));
         }
         scene.light_box = Some(crate::geometry::Aabb { min: lo, max: hi });
+        if let Some(n) = r.lights {
+            if !(1..=100_000).contains(&n) {
+                return Err(invalid("rrf.lights", format!("{n} light positions: give 1 to 100000")));
+            }
+        }
+        scene.rrf_lights = r.lights;
     }
     let mut index = BTreeMap::new();
     for (name, m) in &file.materials {

@@ -81,6 +81,8 @@ pub struct Scene {
     pub point_lights: Vec<PointLight>,
     /// Where the point light may move (`[rrf]` in the file): radiance regression trains there.
     pub light_box: Option<Aabb>,
+    /// `[rrf] lights`: the training light positions this scene needs (`rrf train`'s default).
+    pub rrf_lights: Option<u32>,
     /// Non-fatal notes from loading (split non-planar or concave quads), shown to the user.
     pub warnings: Vec<String>,
 }
