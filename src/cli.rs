@@ -190,7 +190,7 @@ pub struct RenderArgs {
     #[arg(long)]
     pub no_roulette: bool,
     /// Draw bounces from the BRDF alone, not also toward point lights' mirror images in
-    /// glossy quads (the same image in expectation; for validation).
+    /// glossy faces (the same image in expectation; for validation).
     #[arg(long)]
     pub no_mirror_sampling: bool,
     /// Embree packet width for camera rays: 1 (single rays), 4, 8 or 16.
@@ -604,7 +604,7 @@ pub fn info(args: InfoArgs) -> Result<()> {
     out!("lights:     {} emitting primitives, {} point lights", lights.emitters().len(), lights.points().len());
     if !lights.mirrors().is_empty() {
         out!(
-            "mirrors:    {} images of point lights in glossy quads (Phong exponent >= {}): bounces aim at them",
+            "mirrors:    {} images of point lights in glossy faces (Phong exponent >= {}): bounces aim at them",
             lights.mirrors().len(),
             radiant::light::mirror::MIN_EXPONENT
         );

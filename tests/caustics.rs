@@ -44,8 +44,8 @@ intensity = [2, 2, 2]
 
 /// Per layer (direct, indirect): mean and variance of one sample's luminance at the floor point
 /// (0.3, 0, 0), which sees the point light's reflection in the mirror.
-fn estimate(mirror_sampling: bool, n: usize, seed: u64) -> [(f64, f64); 2] {
-    let scene = Scene::from_toml(SCENE, "caustic").unwrap();
+fn estimate(src: &str, mirror_sampling: bool, n: usize, seed: u64) -> [(f64, f64); 2] {
+    let scene = Scene::from_toml(src, "caustic").unwrap();
     let accel = Bvh::build(&scene);
     let lights = Lights::new(&scene);
     assert!(!lights.mirrors().is_empty());
@@ -75,20 +75,29 @@ fn estimate(mirror_sampling: bool, n: usize, seed: u64) -> [(f64, f64); 2] {
 fn mirror_sampling_is_unbiased_and_removes_caustic_noise() {
     // 4e5 samples each way; the two means of each layer must agree within 4.5 standard errors
     // of their difference (two-sided p ≈ 7e-6 per layer under the normal approximation).
+    // The mirror as a quad, and as two triangles.
+    let triangles = SCENE.replace(
+        "[[quads]]\nmaterial = \"mirror\"\nvertices = [[1, 0.2, -0.5], [1, 1.2, -0.5], [1, 1.2, 0.5], [1, 0.2, 0.5]]",
+        "[[triangles]]\nmaterial = \"mirror\"\nvertices = [[1, 0.2, -0.5], [1, 1.2, -0.5], [1, 1.2, 0.5]]\n\
+         [[triangles]]\nmaterial = \"mirror\"\nvertices = [[1, 0.2, -0.5], [1, 1.2, 0.5], [1, 0.2, 0.5]]",
+    );
+    assert_ne!(triangles, SCENE);
     let n = 400_000;
-    let on = estimate(true, n, 1);
-    let off = estimate(false, n, 2);
-    for (k, name) in ["direct", "indirect"].iter().enumerate() {
-        let ((m1, v1), (m0, v0)) = (on[k], off[k]);
-        let z = (m1 - m0).abs() / (v1 / n as f64 + v0 / n as f64).sqrt();
-        assert!(z < 4.5, "{name}: {m1} with mirror sampling, {m0} without: z = {z:.2}");
-        assert!(m1 > 0.0, "{name}: nothing measured");
+    for (shape, src) in [("quad", SCENE), ("triangles", triangles.as_str())] {
+        let on = estimate(src, true, n, 1);
+        let off = estimate(src, false, n, 2);
+        for (k, name) in ["direct", "indirect"].iter().enumerate() {
+            let ((m1, v1), (m0, v0)) = (on[k], off[k]);
+            let z = (m1 - m0).abs() / (v1 / n as f64 + v0 / n as f64).sqrt();
+            assert!(z < 4.5, "{shape} {name}: {m1} with mirror sampling, {m0} without: z = {z:.2}");
+            assert!(m1 > 0.0, "{shape} {name}: nothing measured");
+        }
+        // The caustic is in the indirect layer (floor ← mirror ← light); measured: 133× less
+        // variance with the quad, 144× with the triangles. A factor of 10 must hold. (With the lobes' share left out of
+        // the density the indirect means differ by z = 32.)
+        let ratio = off[1].1 / on[1].1;
+        assert!(ratio > 10.0, "{shape}: indirect variance only {ratio:.2}× lower with mirror sampling");
     }
-    // The caustic is in the indirect layer (floor ← mirror ← light); measured: 133× less
-    // variance. A factor of 10 must hold. (With the lobes' share left out of the density the
-    // indirect means differ by z = 32.)
-    let ratio = off[1].1 / on[1].1;
-    assert!(ratio > 10.0, "indirect variance only {ratio:.2}× lower with mirror sampling");
 }
 
 #[test]

@@ -1,10 +1,10 @@
-//! Point lights seen in glossy quads.
+//! Point lights seen in glossy quads and triangles.
 //!
 //! Next-event estimation reaches a point light directly, but light that arrives at x after
-//! one glossy reflection (x ← glossy quad ← point light, a caustic) is found only when the
+//! one glossy reflection (x ← glossy face ← point light, a caustic) is found only when the
 //! bounce from x happens to land in the narrow cone of directions whose reflection points at
 //! the light; the BRDF at x rarely draws it, so such paths are rare and huge (fireflies).
-//! Each (point light, glossy quad) pair has a mirror image of the light behind the quad's
+//! Each (point light, glossy quad or triangle) pair has a mirror image of the light behind its
 //! plane, and the reflected light reaches x from around the direction toward that image. The
 //! path tracer draws its bounce from a mixture of the BRDF and Phong-shaped lobes around
 //! those directions, weighting every sample by the mixture's density (one-sample MIS with the
@@ -20,27 +20,27 @@
 
 use crate::bsdf::Bsdf;
 use crate::sampling::{phong_lobe, phong_lobe_pdf, Frame};
-use crate::scene::{PointLight, Scene};
+use crate::scene::{PointLight, Scene, Shape};
 use glam::Vec3A;
 
-/// The smallest Phong exponent for which a quad counts as a mirror. A wider lobe (exponent
+/// The smallest Phong exponent for which a face counts as a mirror. A wider lobe (exponent
 /// 50 is about 0.2 rad wide) is hit often enough by the BRDF's own sampling.
 pub const MIN_EXPONENT: f32 = 50.0;
 /// The most mirrors active at one point; past it only the first ones count (a choice made
 /// from x alone, so the density stays exact and the estimate unbiased).
 pub const MAX_ACTIVE: usize = 16;
 /// The most mirror images a scene keeps: every vertex tests each one, so a scene of thousands
-/// of glossy quads keeps the brightest (by the flux a quad could reflect from its light).
+/// of glossy faces keeps the brightest (by the flux a face could reflect from its light).
 pub const MAX_MIRRORS: usize = 64;
 /// The mirror lobes' share of a bounce, times the BRDF's diffuse share: half of what cosine
 /// sampling would draw goes to the lobes. The mixture never more than halves the density of
 /// the BRDF's own sampling, so no sample weighs more than twice what it did without them.
 pub const SHARE: f32 = 0.5;
 
-/// A point light's mirror image in one glossy quad.
+/// A point light's mirror image in one glossy face (a quad, or a triangle).
 #[derive(Clone, Copy, Debug)]
 struct Mirror {
-    /// A corner and the unit normal of the quad's plane.
+    /// A corner and the unit normal of the face's plane.
     corner: Vec3A,
     n: Vec3A,
     /// Signed height of the light over the plane, and the light mirrored through it.
@@ -51,7 +51,7 @@ struct Mirror {
     edges: [(Vec3A, Vec3A); 4],
 }
 
-/// Every point light's images in every glossy quad of a scene.
+/// Every point light's images in every glossy quad and triangle of a scene.
 #[derive(Clone, Debug, Default)]
 pub struct Mirrors {
     list: Vec<Mirror>,
@@ -68,17 +68,21 @@ pub struct Active {
 impl Mirrors {
     pub fn new(scene: &Scene, points: &[PointLight]) -> Mirrors {
         let mut list = Vec::new();
-        for (i, q) in scene.quads.iter().enumerate() {
-            let mat = scene.material(i as u32);
+        for prim in 0..scene.prim_count() as u32 {
+            let mat = scene.material(prim);
             let Bsdf::Phong(p) = mat.bsdf else { continue };
             if p.exponent < MIN_EXPONENT || p.ks.max_element() <= 0.0 || mat.emission.max_element() > 0.0 {
                 continue;
             }
-            let v = q.vertices();
-            let n = q.normal_raw().normalize();
-            let centre = (v[0] + v[1] + v[2] + v[3]) * 0.25;
+            // A planar convex polygon: a quad, or a triangle whose fourth edge repeats its first.
+            let (v, corners, area, n) = match scene.shape(prim) {
+                Shape::Quad(q) => (q.vertices(), 4, q.area(), q.normal_raw().normalize()),
+                Shape::Triangle(t) => ([t.v[0], t.v[1], t.v[2], t.v[0]], 3, t.area(), t.normal_raw().normalize()),
+            };
+            let centre = v[..corners].iter().sum::<Vec3A>() / corners as f32;
             let edges = std::array::from_fn(|k| {
-                let (a, b) = (v[k], v[(k + 1) % 4]);
+                let k = if k < corners { k } else { 0 };
+                let (a, b) = (v[k], v[(k + 1) % corners]);
                 let e = n.cross(b - a).normalize();
                 (a, if e.dot(centre - a) < 0.0 { -e } else { e })
             });
@@ -93,7 +97,7 @@ impl Mirrors {
                 let image = l.position - 2.0 * h_light * n;
                 // Irradiance times area, bounded where the light is close.
                 let d2 = (centre - l.position).length_squared();
-                let flux = crate::luminance(p.ks) * crate::luminance(l.intensity) * q.area() / (d2 + q.area());
+                let flux = crate::luminance(p.ks) * crate::luminance(l.intensity) * area / (d2 + area);
                 list.push((flux, Mirror { corner: v[0], n, h_light, image, exponent: p.exponent, edges }));
             }
         }
@@ -118,7 +122,7 @@ impl Mirrors {
     }
 
     /// The lobes active at `x` (shading normal `n`): mirrors with x on the light's side of
-    /// the plane whose reflection point lies in front of x and on the quad, or within five
+    /// the plane whose reflection point lies in front of x and on the face, or within five
     /// standard deviations of the lobe of it (at three, an n = 1000 quad's lobe is still 1% of
     /// its peak, six times a white wall's BRDF: fireflies).
     pub fn active(&self, x: Vec3A, n: Vec3A) -> Active {
@@ -191,7 +195,7 @@ mod tests {
     }
 
     #[test]
-    fn mirror_images_are_built_for_glossy_quads_only() {
+    fn mirror_images_are_built_for_glossy_faces_only() {
         let scene = glossy_point_scene();
         let m = Mirrors::new(&scene, &scene.point_lights);
         // Both blocks' five faces (exponents 100 and 1000); the floor (10) is too wide.
