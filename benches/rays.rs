@@ -6,9 +6,8 @@
 
 use criterion::{criterion_group, criterion_main, BenchmarkId, Criterion, Throughput};
 use radiant::accel::bvh::Bvh;
-use radiant::accel::Intersector;
 use radiant::camera::Camera;
-use radiant::geometry::{Hit, Ray};
+use radiant::geometry::Ray;
 use radiant::scene::Scene;
 use std::time::Duration;
 
@@ -23,11 +22,7 @@ fn camera_rays(scene: &Scene) -> Vec<Ray> {
     (0..RAYS).map(|i| cam.ray((i % 256) as f32 + 0.5, (i / 256) as f32 + 0.5)).collect()
 }
 
-fn trace_single(acc: &dyn Intersector, rays: &[Ray], hits: &mut [Option<Hit>]) {
-    for (r, h) in rays.iter().zip(hits.iter_mut()) {
-        *h = acc.intersect(r, 0.0, f32::INFINITY);
-    }
-}
+use common::trace_single;
 
 #[cfg(has_embree)]
 mod embree_benches {

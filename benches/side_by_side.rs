@@ -19,9 +19,7 @@ const ROUNDS: usize = 21;
 
 fn rays_per_s(acc: &dyn Intersector, rays: &[Ray], hits: &mut [Option<Hit>]) -> f64 {
     let t = Instant::now();
-    for (r, h) in rays.iter().zip(hits.iter_mut()) {
-        *h = acc.intersect(r, 0.0, f32::INFINITY);
-    }
+    common::trace_single(acc, rays, hits);
     std::hint::black_box(&hits);
     rays.len() as f64 / t.elapsed().as_secs_f64()
 }

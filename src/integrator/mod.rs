@@ -179,10 +179,11 @@ impl PathTracer {
                 false => None,
             };
             let share = lobes.map_or(0.0, |_| mirror::SHARE * mat.bsdf.diffuse_share());
-            let bounce_pdf = |wi: Vec3A| match lobes {
-                Some(a) if share > 0.0 => (1.0 - share) * mat.bsdf.pdf(n, wo, wi) + share * a.pdf(wi),
-                _ => mat.bsdf.pdf(n, wo, wi),
+            let mixture = |bsdf_pdf: f32, wi: Vec3A| match lobes {
+                Some(a) if share > 0.0 => (1.0 - share) * bsdf_pdf + share * a.pdf(wi),
+                _ => bsdf_pdf,
             };
+            let bounce_pdf = |wi: Vec3A| mixture(mat.bsdf.pdf(n, wo, wi), wi);
 
             // Next-event estimation: a path with one more scattering event.
             let (u_sel, (u, v)) = (rng.next_f32(), rng.next_2d());
@@ -218,12 +219,15 @@ impl PathTracer {
             let s = match lobes {
                 Some(a) if share > 0.0 => {
                     // One-sample mixture: `u_lobe` picks the lobes or the BRDF, rescaled for the pick.
-                    let wi = if from_lobes {
-                        a.sample(u_lobe / share, u, v)
+                    // A BRDF sample brings its own density (the same bits `pdf` gives).
+                    let (wi, bsdf_pdf) = if from_lobes {
+                        let wi = a.sample(u_lobe / share, u, v);
+                        (wi, mat.bsdf.pdf(n, wo, wi))
                     } else {
-                        mat.bsdf.sample(n, wo, ((u_lobe - share) / (1.0 - share)).min(ONE_BELOW), u, v).wi
+                        let s = mat.bsdf.sample(n, wo, ((u_lobe - share) / (1.0 - share)).min(ONE_BELOW), u, v);
+                        (s.wi, s.pdf)
                     };
-                    let pdf = bounce_pdf(wi);
+                    let pdf = mixture(bsdf_pdf, wi);
                     let cos = n.dot(wi);
                     let ok = cos > 0.0 && pdf > 0.0;
                     BsdfSample {

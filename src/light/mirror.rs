@@ -102,15 +102,11 @@ impl Mirrors {
             }
         }
         // Over the cap, keep the brightest, in scene order.
-        if list.len() > MAX_MIRRORS {
-            let mut order: Vec<usize> = (0..list.len()).collect();
-            order.sort_by(|&a, &b| list[b].0.total_cmp(&list[a].0));
-            let mut keep = vec![false; list.len()];
-            order[..MAX_MIRRORS].iter().for_each(|&i| keep[i] = true);
-            let mut k = keep.into_iter();
-            list.retain(|_| k.next().unwrap_or(false));
-        }
-        Mirrors { list: list.into_iter().map(|(_, m)| m).collect() }
+        let mut keep: Vec<usize> = (0..list.len()).collect();
+        keep.sort_by(|&a, &b| list[b].0.total_cmp(&list[a].0));
+        keep.truncate(MAX_MIRRORS);
+        keep.sort_unstable();
+        Mirrors { list: keep.into_iter().map(|i| list[i].1).collect() }
     }
 
     pub fn is_empty(&self) -> bool {
@@ -165,9 +161,6 @@ impl Mirrors {
 }
 
 impl Active {
-    pub fn len(&self) -> usize {
-        self.len
-    }
     pub fn is_empty(&self) -> bool {
         self.len == 0
     }

@@ -89,6 +89,13 @@ pub fn random_rays(scene: &Scene, n: usize, seed: u64) -> Vec<Ray> {
         .collect()
 }
 
+/// Closest hits of `rays`, one `intersect` call each (what the ray benchmarks time).
+pub fn trace_single(acc: &dyn radiant::accel::Intersector, rays: &[Ray], hits: &mut [Option<radiant::geometry::Hit>]) {
+    for (r, h) in rays.iter().zip(hits.iter_mut()) {
+        *h = acc.intersect(r, 0.0, f32::INFINITY);
+    }
+}
+
 /// Incoherent rays as a path tracer traces them: `random_rays` find surface points (through
 /// `accel`), and from each a cosine-distributed direction leaves on the side the ray came from,
 /// from the offset origin the path tracer uses.
