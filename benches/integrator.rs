@@ -8,7 +8,7 @@ use radiant::bsdf::{Bsdf, Lambert, Phong};
 use radiant::camera::Camera;
 use radiant::integrator::PathTracer;
 use radiant::light::Lights;
-use radiant::rng::Sampler;
+use radiant::rng::Rng;
 use radiant::scene::Scene;
 use radiant::Color;
 use std::hint::black_box;
@@ -25,7 +25,7 @@ fn bsdfs(c: &mut Criterion) {
         ("phong-100", Bsdf::Phong(Phong::new(Color::splat(0.3), Color::splat(0.6), 100.0))),
     ] {
         g.bench_function(format!("{name}/sample"), |bench| {
-            let mut rng = Sampler::for_stream(1, 0, 0);
+            let mut rng = Rng::for_stream(1, 0, 0);
             bench.iter(|| {
                 for _ in 0..N {
                     black_box(b.sample(Vec3A::Z, wo, rng.next_f32(), rng.next_f32(), rng.next_f32()));
@@ -51,7 +51,7 @@ fn lights_and_paths(c: &mut Criterion) {
     let mut g = c.benchmark_group("integrator");
     g.throughput(Throughput::Elements(N));
     g.bench_function("light-sample", |bench| {
-        let mut rng = Sampler::for_stream(2, 0, 0);
+        let mut rng = Rng::for_stream(2, 0, 0);
         let x = Vec3A::new(200.0, 10.0, 300.0);
         bench.iter(|| {
             for _ in 0..N {
@@ -68,12 +68,19 @@ fn lights_and_paths(c: &mut Criterion) {
     for backend in backends {
         let (acc, _) = build(&scene, &BuildOptions::new(backend)).unwrap();
         g.bench_function(format!("path/{backend:?}").to_lowercase(), |bench| {
-            let mut rng = Sampler::for_stream(3, 0, 0);
+            let mut rng = Rng::for_stream(3, 0, 0);
             bench.iter(|| {
                 for i in 0..N {
                     let ray = cam.ray((i % 64) as f32 + 0.5, ((i / 64) % 64) as f32 + 0.5);
                     let first = acc.intersect(&ray, 0.0, f32::INFINITY);
-                    black_box(tracer.li(&scene, &lights, acc.as_ref(), ray, first, &mut rng));
+                    black_box(tracer.li(
+                        &scene,
+                        &lights,
+                        acc.as_ref(),
+                        ray,
+                        first,
+                        &mut radiant::sampler::Sampler::Independent(&mut rng),
+                    ));
                 }
             })
         });

@@ -12,6 +12,7 @@ use radiant::integrator::Estimator;
 use radiant::light::Lights;
 use radiant::render::{self, RenderOptions};
 use radiant::rrf;
+use radiant::sampler::SamplerKind;
 use radiant::scene::{Scene, SceneError, CORNELL_BOX_NAME};
 use std::collections::BTreeMap;
 use std::io::Write;
@@ -183,6 +184,10 @@ pub struct RenderArgs {
     /// Direct-light estimator: light sampling, BRDF sampling, or both with MIS.
     #[arg(long, value_enum, default_value_t = Estimator::Mis)]
     pub estimator: Estimator,
+    /// Sample numbers: Owen-scrambled Sobol points (stratified) or independent MT19937
+    /// streams [default: the scene's, else sobol].
+    #[arg(long, value_enum)]
+    pub sampler: Option<SamplerKind>,
     /// Russian roulette from this many scattering events on.
     #[arg(long, value_name = "N", default_value_t = 3)]
     pub rr_depth: u32,
@@ -240,6 +245,9 @@ pub struct ConvergeArgs {
     /// Direct-light estimators to compare (repeat or comma-separate).
     #[arg(long, value_enum, value_delimiter = ',', default_value = "mis")]
     pub estimator: Vec<Estimator>,
+    /// Samplers to compare (repeat or comma-separate) [default: the scene's, else sobol].
+    #[arg(long, value_enum, value_delimiter = ',')]
+    pub sampler: Vec<SamplerKind>,
     /// Embree packet widths for camera rays to compare: 1 (single rays), 4, 8, 16.
     #[arg(long, value_name = "W,W,...", value_delimiter = ',', default_value = "16", value_parser = parse_packet)]
     pub packet: Vec<usize>,
@@ -413,6 +421,7 @@ pub fn render(args: RenderArgs) -> Result<()> {
         max_depth: args.max_depth.unwrap_or(s.max_depth),
         threads: args.threads,
         progress: std::io::stderr().is_terminal(),
+        sampler: args.sampler.unwrap_or(s.sampler),
         estimator: args.estimator,
         rr_depth: (!args.no_roulette).then_some(args.rr_depth),
         mirror_sampling: !args.no_mirror_sampling,
@@ -453,6 +462,7 @@ pub fn render(args: RenderArgs) -> Result<()> {
     meta.insert("seed".into(), opts.seed.to_string());
     meta.insert("max_depth".into(), opts.max_depth.to_string());
     meta.insert("estimator".into(), format!("{:?}", opts.estimator).to_lowercase());
+    meta.insert("sampler".into(), opts.sampler.name().into());
     meta.insert("rr_depth".into(), opts.rr_depth.map_or("off".into(), |d| d.to_string()));
     meta.insert("mirror_sampling".into(), if opts.mirror_sampling { "on" } else { "off" }.into());
     meta.insert("scene".into(), scene.source.clone());
@@ -615,7 +625,15 @@ pub fn info(args: InfoArgs) -> Result<()> {
     out!("materials:  {}", scene.materials.len());
     out!("bounds:     {}", box_text(&b));
     let s = scene.settings;
-    out!("render:     {}x{}, {} spp, max depth {}, seed {}", s.width, s.height, s.spp, s.max_depth, s.seed);
+    out!(
+        "render:     {}x{}, {} spp, max depth {}, seed {}, sampler {}",
+        s.width,
+        s.height,
+        s.spp,
+        s.max_depth,
+        s.seed,
+        s.sampler.name()
+    );
     out!("backends:   {}bvh (radiant's own BVH, pure Rust)", if embree::AVAILABLE { "embree (default), " } else { "" });
     print_embree()
 }
@@ -656,9 +674,12 @@ pub fn converge(args: ConvergeArgs) -> Result<()> {
     for &backend in &backends {
         // The packet width only means something for Embree.
         let packets = if backend == Backend::Embree { args.packet.clone() } else { vec![1] };
+        let samplers = if args.sampler.is_empty() { vec![scene.settings.sampler] } else { args.sampler.clone() };
         for &estimator in &args.estimator {
-            for &packet in &packets {
-                configs.push(Config { backend, estimator, packet });
+            for &sampler in &samplers {
+                for &packet in &packets {
+                    configs.push(Config { backend, estimator, sampler, packet });
+                }
             }
         }
     }
@@ -733,6 +754,7 @@ pub fn merge(args: MergeArgs) -> Result<()> {
         "radiant:seed",
         "radiant:max_depth",
         "radiant:estimator",
+        "radiant:sampler",
         "radiant:rr_depth",
         "radiant:mirror_sampling",
         "radiant:version",

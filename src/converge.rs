@@ -7,6 +7,7 @@ use crate::accel::{self, Backend, BuildOptions};
 use crate::image_io::{compare, ExrImage, LayerDiff};
 use crate::integrator::Estimator;
 use crate::render::{render, RenderOptions};
+use crate::sampler::SamplerKind;
 use crate::scene::Scene;
 use anyhow::{Context, Result};
 use std::io::Write;
@@ -17,6 +18,7 @@ use std::time::Instant;
 pub struct Config {
     pub backend: Backend,
     pub estimator: Estimator,
+    pub sampler: SamplerKind,
     /// Embree's packet width for camera rays (1 = single rays); the BVH ignores it.
     pub packet: usize,
 }
@@ -24,7 +26,7 @@ pub struct Config {
 impl Config {
     pub fn label(&self) -> String {
         let packet = if self.backend == Backend::Embree { format!("/x{}", self.packet) } else { String::new() };
-        format!("{:?}/{:?}{packet}", self.backend, self.estimator).to_lowercase()
+        format!("{:?}/{:?}/{}{packet}", self.backend, self.estimator, self.sampler.name()).to_lowercase()
     }
 }
 
@@ -68,7 +70,13 @@ pub fn measure(
         }
         for &spp in spps {
             for run in 0..runs {
-                let opts = RenderOptions { spp, seed: RUN_SEED + run as u64, estimator: c.estimator, ..*base };
+                let opts = RenderOptions {
+                    spp,
+                    seed: RUN_SEED + run as u64,
+                    estimator: c.estimator,
+                    sampler: c.sampler,
+                    ..*base
+                };
                 let t = Instant::now();
                 let film = render(scene, acc.as_ref(), &opts)?;
                 let seconds = t.elapsed().as_secs_f64();
@@ -117,15 +125,17 @@ pub fn time_to(target: f64, fit: (f64, f64)) -> f64 {
 }
 
 pub fn write_csv(path: &Path, points: &[Point], configs: &[Config]) -> Result<()> {
-    let mut out = String::from("config,backend,estimator,packet,spp,run,seconds,samples_per_s,layer,rmse,relmse\n");
+    let mut out =
+        String::from("config,backend,estimator,sampler,packet,spp,run,seconds,samples_per_s,layer,rmse,relmse\n");
     for p in points {
         let c = &configs[p.config];
         for l in &p.layers {
             out += &format!(
-                "{},{:?},{:?},{},{},{},{:.6},{:.1},{},{:.6e},{:.6e}\n",
+                "{},{:?},{:?},{},{},{},{},{:.6},{:.1},{},{:.6e},{:.6e}\n",
                 c.label(),
                 c.backend,
                 c.estimator,
+                c.sampler.name(),
                 c.packet,
                 p.spp,
                 p.run,

@@ -17,6 +17,7 @@ pub mod light;
 pub mod render;
 pub mod rng;
 pub mod rrf;
+pub mod sampler;
 pub mod sampling;
 pub mod scene;
 

@@ -7,7 +7,7 @@ use radiant::accel::bvh::Bvh;
 use radiant::geometry::Ray;
 use radiant::integrator::PathTracer;
 use radiant::light::Lights;
-use radiant::rng::Sampler;
+use radiant::rng::Rng;
 use radiant::scene::Scene;
 
 /// A diffuse floor, a glossy mirror standing at x = 1 facing −x, a point light between them
@@ -55,10 +55,10 @@ fn estimate(src: &str, mirror_sampling: bool, n: usize, seed: u64) -> [(f64, f64
     let ray = Ray { o, d: (Vec3A::new(0.3, 0.0, 0.0) - o).normalize() };
     let first = radiant::accel::Intersector::intersect(&accel, &ray, 0.0, f32::INFINITY);
     assert!(first.is_some());
-    let mut rng = Sampler::for_stream(seed, 0, 0);
+    let mut rng = Rng::for_stream(seed, 0, 0);
     let mut acc = [(0.0f64, 0.0f64); 2];
     for _ in 0..n {
-        let l = tracer.li(&scene, &lights, &accel, ray, first, &mut rng);
+        let l = tracer.li(&scene, &lights, &accel, ray, first, &mut radiant::sampler::Sampler::Independent(&mut rng));
         for (k, a) in acc.iter_mut().enumerate() {
             let y = radiant::luminance(l[k + 1]) as f64;
             a.0 += y;

@@ -94,9 +94,12 @@ fn checkpoints_of_another_render_are_refused() {
     wait_for(&dir.path().join("a.exr.checkpoint"));
     Command::new("kill").args(["-INT", &child.id().to_string()]).status().unwrap();
     assert_eq!(child.wait_with_output().unwrap().status.code(), Some(130));
-    for (flag, value, key) in
-        [("--seed", "5", "seed"), ("--spp", "8192", "spp_target"), ("--max-depth", "3", "max_depth")]
-    {
+    for (flag, value, key) in [
+        ("--seed", "5", "seed"),
+        ("--spp", "8192", "spp_target"),
+        ("--max-depth", "3", "max_depth"),
+        ("--sampler", "independent", "sampler"),
+    ] {
         let mut args: Vec<&str> = ARGS.to_vec();
         let i = args.iter().position(|a| *a == flag).map(|i| i + 1);
         match i {

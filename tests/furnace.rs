@@ -1,7 +1,7 @@
 //! Analytic scenes: the furnace and a rectangle light over a diffuse floor.
 
 mod common;
-use common::{backends, closed_box_toml, render_with};
+use common::{backends, closed_box_toml, render_sampled, render_with, SAMPLERS};
 use radiant::scene::Scene;
 
 const INSIDE_CAMERA: &str = "[camera]\nposition = [0.5, 0.5, 0.5]\nlook_at = [0.9, 0.3, 0.1]\nfov_y = 120\n";
@@ -11,8 +11,8 @@ const INSIDE_CAMERA: &str = "[camera]\nposition = [0.5, 0.5, 0.5]\nlook_at = [0.
 fn furnace_returns_le_over_one_minus_albedo() {
     let material = "[materials.wall]\ntype = \"lambert\"\nkd = [0.5, 0.5, 0.5]\nemission = [1, 1, 1]\n";
     let scene = Scene::from_toml(&closed_box_toml(1.0, material, INSIDE_CAMERA), "furnace").unwrap();
-    for backend in backends() {
-        let film = render_with(&scene, backend, 6, 6, 40960, 1, 0, 0);
+    for (backend, sampler) in backends().into_iter().flat_map(|b| SAMPLERS.map(|s| (b, s))) {
+        let film = render_sampled(&scene, backend, sampler, 6, 6, 40960, 1, 0, 0);
         let beauty = film.beauty();
         let mean: f64 =
             beauty.iter().map(|c| c.x as f64 + c.y as f64 + c.z as f64).sum::<f64>() / (3 * beauty.len()) as f64;
@@ -20,7 +20,7 @@ fn furnace_returns_le_over_one_minus_albedo() {
         // Every pixel within 1%: one path has σ ≈ 0.8 (measured: 1.25% per pixel at 1024 spp), so
         // 40960 paths give σ ≈ 0.2% per pixel and 1% is a 5σ bound.
         for (i, c) in beauty.iter().enumerate() {
-            assert!((c.x - 2.0).abs() < 0.02 && c.x == c.y && c.y == c.z, "{backend:?} pixel {i}: {c}");
+            assert!((c.x - 2.0).abs() < 0.02 && c.x == c.y && c.y == c.z, "{backend:?} {sampler:?} pixel {i}: {c}");
         }
         assert_eq!(film.discarded, 0);
     }
@@ -87,8 +87,9 @@ vertices = [[{x0}, {h}, {z0}], [{x1}, {h}, {z0}], [{x1}, {h}, {z1}], [{x0}, {h},
             z1 = d / 2.0,
         );
         let scene = Scene::from_toml(&src, "rectangle light").unwrap();
-        for backend in backends() {
-            let film = render_with(&scene, backend, 1, 1, 400_000, 3, 0, 0);
+        // 4e5 samples: past the 2^16 samples of one Sobol sequence, so its later runs count too.
+        for (backend, sampler) in backends().into_iter().flat_map(|b| SAMPLERS.map(|s| (b, s))) {
+            let film = render_sampled(&scene, backend, sampler, 1, 1, 400_000, 3, 0, 0);
             // The point below the centre sees four corner rectangles of (w/2)×(d/2).
             let (w, d, h) = (w as f64, d as f64, h as f64);
             let e = 4.0 * corner_irradiance(3.0, w / 2.0, d / 2.0, h);
@@ -97,7 +98,7 @@ vertices = [[{x0}, {h}, {z0}], [{x1}, {h}, {z0}], [{x1}, {h}, {z1}], [{x0}, {h},
             // 4e5 samples of a smooth integrand: the standard error is below 0.1%; 0.5% bounds it.
             assert!(
                 (got - expected).abs() < 5e-3 * expected,
-                "{backend:?} scale {scale}: direct {got}, analytic {expected}"
+                "{backend:?} {sampler:?} scale {scale}: direct {got}, analytic {expected}"
             );
             assert_eq!(film.layer(2)[0].max_element(), 0.0, "nothing bounces back to the floor");
         }

@@ -1,7 +1,7 @@
 //! Properties of whole renders: determinism across thread counts, the layer split, depth.
 
 mod common;
-use common::{backends, render_with};
+use common::{backends, render_sampled, render_with, SAMPLERS};
 use radiant::image_io::{read_exr, write_exr};
 use radiant::scene::Scene;
 
@@ -9,12 +9,14 @@ use radiant::scene::Scene;
 fn image_is_bit_identical_for_one_and_two_threads() {
     let scene = Scene::cornell_box();
     for b in backends() {
-        // 20 spp: one full block of 16 and a partial one, over tiles cut by the image edge.
-        let one = render_with(&scene, b, 40, 36, 20, 7, 1, 0);
-        let two = render_with(&scene, b, 40, 36, 20, 7, 2, 0);
-        assert!(one.sums() == two.sums(), "{b:?}: 1 and 2 threads differ");
-        let other_seed = render_with(&scene, b, 40, 36, 20, 8, 2, 0);
-        assert_ne!(one.sums(), other_seed.sums(), "{b:?}: the seed must change the image");
+        for s in SAMPLERS {
+            // 20 spp: one full block of 16 and a partial one, over tiles cut by the image edge.
+            let one = render_sampled(&scene, b, s, 40, 36, 20, 7, 1, 0);
+            let two = render_sampled(&scene, b, s, 40, 36, 20, 7, 2, 0);
+            assert!(one.sums() == two.sums(), "{b:?} {s:?}: 1 and 2 threads differ");
+            let other_seed = render_sampled(&scene, b, s, 40, 36, 20, 8, 2, 0);
+            assert_ne!(one.sums(), other_seed.sums(), "{b:?} {s:?}: the seed must change the image");
+        }
     }
 }
 
@@ -97,13 +99,37 @@ fn time_limited_render_equals_the_same_sample_count() {
     use radiant::accel::{build, BuildOptions};
     use radiant::render::{render, RenderOptions};
     let scene = Scene::cornell_box();
-    for b in backends() {
+    for (b, sampler) in backends().into_iter().flat_map(|b| SAMPLERS.map(|s| (b, s))) {
         let (acc, _) = build(&scene, &BuildOptions::new(b)).unwrap();
-        let base = RenderOptions { width: 16, height: 16, ..Default::default() };
+        let base = RenderOptions { width: 16, height: 16, sampler, ..Default::default() };
         let timed =
             render(&scene, acc.as_ref(), &RenderOptions { spp: 100_000, time_limit: Some(0.05), ..base }).unwrap();
         assert!(timed.spp >= 16 && timed.spp.is_multiple_of(16) && timed.spp < 100_000, "{b:?}: {} spp", timed.spp);
         let fixed = render(&scene, acc.as_ref(), &RenderOptions { spp: timed.spp, ..base }).unwrap();
-        assert!(timed.sums() == fixed.sums(), "{b:?}: time-limited and --spp {} differ", timed.spp);
+        assert!(timed.sums() == fixed.sums(), "{b:?} {sampler:?}: time-limited and --spp {} differ", timed.spp);
     }
+}
+
+#[test]
+fn mitsuba_cornell_box_export_keeps_mitsubas_geometry() {
+    // scenes/mitsuba_cornell_box.toml, written by benches/peers/export_cornell.py from
+    // Mitsuba's own `cornell_box()`: every triangle pair is one planar quad (5 walls, 2 × 6
+    // cube faces, the light), the light faces down 0.01 below the ceiling with Mitsuba's
+    // 0.46 × 0.38 rectangle, and the camera is Mitsuba's (3.9 in front, fov 39.3077).
+    let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("scenes/mitsuba_cornell_box.toml");
+    let scene = Scene::load(&path).unwrap();
+    assert!(scene.warnings.is_empty(), "{:?}", scene.warnings);
+    assert_eq!((scene.quads.len(), scene.triangles.len()), (18, 0));
+    let lights = radiant::light::Lights::new(&scene);
+    let [e] = lights.emitters() else { panic!("one emitter") };
+    assert!((e.normal - glam::Vec3A::NEG_Y).length() < 1e-6, "light normal {}", e.normal);
+    assert!((e.area - 0.46 * 0.38).abs() < 1e-6, "light area {}", e.area);
+    let radiant::scene::Shape::Quad(q) = scene.shape(e.prim) else { panic!("the light is a quad") };
+    let lb = q.bounds();
+    assert!((lb.min.y - 0.99).abs() < 1e-4 && (lb.max.y - 0.99).abs() < 1e-4, "light at {lb:?}");
+    let b = scene.bounds();
+    assert!(b.min.x == -1.0 && b.max.x == 1.0 && b.max.y == 1.0 && b.max.z == 1.0, "{b:?}");
+    assert_eq!(scene.camera.position, glam::Vec3A::new(0.0, 0.0, 3.9));
+    assert_eq!(scene.camera.fov_y, 39.3077);
+    assert_eq!((scene.settings.width, scene.settings.height), (256, 256));
 }

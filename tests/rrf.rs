@@ -50,8 +50,9 @@ fn point_light_gives_the_analytic_radiance() {
         let tracer = radiant::integrator::PathTracer::new(&scene, 0);
         let ray = radiant::geometry::Ray { o: Vec3A::new(0.0, 3.0, 0.0), d: -Vec3A::Y };
         let hit = acc.intersect(&ray, 0.0, f32::INFINITY);
-        let mut rng = radiant::rng::Sampler::for_stream(1, 0, 0);
-        let l = tracer.li(&scene, &lights, acc.as_ref(), ray, hit, &mut rng);
+        let mut rng = radiant::rng::Rng::for_stream(1, 0, 0);
+        let l =
+            tracer.li(&scene, &lights, acc.as_ref(), ray, hit, &mut radiant::sampler::Sampler::Independent(&mut rng));
         let want = 0.5 / std::f32::consts::PI;
         assert!((l[1].x - want).abs() < 1e-6 * want, "{b:?}: direct {} vs {want}", l[1].x);
         // One plane cannot light itself.
@@ -59,7 +60,14 @@ fn point_light_gives_the_analytic_radiance() {
         // Off-axis at 45°: cos θ = 1/√2 and d² = 2, so L = kd/π · cos/d².
         let (o, p) = (Vec3A::new(1.0, 3.0, 0.0), Vec3A::new(1.0, 0.0, 0.0));
         let ray = radiant::geometry::Ray { o, d: (p - o).normalize() };
-        let l = tracer.li(&scene, &lights, acc.as_ref(), ray, acc.intersect(&ray, 0.0, 1e9), &mut rng);
+        let l = tracer.li(
+            &scene,
+            &lights,
+            acc.as_ref(),
+            ray,
+            acc.intersect(&ray, 0.0, 1e9),
+            &mut radiant::sampler::Sampler::Independent(&mut rng),
+        );
         let want = 0.5 / std::f32::consts::PI * std::f32::consts::FRAC_1_SQRT_2 / 2.0;
         assert!((l[1].x - want).abs() < 1e-5 * want, "{b:?}: off-axis {} vs {want}", l[1].x);
     }

@@ -2,7 +2,7 @@
 //! equal one render of the whole range, bit for bit, on block boundaries or not.
 
 mod common;
-use common::backends;
+use common::{backends, SAMPLERS};
 use radiant::accel::{build, BuildOptions};
 use radiant::render::{render, RenderOptions};
 use radiant::scene::Scene;
@@ -11,9 +11,9 @@ use std::process::Command;
 #[test]
 fn parts_add_up_to_the_whole_render_bit_for_bit() {
     let scene = Scene::cornell_box();
-    for b in backends() {
+    for (b, sampler) in backends().into_iter().flat_map(|b| SAMPLERS.map(|s| (b, s))) {
         let (acc, _) = build(&scene, &BuildOptions::new(b)).unwrap();
-        let base = RenderOptions { width: 20, height: 18, seed: 3, ..Default::default() };
+        let base = RenderOptions { width: 20, height: 18, seed: 3, sampler, ..Default::default() };
         let whole = render(&scene, acc.as_ref(), &RenderOptions { spp: 64, ..base }).unwrap();
         // On block boundaries (16) and off them: a part starting mid-block replays the block.
         for splits in [vec![0, 32, 64], vec![0, 20, 45, 64], vec![0, 1, 17, 63, 64]] {
@@ -29,7 +29,7 @@ fn parts_add_up_to_the_whole_render_bit_for_bit() {
             }
             let merged = merged.unwrap();
             assert_eq!(merged.spp, 64);
-            assert!(merged.sums() == whole.sums(), "{b:?}: split at {splits:?} differs from one render");
+            assert!(merged.sums() == whole.sums(), "{b:?} {sampler:?}: split at {splits:?} differs from one render");
         }
     }
 }
@@ -84,6 +84,9 @@ fn merge_command_equals_one_render_and_refuses_bad_sets() {
     );
     let (code, err) = radiant(&["merge", &p("a.exr"), &p("other_seed.exr"), "-o", &p("x.exr")]);
     assert!(code == Some(2) && err.contains("radiant:seed"), "{err}");
+    assert_eq!(part("20..48", "independent.exr", &["--sampler", "independent"]).0, Some(0));
+    let (code, err) = radiant(&["merge", &p("a.exr"), &p("independent.exr"), "-o", &p("x.exr")]);
+    assert!(code == Some(2) && err.contains("radiant:sampler"), "{err}");
     let glossy = concat!(env!("CARGO_MANIFEST_DIR"), "/scenes/cornell_glossy.toml");
     let g = p("glossy.exr");
     let (code, _) =
@@ -101,10 +104,10 @@ fn merge_command_equals_one_render_and_refuses_bad_sets() {
 fn crop_windows_and_sample_ranges_add_up_to_the_whole_render_bit_for_bit() {
     use radiant::film::{Film, Window};
     let scene = Scene::cornell_box();
-    for b in backends() {
+    for (b, sampler) in backends().into_iter().flat_map(|b| SAMPLERS.map(|s| (b, s))) {
         let (acc, _) = build(&scene, &BuildOptions::new(b)).unwrap();
         // 37×29 is not a whole number of 16-pixel tiles, and the windows cut tiles.
-        let base = RenderOptions { width: 37, height: 29, seed: 5, ..Default::default() };
+        let base = RenderOptions { width: 37, height: 29, seed: 5, sampler, ..Default::default() };
         let whole = render(&scene, acc.as_ref(), &RenderOptions { spp: 24, ..base }).unwrap();
         let windows = [
             Window { x0: 0, y0: 0, x1: 21, y1: 7 },
@@ -128,7 +131,7 @@ fn crop_windows_and_sample_ranges_add_up_to_the_whole_render_bit_for_bit() {
             merged.spp = film.spp;
             merged.paste(&film);
         }
-        assert!(merged.sums() == whole.sums(), "{b:?}: windows × sample ranges differ from one render");
+        assert!(merged.sums() == whole.sums(), "{b:?} {sampler:?}: windows × sample ranges differ from one render");
     }
 }
 

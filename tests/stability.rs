@@ -9,7 +9,7 @@ use radiant::film::Film;
 use radiant::geometry::{Quad, Ray, Triangle};
 use radiant::integrator::Estimator;
 use radiant::render::{render, RenderOptions};
-use radiant::rng::Sampler;
+use radiant::rng::Rng;
 use radiant::scene::Scene;
 
 fn scene(name: &str) -> Scene {
@@ -58,6 +58,35 @@ fn light_bsdf_and_mis_estimators_agree_in_expectation() {
         for est in estimators {
             let other = mean_and_se(&s, &RenderOptions { estimator: est, ..base }, 1, 8);
             assert_same_mean(&format!("{name} direct layer, {est:?} vs MIS"), other, mis);
+        }
+    }
+}
+
+#[test]
+fn sobol_and_independent_samplers_agree_in_expectation() {
+    // Stratification must not move the mean of any layer: the Cornell box, and the glossy
+    // box (Phong lobes, with the lobe choice among the independent numbers). 8 seeds each
+    // way; 8 comparisons at |t| < 6 (p < 5e-5 each) keep the family's false alarms < 4e-4.
+    use radiant::sampler::SamplerKind;
+    for (name, s) in [("cornell box", Scene::cornell_box()), ("glossy box", scene("cornell_glossy.toml"))] {
+        let (acc, _) = accel::build(&s, &BuildOptions::new(Backend::default_available())).unwrap();
+        let stats = |sampler| {
+            let m: Vec<[f64; 4]> = (0..8u64)
+                .map(|seed| {
+                    let opts = RenderOptions { width: 24, height: 18, spp: 32, seed, sampler, ..Default::default() };
+                    let film = render(&s, acc.as_ref(), &opts).unwrap();
+                    std::array::from_fn(|k| image_mean(&film, k))
+                })
+                .collect();
+            std::array::from_fn::<_, 4, _>(|k| {
+                let mean = m.iter().map(|x| x[k]).sum::<f64>() / 8.0;
+                let var = m.iter().map(|x| (x[k] - mean).powi(2)).sum::<f64>() / 7.0;
+                (mean, (var / 8.0).sqrt())
+            })
+        };
+        let (sobol, independent) = (stats(SamplerKind::Sobol), stats(SamplerKind::Independent));
+        for (k, layer) in ["emitted", "direct", "indirect", "beauty"].iter().enumerate() {
+            assert_same_mean(&format!("{name}, {layer}: sobol vs independent"), sobol[k], independent[k]);
         }
     }
 }
@@ -121,7 +150,7 @@ fn escapes(acc: &dyn Intersector, n: usize, rays: usize, seed: u64) -> usize {
     (0..rays / 10_000)
         .into_par_iter()
         .map(|chunk| {
-            let mut rng = Sampler::for_stream(seed, chunk as u32, 0);
+            let mut rng = Rng::for_stream(seed, chunk as u32, 0);
             let mut lost = 0;
             for _ in 0..10_000 {
                 let o = Vec3A::new(rng.next_f32(), rng.next_f32(), rng.next_f32()) * 1.8 - Vec3A::splat(0.9);

@@ -281,7 +281,7 @@ impl Intersector for Bvh {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::rng::Sampler;
+    use crate::rng::Rng;
 
     /// Closest hit over every primitive, the slow way.
     fn brute_force(shapes: &[Shape], ray: &Ray) -> Option<Hit> {
@@ -300,7 +300,7 @@ mod tests {
         best
     }
 
-    fn random_shapes(n: usize, rng: &mut Sampler) -> Vec<Shape> {
+    fn random_shapes(n: usize, rng: &mut Rng) -> Vec<Shape> {
         let mut shapes = Vec::new();
         let mut rv = |s: f32| Vec3A::new(rng.next_f32(), rng.next_f32(), rng.next_f32()) * s;
         for i in 0..n {
@@ -320,7 +320,7 @@ mod tests {
 
     #[test]
     fn bvh_closest_hit_matches_brute_force() {
-        let mut rng = Sampler::for_stream(21, 0, 0);
+        let mut rng = Rng::for_stream(21, 0, 0);
         let shapes = random_shapes(2000, &mut rng);
         let bvh = Bvh::from_shapes(&shapes);
         let mut hits = 0;

@@ -71,7 +71,7 @@ pub(crate) mod chi2 {
     //! samples pooled.
 
     use super::Bsdf;
-    use crate::rng::Sampler;
+    use crate::rng::Rng;
     use crate::sampling::Frame;
     use glam::Vec3A;
     use statrs::distribution::{ChiSquared, ContinuousCDF};
@@ -96,7 +96,7 @@ pub(crate) mod chi2 {
     pub fn p_value(bsdf: &Bsdf, wo: Vec3A, samples: usize, seed: u64) -> f64 {
         let n = Vec3A::Z;
         p_value_of(
-            |rng: &mut Sampler| bsdf.sample(n, wo, rng.next_f32(), rng.next_f32(), rng.next_f32()).wi,
+            |rng: &mut Rng| bsdf.sample(n, wo, rng.next_f32(), rng.next_f32(), rng.next_f32()).wi,
             |w| bsdf.pdf(n, wo, w) as f64,
             samples,
             seed,
@@ -106,7 +106,7 @@ pub(crate) mod chi2 {
     /// p-value of directions drawn by `sample` against the density `pdf` (normal +z), on a
     /// grid uniform in (cosθ, φ) around +z.
     pub fn p_value_of(
-        sample: impl Fn(&mut Sampler) -> Vec3A,
+        sample: impl Fn(&mut Rng) -> Vec3A,
         pdf: impl Fn(Vec3A) -> f64,
         samples: usize,
         seed: u64,
@@ -118,7 +118,7 @@ pub(crate) mod chi2 {
     /// power > 1 the bands crowd toward the axis, so a lobe around it of exponent 1e4 (0.014
     /// rad wide) spans several bands and each cell's quadrature stays accurate.
     pub fn p_value_on_grid(
-        sample: impl Fn(&mut Sampler) -> Vec3A,
+        sample: impl Fn(&mut Rng) -> Vec3A,
         pdf: impl Fn(Vec3A) -> f64,
         axis: Vec3A,
         power: f64,
@@ -144,7 +144,7 @@ pub(crate) mod chi2 {
             band.min(THETA_BINS - 1) * PHI_BINS + pb.min(PHI_BINS - 1)
         };
         let mut observed = vec![0.0f64; THETA_BINS * PHI_BINS];
-        let mut rng = Sampler::for_stream(seed, 0, 0);
+        let mut rng = Rng::for_stream(seed, 0, 0);
         for _ in 0..samples {
             let w = sample(&mut rng);
             observed[cell(w, frame.to_local(w))] += 1.0;

@@ -206,7 +206,7 @@ mod tests {
 
     #[test]
     fn sampled_directions_never_have_zero_pdf_up_to_n_1e4() {
-        let mut rng = crate::rng::Sampler::for_stream(8, 0, 0);
+        let mut rng = crate::rng::Rng::for_stream(8, 0, 0);
         for n in [1000.0, 1e4] {
             let b = Phong::new(Color::splat(0.05), Color::splat(0.9), n);
             for wo in [Vec3A::Z, Vec3A::new(0.9999, 0.0, 0.0141).normalize()] {
@@ -224,7 +224,7 @@ mod tests {
         // Grazing wo: the mirror lobe straddles the horizon, so some lobe samples land below.
         let b = Phong::new(Color::ZERO, Color::splat(1.0), 10.0);
         let wo = Vec3A::new(0.999, 0.0, 0.0447).normalize();
-        let mut rng = crate::rng::Sampler::for_stream(3, 0, 0);
+        let mut rng = crate::rng::Rng::for_stream(3, 0, 0);
         let mut below = 0;
         for _ in 0..10_000 {
             let s = b.sample(Vec3A::Z, wo, 0.0, rng.next_f32(), rng.next_f32());

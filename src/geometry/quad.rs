@@ -285,7 +285,7 @@ impl Quad {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::rng::Sampler;
+    use crate::rng::Rng;
 
     /// Brute-force reference in f64: intersect the plane, then test the point against each
     /// edge. Returns (t, distance from the nearest edge relative to the quad's size).
@@ -332,7 +332,7 @@ mod tests {
     /// misses, and rays that pass near edges, compared with the brute-force reference.
     #[test]
     fn lagae_dutre_matches_brute_force() {
-        let mut rng = Sampler::for_stream(11, 0, 0);
+        let mut rng = Rng::for_stream(11, 0, 0);
         for (name, p) in shapes() {
             assert_eq!(classify(p), QuadClass::Convex, "{name}");
             let quad = Quad::new(p);
@@ -373,7 +373,7 @@ mod tests {
     fn lagae_dutre_is_scale_invariant() {
         // The same rays against the same quads scaled to 1e-4 and 1e5 (and 1e3 moved by 1e5):
         // hit/miss must not change away from edges, and t must scale with the quad.
-        let mut rng = Sampler::for_stream(12, 0, 0);
+        let mut rng = Rng::for_stream(12, 0, 0);
         for (name, p) in shapes() {
             let unit = Quad::new(p);
             for (scale, shift) in [(1e-4f32, 0.0f32), (1e5, 0.0), (1e3, 1e5)] {

@@ -110,7 +110,7 @@ impl Triangle {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::rng::Sampler;
+    use crate::rng::Rng;
 
     #[test]
     fn shared_edge_is_watertight() {
@@ -118,7 +118,7 @@ mod tests {
         let p = [Vec3A::new(0., 0., 0.), Vec3A::new(1., 0., 0.), Vec3A::new(1., 1., 0.), Vec3A::new(0., 1., 0.)];
         let t0 = Triangle::new(p[0], p[1], p[2]);
         let t1 = Triangle::new(p[0], p[2], p[3]);
-        let mut rng = Sampler::for_stream(1, 0, 0);
+        let mut rng = Rng::for_stream(1, 0, 0);
         let mut misses = 0;
         for _ in 0..100_000 {
             let s = rng.next_f32();
@@ -136,7 +136,7 @@ mod tests {
     #[test]
     fn barycentrics_reconstruct_the_hit_point() {
         let tri = Triangle::new(Vec3A::new(-1., 0., 3.), Vec3A::new(2., 0.5, 3.5), Vec3A::new(0., 2., 2.5));
-        let mut rng = Sampler::for_stream(2, 0, 0);
+        let mut rng = Rng::for_stream(2, 0, 0);
         for _ in 0..1000 {
             let (b1, b2) = crate::sampling::uniform_triangle(rng.next_f32(), rng.next_f32());
             let target = tri.point(b1, b2);

@@ -9,7 +9,7 @@ use crate::accel::Intersector;
 use crate::bsdf::BsdfSample;
 use crate::geometry::{offset_origin, Hit, Ray};
 use crate::light::{mirror, Lights};
-use crate::rng::Sampler;
+use crate::sampler::Sampler;
 use crate::sampling::power_heuristic;
 use crate::scene::Scene;
 use crate::Color;
@@ -186,7 +186,7 @@ impl PathTracer {
             let bounce_pdf = |wi: Vec3A| mixture(mat.bsdf.pdf(n, wo, wi), wi);
 
             // Next-event estimation: a path with one more scattering event.
-            let (u_sel, (u, v)) = (rng.next_f32(), rng.next_2d());
+            let (u_sel, u, v) = rng.light(scatters);
             let nee = if self.estimator == Estimator::Bsdf { None } else { lights.sample(x, u_sel, u, v) };
             if let Some(ls) = nee {
                 let cos = n.dot(ls.wi);
@@ -209,12 +209,12 @@ impl PathTracer {
 
             // Point lights: light sampling is the only way to reach them, whatever the estimator.
             if !lights.points().is_empty() {
-                let u_sel = if lights.point_dims() > 0 { rng.next_f32() } else { 0.0 };
+                let u_sel = if lights.point_dims() > 0 { rng.point_light(scatters) } else { 0.0 };
                 out[layer(scatters + 1)] += beta * point_light(lights, accel, mat, x, origin, n, wo, u_sel);
             }
 
             // BRDF sampling continues the path.
-            let (u_lobe, (u, v)) = (rng.next_f32(), rng.next_2d());
+            let (u_lobe, u, v) = rng.bounce(scatters);
             let from_lobes = MIRRORS && u_lobe < share;
             let s = match lobes {
                 Some(a) if share > 0.0 => {
@@ -242,13 +242,14 @@ impl PathTracer {
                 break;
             }
             beta *= s.weight;
+            let vertex = scatters;
             scatters += 1;
             // A bounce drawn toward a mirror image carries light its throughput does not show:
             // the density that made it small is the one that aims it at a caustic, so roulette
             // on it would kill most such paths and multiply the rest into fireflies.
             if !from_lobes && self.rr_depth.is_some_and(|d| scatters >= d) {
                 let q = beta.max_element().min(1.0);
-                if rng.next_f32() >= q {
+                if rng.roulette(vertex) >= q {
                     break;
                 }
                 beta /= q;

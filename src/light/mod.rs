@@ -233,7 +233,7 @@ impl Shape {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::rng::Sampler;
+    use crate::rng::Rng;
 
     #[test]
     fn quad_area_sampling_is_uniform() {
@@ -252,7 +252,7 @@ vertices = [[0, 0, 0], [4, 0, 0], [3, 1, 0], [0, 1, 0]]
 "#;
         let lights = Lights::new(&Scene::from_toml(src, "trapezium").unwrap());
         let e = lights.emitters()[0];
-        let mut rng = Sampler::for_stream(9, 0, 0);
+        let mut rng = Rng::for_stream(9, 0, 0);
         let n = 400_000;
         let left = (0..n).filter(|_| e.sample_point(rng.next_f32(), rng.next_f32()).x < 1.0).count();
         // Area with x < 1 is 1 of the total 3.5: p = 2/7, σ = sqrt(p(1-p)/n) ≈ 7e-4; 5σ bound.
@@ -265,7 +265,7 @@ vertices = [[0, 0, 0], [4, 0, 0], [3, 1, 0], [0, 1, 0]]
         let scene = Scene::cornell_box();
         let lights = Lights::new(&scene);
         let x = Vec3A::new(200.0, 10.0, 300.0);
-        let mut rng = Sampler::for_stream(4, 0, 0);
+        let mut rng = Rng::for_stream(4, 0, 0);
         for _ in 0..1000 {
             if let Some(s) = lights.sample(x, rng.next_f32(), rng.next_f32(), rng.next_f32()) {
                 let prim = lights.emitters()[0].prim;

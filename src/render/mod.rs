@@ -9,7 +9,8 @@ use crate::geometry::{Hit, Ray};
 use crate::integrator::Layers;
 use crate::integrator::{Estimator, PathTracer};
 use crate::light::Lights;
-use crate::rng::Sampler;
+use crate::rng::Rng;
+use crate::sampler::{self, PixelSeeds, Sampler, SamplerKind};
 use crate::scene::Scene;
 use indicatif::{ProgressBar, ProgressDrawTarget, ProgressStyle};
 use rayon::prelude::*;
@@ -32,6 +33,8 @@ pub struct RenderOptions {
     pub threads: usize,
     /// Show a progress bar on stderr (hidden anyway when stderr is not a terminal).
     pub progress: bool,
+    /// Which numbers the samples draw: stratified (Sobol) or independent.
+    pub sampler: SamplerKind,
     /// How the direct light at each vertex is estimated.
     pub estimator: Estimator,
     /// Russian roulette from this many scattering events on; `None` turns it off (then
@@ -99,6 +102,7 @@ impl Default for RenderOptions {
             max_depth: 0,
             threads: 0,
             progress: false,
+            sampler: SamplerKind::Sobol,
             estimator: Estimator::Mis,
             rr_depth: Some(3),
             mirror_sampling: true,
@@ -190,11 +194,13 @@ pub fn render_shaded(
         .expect("valid template"),
     );
 
-    // Sample s of every pixel lives in block s / BLOCK, whose stream is drawn sample by sample
-    // (all rows of the tile for sample 0, then sample 1, ...), so the random numbers of a
-    // sample do not depend on how many samples of its block are rendered. A range that starts
-    // inside a block replays the block's earlier samples and keeps only its own.
+    // Independent: sample s of every pixel lives in block s / BLOCK, whose stream is drawn
+    // sample by sample (all rows of the tile for sample 0, then sample 1, ...), so the random
+    // numbers of a sample do not depend on how many samples of its block are rendered; a range
+    // that starts inside a block replays the block's earlier samples and keeps only its own.
+    // Sobol: a sample's numbers depend on its pixel and index alone, so nothing is replayed.
     let (first, end) = (opts.first_sample as u64, opts.first_sample as u64 + opts.spp as u64);
+    let replay = opts.sampler == SamplerKind::Independent;
     pool.install(|| {
         for block in first / BLOCK as u64..end.div_ceil(BLOCK as u64) {
             if block > first / BLOCK as u64 && opts.time_limit.is_some_and(|t| start.elapsed().as_secs_f64() >= t) {
@@ -207,20 +213,31 @@ pub fn render_shaded(
                 .map(|&(ti, x0, y0)| {
                     let (w, h) = (TILE.min(opts.width - x0), TILE.min(opts.height - y0));
                     let mut sums = TileSums::new(x0, y0, w, h);
-                    let mut rng = Sampler::for_stream(opts.seed, ti, block as u32);
+                    let mut stream = Rng::for_stream(opts.seed, ti, block as u32);
+                    // A Sobol pixel's scrambles, hashed once per pass (a pass never straddles
+                    // a 2^16-sample run: BLOCK divides it).
+                    let seeds: Vec<PixelSeeds> = match opts.sampler {
+                        SamplerKind::Sobol => (0..w * h)
+                            .map(|i| PixelSeeds::new(opts.seed, x0 + i % w, y0 + i / w, b0 / sampler::SEQUENCE))
+                            .collect(),
+                        SamplerKind::Independent => Vec::new(),
+                    };
                     let mut rays = Vec::with_capacity(w as usize);
                     let mut hits = vec![None; w as usize];
                     // Camera rays of one tile row go to the backend together (Embree traces
                     // them as coherent packets); the paths continue one by one.
-                    for s in 0..hi {
+                    for s in if replay { 0 } else { lo }..hi {
+                        let index = b0 + s as u64;
                         for y in 0..h {
                             rays.clear();
                             for x in 0..w {
-                                let (jx, jy) = rng.next_2d();
+                                let (jx, jy) =
+                                    Sampler::new(&mut stream, seeds.get((y * w + x) as usize), index).pixel();
                                 rays.push(camera.ray((x0 + x) as f32 + jx, (y0 + y) as f32 + jy));
                             }
                             accel.intersect_coherent(&rays, &mut hits);
                             for x in 0..w as usize {
+                                let mut rng = Sampler::new(&mut stream, seeds.get(y as usize * w as usize + x), index);
                                 let l = shade(rays[x], hits[x], &mut rng);
                                 if s >= lo {
                                     sums.add(y as usize * w as usize + x, &l);

@@ -4,7 +4,7 @@
 //! needs thousands. nalgebra does the heavy algebra: JᵀJ by its blocked matrix product and
 //! the Cholesky solve.
 
-use crate::rng::Sampler;
+use crate::rng::Rng;
 use nalgebra::{DMatrix, DVector};
 use serde::{Deserialize, Serialize};
 
@@ -54,7 +54,7 @@ fn fast_tanh(x: f32) -> f32 {
 
 impl Mlp {
     /// Random weights: uniform in ±sqrt(6 / (fan_in + fan_out)) (Glorot), biases zero.
-    pub fn new(sizes: &[usize], rng: &mut Sampler) -> Mlp {
+    pub fn new(sizes: &[usize], rng: &mut Rng) -> Mlp {
         let mut weights = Vec::with_capacity(weight_count(sizes));
         for w in sizes.windows(2) {
             let r = (6.0 / (w[0] + w[1]) as f64).sqrt();
@@ -325,7 +325,7 @@ mod tests {
 
     #[test]
     fn f32_forward_matches_f64() {
-        let net = Mlp::new(&[4, 20, 10, 3], &mut Sampler::for_stream(5, 0, 0));
+        let net = Mlp::new(&[4, 20, 10, 3], &mut Rng::for_stream(5, 0, 0));
         for x in [[0.1, -0.5, 0.9, 0.0], [1.0, 1.0, -1.0, -1.0], [5.0, -7.0, 3.0, 0.2]] {
             let mut y = [0.0f32; 3];
             net.eval_f32(&x.map(|v| v as f32), &mut y);
@@ -341,7 +341,7 @@ mod tests {
 
     #[test]
     fn backprop_jacobian_matches_finite_differences() {
-        let mut rng = Sampler::for_stream(1, 0, 0);
+        let mut rng = Rng::for_stream(1, 0, 0);
         let net = Mlp::new(&[3, 5, 4, 2], &mut rng);
         let x = [0.3, -0.7, 0.9];
         let p = net.weights.len();
@@ -363,7 +363,7 @@ mod tests {
     #[test]
     fn levenberg_marquardt_recovers_a_smooth_function() {
         // y = (sin(2x₀)·x₁, x₀² − x₁) on [−1, 1]²: a 2-10-5-2 net must fit it to 1% RMS.
-        let mut rng = Sampler::for_stream(2, 0, 0);
+        let mut rng = Rng::for_stream(2, 0, 0);
         let f = |x: &[f64]| vec![(2.0 * x[0]).sin() * x[1], x[0] * x[0] - x[1]];
         let mut data = |n: usize| {
             let xs: Vec<Vec<f64>> =
@@ -374,7 +374,7 @@ mod tests {
         let (tx, ty) = data(800);
         let (vx, vy) = data(300);
         let (hx, hy) = data(1000);
-        let mut net = Mlp::new(&[2, 10, 5, 2], &mut Sampler::for_stream(3, 0, 0));
+        let mut net = Mlp::new(&[2, 10, 5, 2], &mut Rng::for_stream(3, 0, 0));
         let before = net.mse(&hx, &hy);
         let rep = train_lm(&mut net, (&tx, &ty), (&vx, &vy), 200);
         let signal = hy.iter().flatten().map(|y| y * y).sum::<f64>() / (2 * hy.len()) as f64;

@@ -14,7 +14,8 @@ use crate::camera::Camera;
 use crate::geometry::{offset_origin, Aabb, Hit, Ray};
 use crate::integrator::{point_light, Layers, PathTracer};
 use crate::light::Lights;
-use crate::rng::Sampler;
+use crate::rng::Rng;
+use crate::sampler::Sampler;
 use crate::scene::Scene;
 use crate::Color;
 use glam::Vec3A;
@@ -343,7 +344,7 @@ pub fn features(x: Vec3A, v: Vec3A, light: Vec3A, n: Vec3A) -> [f64; FEATURES] {
 }
 
 /// Light positions: a Latin hypercube of `n` points in `b` (one per stratum along each axis).
-pub fn latin_hypercube(b: &Aabb, n: usize, rng: &mut Sampler) -> Vec<Vec3A> {
+pub fn latin_hypercube(b: &Aabb, n: usize, rng: &mut Rng) -> Vec<Vec3A> {
     let mut axes: Vec<Vec<f32>> = Vec::new();
     for _ in 0..3 {
         let mut perm: Vec<usize> = (0..n).collect();
@@ -377,14 +378,14 @@ pub fn gather(
             crate::accel::embree::enable_ftz_daz();
             let lit = with_light(scene, l);
             let lights = Lights::new(&lit);
-            let mut rng = Sampler::for_stream(cfg.seed, li as u32, u32::MAX);
+            let mut rng = Rng::for_stream(cfg.seed, li as u32, u32::MAX);
             let mut out = Vec::with_capacity(cfg.points);
             for _ in 0..cfg.points {
                 let ray = camera.ray(rng.next_f32() * w as f32, rng.next_f32() * h as f32);
                 let Some(hit) = accel.intersect(&ray, 0.0, f32::INFINITY) else { continue };
                 let (mut sum, mut sq) = ([0.0f64; 3], [0.0f64; 3]);
                 for _ in 0..cfg.paths {
-                    let ind = tracer.li(&lit, &lights, accel, ray, Some(hit), &mut rng)[2];
+                    let ind = tracer.li(&lit, &lights, accel, ray, Some(hit), &mut Sampler::Independent(&mut rng))[2];
                     for c in 0..3 {
                         let v = ind[c] as f64;
                         if v.is_finite() {
@@ -423,7 +424,7 @@ fn fit_leaf(samples: &[&Sample], cfg: &TrainConfig, seed: u64) -> (Leaf, bool, f
     }
     // A fixed shuffle, then 70% to train and 30% to validate.
     let mut order: Vec<usize> = (0..n).collect();
-    let mut rng = Sampler::for_stream(seed, n as u32, 7);
+    let mut rng = Rng::for_stream(seed, n as u32, 7);
     for i in (1..n).rev() {
         order.swap(i, ((rng.next_f32() * (i + 1) as f32) as usize).min(i));
     }
@@ -474,7 +475,7 @@ fn fit_leaf(samples: &[&Sample], cfg: &TrainConfig, seed: u64) -> (Leaf, bool, f
         // At most SAMPLES_PER_WEIGHT × weights to train: more adds cost, not accuracy.
         let cap = (SAMPLES_PER_WEIGHT * weights).min(tr.len());
         let (tx, ty) = prep(&tr[..cap], &mut buf);
-        let mut net = Mlp::new(&sizes, &mut Sampler::for_stream(seed, k as u32, 11));
+        let mut net = Mlp::new(&sizes, &mut Rng::for_stream(seed, k as u32, 11));
         train_lm(&mut net, (&tx, &ty), (&vx, &vy), cfg.max_iter);
         let (e, raw) = rel(&net);
         if best.as_ref().is_none_or(|b| e < b.0) {
@@ -609,7 +610,7 @@ pub fn fit(
     check_scene(scene)?;
     let light_box = scene.light_box.ok_or("no [rrf] table with light_min and light_max: where does the light move?")?;
     let t0 = std::time::Instant::now();
-    let lights = latin_hypercube(&light_box, cfg.lights, &mut Sampler::for_stream(cfg.seed, u32::MAX, 0));
+    let lights = latin_hypercube(&light_box, cfg.lights, &mut Rng::for_stream(cfg.seed, u32::MAX, 0));
     let samples = gather(scene, accel, &lights, cfg, on_light);
     let sampling_seconds = t0.elapsed().as_secs_f64();
     let signal: f64 = samples.iter().map(|s| s.y.iter().map(|y| y * y).sum::<f64>()).sum();

@@ -68,6 +68,7 @@ struct RenderFile {
     spp: Option<u32>,
     max_depth: Option<u32>,
     seed: Option<u64>,
+    sampler: Option<crate::sampler::SamplerKind>,
 }
 
 #[derive(Deserialize, Clone, Copy, PartialEq)]
@@ -158,6 +159,7 @@ pub(super) fn parse(src: &str, path: &str, dir: &Path) -> Result<Scene, SceneErr
     }
     settings.max_depth = file.render.max_depth.unwrap_or(settings.max_depth);
     settings.seed = file.render.seed.unwrap_or(settings.seed);
+    settings.sampler = file.render.sampler.unwrap_or(settings.sampler);
 
     let mut scene = Scene {
         source: path.to_string(),

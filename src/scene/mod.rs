@@ -8,6 +8,7 @@ use crate::bsdf::Bsdf;
 use crate::camera::CameraDesc;
 use crate::geometry::quad::{self, QuadClass};
 use crate::geometry::{Aabb, Quad, Triangle};
+use crate::sampler::SamplerKind;
 use crate::Color;
 use glam::Vec3A;
 use std::path::Path;
@@ -45,11 +46,13 @@ pub struct RenderSettings {
     /// Maximum number of scattering events; 0 = unbounded (Russian roulette ends paths).
     pub max_depth: u32,
     pub seed: u64,
+    /// Which numbers the samples draw (`--sampler`).
+    pub sampler: SamplerKind,
 }
 
 impl Default for RenderSettings {
     fn default() -> Self {
-        RenderSettings { width: 512, height: 512, spp: 64, max_depth: 0, seed: 0 }
+        RenderSettings { width: 512, height: 512, spp: 64, max_depth: 0, seed: 0, sampler: SamplerKind::Sobol }
     }
 }
 

@@ -6,7 +6,8 @@ use radiant::accel::{self, Backend};
 use radiant::film::Film;
 use radiant::geometry::{Ray, Triangle};
 use radiant::render::{render, RenderOptions};
-use radiant::rng::Sampler;
+use radiant::rng::Rng;
+use radiant::sampler::SamplerKind;
 use radiant::scene::Scene;
 
 /// The backends this build has: every render test runs on each.
@@ -17,6 +18,9 @@ pub fn backends() -> Vec<Backend> {
     }
     b
 }
+
+/// Both samplers: every property a render keeps, it keeps for each.
+pub const SAMPLERS: [SamplerKind; 2] = [SamplerKind::Sobol, SamplerKind::Independent];
 
 #[allow(clippy::too_many_arguments)]
 pub fn render_with(
@@ -29,8 +33,24 @@ pub fn render_with(
     threads: usize,
     max_depth: u32,
 ) -> Film {
+    render_sampled(scene, backend, SamplerKind::Sobol, width, height, spp, seed, threads, max_depth)
+}
+
+/// `render_with` with the given sampler.
+#[allow(clippy::too_many_arguments)]
+pub fn render_sampled(
+    scene: &Scene,
+    backend: Backend,
+    sampler: SamplerKind,
+    width: u32,
+    height: u32,
+    spp: u32,
+    seed: u64,
+    threads: usize,
+    max_depth: u32,
+) -> Film {
     let (accel, _) = accel::build(scene, &accel::BuildOptions::new(backend)).expect("accelerator");
-    let opts = RenderOptions { width, height, spp, seed, max_depth, threads, ..Default::default() };
+    let opts = RenderOptions { width, height, spp, seed, max_depth, threads, sampler, ..Default::default() };
     render(scene, accel.as_ref(), &opts).expect("render")
 }
 
@@ -77,7 +97,7 @@ pub fn rel_mse(a: &[Vec3A], b: &[Vec3A]) -> f64 {
 /// `n` rays from uniform points inside the scene's bounds in uniform directions.
 pub fn random_rays(scene: &Scene, n: usize, seed: u64) -> Vec<Ray> {
     let b = scene.bounds();
-    let mut rng = Sampler::for_stream(seed, 0, 0);
+    let mut rng = Rng::for_stream(seed, 0, 0);
     (0..n)
         .map(|_| {
             let o = b.min + (b.max - b.min) * Vec3A::new(rng.next_f32(), rng.next_f32(), rng.next_f32());
@@ -101,7 +121,7 @@ pub fn trace_single(acc: &dyn radiant::accel::Intersector, rays: &[Ray], hits: &
 /// from the offset origin the path tracer uses.
 pub fn bounce_rays(scene: &Scene, accel: &dyn radiant::accel::Intersector, n: usize, seed: u64) -> Vec<Ray> {
     use radiant::sampling::{cosine_hemisphere, Frame};
-    let mut rng = Sampler::for_stream(seed, 1, 0);
+    let mut rng = Rng::for_stream(seed, 1, 0);
     let mut out = Vec::with_capacity(n);
     let mut k = 0u64;
     while out.len() < n {

@@ -1,0 +1,189 @@
+"""The peer race: radiant against Mitsuba 3 (`llvm_ad_rgb`) on Mitsuba's own Cornell box, at
+equal error, in one run on one machine. See docs/performance.md; run through benches/peers/run.
+
+Mitsuba renders `mi.cornell_box()` with a box pixel filter and unbounded depth; radiant
+renders scenes/mitsuba_cornell_box.toml (written from the same loaded scene). The reference
+is Mitsuba (independent sampler) at --ref-spp, in two halves whose difference estimates its
+own error. Then rounds alternate every configuration; Mitsuba is timed from `mi.render`
+(after one warm-up render of each configuration: its JIT compiles once), radiant as the
+whole process. Writes race.csv, race.png and prints medians and time-to-relMSE-1e-4.
+"""
+import argparse
+import csv
+import os
+import statistics
+import subprocess
+import sys
+import time
+
+import numpy as np
+
+if "DRJIT_LIBLLVM_PATH" not in os.environ:
+    for p in ("/usr/lib/x86_64-linux-gnu/libLLVM.so.19.1", "/usr/lib/llvm-19/lib/libLLVM.so.1"):
+        if os.path.exists(p):
+            os.environ["DRJIT_LIBLLVM_PATH"] = p
+            break
+import mitsuba as mi  # noqa: E402
+
+mi.set_variant("llvm_ad_rgb")
+
+
+def rel_mse(x, r):
+    return float(np.mean((x - r) ** 2 / (r * r + 0.01)))
+
+
+def mitsuba_scene(sampler, rr_depth):
+    d = mi.cornell_box()
+    d["sensor"]["film"]["rfilter"] = {"type": "box"}
+    d["sensor"]["sampler"] = {"type": sampler, "sample_count": 64}
+    d["integrator"] = {"type": "path", "max_depth": -1, "rr_depth": rr_depth}
+    return mi.load_dict(d)
+
+
+def mitsuba_render(scene, spp, seed):
+    t = time.perf_counter()
+    img = np.array(mi.render(scene, spp=spp, seed=seed), dtype=np.float64)
+    return img, time.perf_counter() - t
+
+
+def read_rgb(path):
+    return np.array(dict(mi.Bitmap(path).split())["<root>"], dtype=np.float64)
+
+
+def radiant_render(exe, scene, sampler, rr_depth, spp, seed, tmp):
+    out = os.path.join(tmp, "radiant.exr")
+    cmd = [exe, "render", scene, "--spp", str(spp), "--seed", str(seed), "--sampler", sampler,
+           "--rr-depth", str(rr_depth), "--checkpoint", "0", "-o", out, "--png", os.path.join(tmp, "radiant.png")]
+    t = time.perf_counter()
+    subprocess.run(cmd, check=True, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    return read_rgb(out), time.perf_counter() - t
+
+
+def reference(path, spp, passes):
+    """Mitsuba, independent sampler, box filter: the mean of `passes` renders, and the
+    relMSE of that mean against the truth estimated from its two halves."""
+    if os.path.exists(path) and os.path.exists(path + ".noise"):
+        return read_rgb(path), float(open(path + ".noise").read())
+    scene = mitsuba_scene("independent", 5)
+    per = spp // passes
+    imgs = []
+    for k in range(passes):
+        imgs.append(mitsuba_render(scene, per, 10_000 + k)[0])
+        print("reference pass %d/%d" % (k + 1, passes), file=sys.stderr, flush=True)
+    half = passes // 2
+    a, b = np.mean(imgs[:half], axis=0), np.mean(imgs[half:], axis=0)
+    ref = (a + b) / 2
+    # Each half's error e has E[(a-b)^2] = 2e^2; the mean of the halves has e^2/2.
+    noise = float(np.mean((a - b) ** 2 / (ref * ref + 0.01))) / 4
+    mi.Bitmap(ref.astype(np.float32)).write(path)
+    open(path + ".noise", "w").write(repr(noise))
+    return ref, noise
+
+
+def main():
+    ap = argparse.ArgumentParser()
+    ap.add_argument("--radiant", default="target/release/radiant")
+    ap.add_argument("--scene", default="scenes/mitsuba_cornell_box.toml")
+    ap.add_argument("--out", default="target/peers/race")
+    ap.add_argument("--ref-spp", type=int, default=8192)
+    ap.add_argument("--spp", default="64,256,1024")
+    ap.add_argument("--alt-spp", type=int, default=256, help="spp of the other-roulette configurations")
+    ap.add_argument("--rounds", type=int, default=3)
+    args = ap.parse_args()
+    os.makedirs(args.out, exist_ok=True)
+    spps = [int(s) for s in args.spp.split(",")]
+
+    ref, ref_noise = reference(os.path.join(args.out, "reference.exr"), args.ref_spp, 16)
+    print("reference: Mitsuba independent, %d spp, own relMSE %.2e (from its halves)" % (args.ref_spp, ref_noise))
+
+    # (renderer, sampler, roulette depth, sample counts): each renderer at its own default
+    # roulette and at the other's (Mitsuba rr_depth 5 with q capped at 0.95; radiant 3).
+    configs = []
+    for s in ("independent", "stratified", "multijitter"):
+        configs.append(("mitsuba", s, 5, tuple(spps)))
+        configs.append(("mitsuba", s, 3, (args.alt_spp,)))
+    for s in ("sobol", "independent"):
+        configs.append(("radiant", s, 3, tuple(spps)))
+        configs.append(("radiant", s, 5, tuple(spps) if s == "sobol" else (args.alt_spp,)))
+    configs.append(("radiant", "sobol", 8, (args.alt_spp,)))
+
+    scenes = {}
+    for c in configs:
+        if c[0] == "mitsuba":
+            scenes[c] = mitsuba_scene(c[1], c[2])
+            for spp in c[3]:
+                mitsuba_render(scenes[c], spp, 1)  # warm-up: the JIT compiles this kernel
+    rows = []
+    tmp = args.out
+    for rnd in range(args.rounds):
+        for c in configs:
+            for spp in c[3]:
+                seed = 1 + rnd
+                if c[0] == "mitsuba":
+                    img, secs = mitsuba_render(scenes[c], spp, seed)
+                else:
+                    img, secs = radiant_render(args.radiant, args.scene, c[1], c[2], spp, seed, tmp)
+                e = rel_mse(img, ref)
+                rows.append(dict(renderer=c[0], sampler=c[1], rr_depth=c[2], spp=spp, round=rnd, seconds=secs,
+                                 samples_per_s=ref.shape[0] * ref.shape[1] * spp / secs, relmse=e,
+                                 relmse_net=e - ref_noise, mean_r=img[..., 0].mean(), mean_g=img[..., 1].mean(),
+                                 mean_b=img[..., 2].mean()))
+                print("round %d %-8s %-12s rr %d spp %5d: %7.2f s, %.3f M samples/s, relMSE %.3e" % (
+                    rnd, c[0], c[1], c[2], spp, secs, rows[-1]["samples_per_s"] / 1e6, e), file=sys.stderr, flush=True)
+    with open(os.path.join(args.out, "race.csv"), "w", newline="") as f:
+        w = csv.DictWriter(f, fieldnames=list(rows[0].keys()))
+        w.writeheader()
+        w.writerows(rows)
+
+    # Medians over rounds; seconds to relMSE 1e-4 from the largest spp's medians
+    # (relMSE x seconds is constant for an unbiased renderer past the first few samples),
+    # with the reference's own error taken out.
+    print("\nreference mean RGB %s" % np.round(ref.reshape(-1, 3).mean(axis=0), 5))
+    print("%-8s %-12s %3s %6s %9s %12s %11s %11s %10s" % (
+        "renderer", "sampler", "rr", "spp", "seconds", "M samples/s", "relMSE", "relMSE-ref", "s to 1e-4"))
+    summary = {}
+    for c in configs:
+        for spp in c[3]:
+            rs = [r for r in rows if (r["renderer"], r["sampler"], r["rr_depth"], r["spp"]) == (c[0], c[1], c[2], spp)]
+            t = statistics.median(r["seconds"] for r in rs)
+            e = statistics.median(r["relmse"] for r in rs)
+            en = statistics.median(r["relmse_net"] for r in rs)
+            rate = statistics.median(r["samples_per_s"] for r in rs)
+            t4 = t * en / 1e-4
+            summary[(c[0], c[1], c[2], spp)] = (t, e, en, rate, t4)
+            print("%-8s %-12s %3d %6d %9.2f %12.3f %11.3e %11.3e %10.1f" % (c[0], c[1], c[2], spp, t, rate / 1e6, e, en, t4))
+    top = max(spps)
+    best = {}
+    for (ren, s, rr, spp), v in summary.items():
+        if spp == top and (ren not in best or v[4] < best[ren][1][4]):
+            best[ren] = ((s, rr), v)
+    if "radiant" in best and "mitsuba" in best:
+        (rs, rv), (ms, mv) = best["radiant"], best["mitsuba"]
+        print("\nbest at %d spp: radiant %s rr %d %.1f s to 1e-4, Mitsuba %s rr %d %.1f s: Mitsuba/radiant time ratio %.2f" % (
+            top, rs[0], rs[1], rv[4], ms[0], ms[1], mv[4], mv[4] / rv[4]))
+    try:
+        import matplotlib
+        matplotlib.use("Agg")
+        import matplotlib.pyplot as plt
+        fig, ax = plt.subplots(figsize=(7, 5))
+        for c in configs:
+            if len(c[3]) < 2:
+                continue
+            pts = [summary[(c[0], c[1], c[2], spp)] for spp in c[3]]
+            ax.plot([p[0] for p in pts], [p[1] for p in pts], "o-" if c[0] == "radiant" else "s--",
+                    label="%s %s (rr %d)" % c[:3])
+        ax.axhline(1e-4, color="grey", lw=0.5)
+        ax.set_xscale("log")
+        ax.set_yscale("log")
+        ax.set_xlabel("seconds (2 threads)")
+        ax.set_ylabel("relMSE against the Mitsuba reference")
+        ax.set_title("Mitsuba's Cornell box, 256x256, box filter")
+        ax.legend(fontsize=8)
+        fig.tight_layout()
+        fig.savefig(os.path.join(args.out, "race.png"), dpi=100)
+    except ImportError:
+        print("(matplotlib missing: no chart)", file=sys.stderr)
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,372 @@
+//! The numbers one camera sample consumes, by what they are for.
+//!
+//! Two samplers behind one interface. `Sobol` (the default) is sample-indexed: sample `i` of
+//! pixel `p` is point `i` of an Owen-scrambled Sobol sequence (Burley 2020, the
+//! `sobol_burley` crate) whose scramble is seeded from (image seed, p), so a sample's numbers
+//! depend on nothing but its pixel and index. `Independent` draws from the tile's MT19937
+//! stream (`rng::Rng`) in the order the integrator asks, as radiant always did.
+//!
+//! Dimension layout (Sobol). Stratified numbers come in 4-D sets, each its own Owen-scrambled
+//! and index-shuffled 4-D Sobol sequence (dims 0–3 of Sobol under a seed of (pixel, set):
+//! Burley's padding), stratified within itself and randomly associated with the other sets.
+//! The sets chain the 2-D quantities of a path in the order its integrand nests them:
+//!
+//! | set | dims 0, 1 | dims 2, 3 |
+//! | --- | --- | --- |
+//! | 0 | pixel jitter x, y | point on the area light at vertex 0 |
+//! | k (1 ≤ k < `STRATIFIED_SETS`) | BRDF direction at vertex k − 1 | point on the area light at vertex k |
+//!
+//! (vertex 0 is the camera ray's hit). So the direct layer's integrand (pixel × point on the
+//! light, for one light) is one 4-D Sobol sequence and jointly stratified, and so is the first
+//! bounce with the light sample at its end. Dims 0 and 1 are a (0,2)-sequence: every aligned
+//! power-of-two block of a pixel's samples is stratified in the pixel jitter and the bounce
+//! direction; dims 2 and 3 (the light point) and the pairs across (pixel x against light u)
+//! are (2,2)-nets in every such block (tested).
+//! Measured on the Cornell box (tests/converge.rs, 16…1024 spp): the direct layer's error falls
+//! as spp^-1.41 with the pixel and the light in one set, spp^-1.09 with each in its own 2-D set.
+//!
+//! Everything else is independent: the 1-D choices at every vertex (which area light, which
+//! point light, which BRDF lobe, roulette) and the numbers of vertices past the stratified
+//! sets, drawn in call order from a SplitMix64 stream seeded from (pixel, index), so still
+//! sample-indexed and deterministic. `STRATIFIED_SETS` = 2 covers the numbers of the emitted
+//! and direct layers and of the first indirect bounce: a set costs more than a whole vertex's
+//! independent numbers, the error left deeper is a high-dimensional part where stratification
+//! gains little, and the 1-D choices are discrete decisions that a one-light Lambertian scene
+//! never makes (measured: docs/performance.md). A pixel past 2^16 samples (the sequence length
+//! of `sobol_burley`) continues with a fresh scramble per 2^16 samples.
+
+use crate::rng::{splitmix64, Rng};
+
+/// Which numbers a render draws: stratified (Sobol) or independent (MT19937).
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Hash, clap::ValueEnum, serde::Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum SamplerKind {
+    /// Owen-scrambled Sobol points indexed by the sample's index in its pixel.
+    #[default]
+    Sobol,
+    /// Independent uniform numbers from each tile's MT19937 stream.
+    Independent,
+}
+
+impl SamplerKind {
+    pub fn name(self) -> &'static str {
+        match self {
+            SamplerKind::Sobol => "sobol",
+            SamplerKind::Independent => "independent",
+        }
+    }
+}
+
+/// The length of one scrambled Sobol sequence in `sobol_burley`.
+pub const SEQUENCE: u64 = 1 << 16;
+
+/// Stratified 4-D sets per sample (see the layout).
+pub const STRATIFIED_SETS: u32 = 2;
+
+/// Dims 0–3 of the Sobol sequence for each byte of a 16-bit index in reversed-bit form
+/// (`sobol_burley`'s), top byte first: the points are linear in the index bits over GF(2),
+/// so two look-ups replace the crate's loop over the bits (the same bits, faster; tested).
+struct Tables {
+    top: [[u32; 4]; 256],
+    next: [[u32; 4]; 256],
+}
+
+fn tables() -> &'static Tables {
+    static T: std::sync::OnceLock<Tables> = std::sync::OnceLock::new();
+    T.get_or_init(|| {
+        let row = |rev: u32| <[u32; 4]>::from(sobol_burley::parts::sobol_int4_rev(rev, 0));
+        Tables {
+            top: std::array::from_fn(|b| row((b as u32) << 24)),
+            next: std::array::from_fn(|b| row((b as u32) << 16)),
+        }
+    })
+}
+
+/// The scrambles of one 4-D Sobol sequence: Burley's index shuffle and the Owen scramble of
+/// each dimension, all hashed from the sequence's seed as `sobol_burley::sample` hashes them.
+#[derive(Clone, Copy, Debug, Default)]
+struct SetSeeds {
+    shuffle: u32,
+    dims: [u32; 4],
+}
+
+impl SetSeeds {
+    fn new(seed: u32) -> SetSeeds {
+        use sobol_burley::parts::hash;
+        let s = seed.wrapping_mul(0x9c8f2d3b);
+        let c = [0x912f69ba, 0x174f18ab, 0x691e72ca, 0xb40cc1b8u32];
+        SetSeeds { shuffle: hash(seed ^ 0x79c68e4a), dims: c.map(|c| hash(s ^ c)) }
+    }
+
+    /// Dims `2h` and `2h + 1` of point `index` (< 2^16, given bit-reversed): exactly
+    /// `sobol_burley::sample(index, d, seed)` for those d.
+    #[inline]
+    fn pair(&self, index_rev: u32, h: usize) -> (f32, f32) {
+        use sobol_burley::parts::{owen_scramble_rev, u32_to_f32_norm};
+        let t = tables();
+        let i = owen_scramble_rev(index_rev, self.shuffle);
+        let (a, b) = (&t.top[(i >> 24) as usize], &t.next[(i >> 16 & 255) as usize]);
+        let dim = |k: usize| u32_to_f32_norm(owen_scramble_rev(a[k] ^ b[k], self.dims[k]).reverse_bits());
+        (dim(2 * h), dim(2 * h + 1))
+    }
+}
+
+/// What the samples of one pixel share (within a run of 2^16 samples): the scrambles of its
+/// stratified sets and the seed of its independent numbers. Hashed once per pixel and pass
+/// rather than per sample.
+#[derive(Clone, Copy, Debug)]
+pub struct PixelSeeds {
+    sets: [SetSeeds; STRATIFIED_SETS as usize],
+    tail: u64,
+}
+
+impl PixelSeeds {
+    /// The seeds of pixel (`x`, `y`) of the image seeded `image_seed`, for its samples
+    /// `chunk`·2^16 .. (`chunk` + 1)·2^16 (`chunk` = index / 2^16).
+    pub fn new(image_seed: u64, x: u32, y: u32, chunk: u64) -> PixelSeeds {
+        let h = splitmix64(image_seed ^ ((y as u64) << 32 | x as u64).wrapping_mul(GOLDEN) ^ chunk.rotate_left(40));
+        let seed = h as u32 ^ (h >> 32) as u32;
+        let sets = std::array::from_fn(|k| {
+            SetSeeds::new(sobol_burley::parts::hash(seed ^ (k as u32).wrapping_mul(0x2545_f491)))
+        });
+        PixelSeeds { sets, tail: h }
+    }
+}
+
+/// One camera sample's Sobol point: its pixel's seeds, its index, and the stream of its
+/// independent numbers.
+#[derive(Clone, Copy, Debug)]
+pub struct Sobol<'a> {
+    seeds: &'a PixelSeeds,
+    /// The index in its 2^16-sample run, bit-reversed.
+    index_rev: u32,
+    /// SplitMix64 state of the independent numbers, and a drawn half kept for the next call.
+    tail: u64,
+    spare: Option<f32>,
+}
+
+const GOLDEN: u64 = 0x9E37_79B9_7F4A_7C15;
+
+impl<'a> Sobol<'a> {
+    /// Sample `index` of the pixel whose seeds (for `index / 2^16`) are `seeds`.
+    pub fn new(seeds: &'a PixelSeeds, index: u64) -> Sobol<'a> {
+        let index = (index % SEQUENCE) as u32;
+        Sobol { seeds, index_rev: index.reverse_bits(), tail: splitmix64(seeds.tail ^ index as u64), spare: None }
+    }
+
+    /// Dims `2h`, `2h + 1` of set `set`: stratified below `STRATIFIED_SETS`, else independent.
+    #[inline]
+    fn pair(&mut self, set: u32, h: usize) -> (f32, f32) {
+        match self.seeds.sets.get(set as usize) {
+            Some(s) => s.pair(self.index_rev, h),
+            None => (self.next(), self.next()),
+        }
+    }
+
+    /// The next independent number.
+    #[inline]
+    fn next(&mut self) -> f32 {
+        if let Some(v) = self.spare.take() {
+            return v;
+        }
+        self.tail = self.tail.wrapping_add(GOLDEN);
+        let z = splitmix64(self.tail);
+        self.spare = Some((z >> 40) as f32 * (1.0 / 16_777_216.0));
+        ((z >> 16) as u32 >> 8) as f32 * (1.0 / 16_777_216.0)
+    }
+}
+
+/// The numbers of one camera sample, asked for by purpose (see the module's layout).
+pub enum Sampler<'a> {
+    /// The tile's stream, drawn in call order; the vertex arguments are ignored.
+    Independent(&'a mut Rng),
+    Sobol(Sobol<'a>),
+}
+
+impl<'a> Sampler<'a> {
+    /// Sample `index` of a pixel: its Sobol point where the pixel's `seeds` are given, else
+    /// the tile's `stream`.
+    #[inline]
+    pub fn new(stream: &'a mut Rng, seeds: Option<&'a PixelSeeds>, index: u64) -> Sampler<'a> {
+        match seeds {
+            Some(s) => Sampler::Sobol(Sobol::new(s, index)),
+            None => Sampler::Independent(stream),
+        }
+    }
+
+    /// The jitter of the camera sample inside its pixel.
+    #[inline]
+    pub fn pixel(&mut self) -> (f32, f32) {
+        match self {
+            Sampler::Independent(r) => r.next_2d(),
+            Sampler::Sobol(s) => s.pair(0, 0),
+        }
+    }
+
+    /// Light sampling at `vertex`: (which area light, u, v of the point on it).
+    #[inline]
+    pub fn light(&mut self, vertex: u32) -> (f32, f32, f32) {
+        match self {
+            Sampler::Independent(r) => {
+                let c = r.next_f32();
+                let (u, v) = r.next_2d();
+                (c, u, v)
+            }
+            Sampler::Sobol(s) => {
+                let c = s.next();
+                let (u, v) = s.pair(vertex, 1);
+                (c, u, v)
+            }
+        }
+    }
+
+    /// The choice among several point lights at `vertex`.
+    #[inline]
+    pub fn point_light(&mut self, _vertex: u32) -> f32 {
+        match self {
+            Sampler::Independent(r) => r.next_f32(),
+            Sampler::Sobol(s) => s.next(),
+        }
+    }
+
+    /// The bounce at `vertex`: (which lobe, u, v of the direction).
+    #[inline]
+    pub fn bounce(&mut self, vertex: u32) -> (f32, f32, f32) {
+        match self {
+            Sampler::Independent(r) => {
+                let c = r.next_f32();
+                let (u, v) = r.next_2d();
+                (c, u, v)
+            }
+            Sampler::Sobol(s) => {
+                let c = s.next();
+                let (u, v) = s.pair(vertex.saturating_add(1), 0);
+                (c, u, v)
+            }
+        }
+    }
+
+    /// Russian roulette after the bounce at `vertex`.
+    #[inline]
+    pub fn roulette(&mut self, _vertex: u32) -> f32 {
+        match self {
+            Sampler::Independent(r) => r.next_f32(),
+            Sampler::Sobol(s) => s.next(),
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// Is `points` (2^m of them) a (t, m, 2)-net: does every elementary interval of area
+    /// 2^(t−m) (each split of m − t = a + b into a 2^a × 2^b grid) hold exactly 2^t points?
+    fn is_net(points: &[(f32, f32)], t: u32) -> bool {
+        let m = points.len().trailing_zeros();
+        assert_eq!(points.len(), 1 << m);
+        let k = m.saturating_sub(t);
+        (0..=k).all(|a| {
+            let (nx, ny) = (1u32 << a, 1u32 << (k - a));
+            let mut count = vec![0u32; 1 << k];
+            for &(x, y) in points {
+                count[((y * ny as f32) as usize) * nx as usize + (x * nx as f32) as usize] += 1;
+            }
+            count.iter().all(|&c| c == 1 << (m - k))
+        })
+    }
+
+    /// `f` of samples `range` of pixel (`x`, `y`).
+    fn sobol_points(
+        seed: u64,
+        x: u32,
+        y: u32,
+        range: std::ops::Range<u64>,
+        f: impl Fn(&mut Sampler) -> (f32, f32),
+    ) -> Vec<(f32, f32)> {
+        range
+            .map(|i| {
+                let seeds = PixelSeeds::new(seed, x, y, i / SEQUENCE);
+                f(&mut Sampler::Sobol(Sobol::new(&seeds, i)))
+            })
+            .collect()
+    }
+
+    #[test]
+    fn sobol_numbers_are_stratified_in_every_aligned_power_of_two_block() {
+        // What `STRATIFIED_SETS` = 2 covers: the pixel jitter and the bounce at vertex 0
+        // (dims 0 and 1 of their sets: (0,2)-nets), the points on the light at vertices 0 and
+        // 1 (dims 2 and 3: (2,2)-nets), and the pixel against the light at vertex 0 (dims 0
+        // and 2 of one set: joint strata). Blocks of 2..1024 samples at aligned offsets, also
+        // across the 2^16 seam.
+        assert_eq!(STRATIFIED_SETS, 2);
+        type Use = fn(&mut Sampler) -> (f32, f32);
+        let uses: [(&str, Use, u32); 5] = [
+            ("pixel", |s| s.pixel(), 0),
+            ("bounce 0", |s| (s.bounce(0).1, s.bounce(0).2), 0),
+            ("light 0", |s| (s.light(0).1, s.light(0).2), 2),
+            ("light 1", |s| (s.light(1).1, s.light(1).2), 2),
+            ("pixel x, light 0 u", |s| (s.pixel().0, s.light(0).1), 2),
+        ];
+        for (what, f, t) in uses {
+            for m in 1..=10u32 {
+                let n = 1u64 << m;
+                for start in [0, n, 7 * n, SEQUENCE - n, SEQUENCE, 3 * SEQUENCE + 5 * n] {
+                    let p = sobol_points(3, 17, 250, start..start + n, f);
+                    assert!(is_net(&p, t), "{what}: samples {start}..{} are not a ({t},{m},2)-net", start + n);
+                }
+            }
+        }
+        // The check rejects what is not stratified: independent numbers fail it, and so do
+        // vertex 2's light points, past the stratified sets.
+        let mut rng = Rng::for_stream(1, 2, 3);
+        let p: Vec<_> = (0..64).map(|_| rng.next_2d()).collect();
+        assert!(!is_net(&p, 2));
+        let p = sobol_points(3, 17, 250, 0..64, |s| (s.light(2).1, s.light(2).2));
+        assert!(!is_net(&p, 2));
+    }
+
+    #[test]
+    fn table_sobol_is_sobol_burleys_sequence() {
+        for i in (0..SEQUENCE as u32).step_by(7) {
+            for seed in [0, 1, 0x9e37_79b9, u32::MAX] {
+                let s = SetSeeds::new(seed);
+                let (a, b) = (s.pair(i.reverse_bits(), 0), s.pair(i.reverse_bits(), 1));
+                assert_eq!([a.0, a.1, b.0, b.1], sobol_burley::sample_4d(i, 0, seed), "index {i}, seed {seed}");
+            }
+        }
+    }
+
+    #[test]
+    fn sobol_points_depend_on_pixel_seed_and_index_only() {
+        let at = |seed, x, y, i| {
+            let seeds = PixelSeeds::new(seed, x, y, i / SEQUENCE);
+            let mut s = Sampler::Sobol(Sobol::new(&seeds, i));
+            let (a, b) = s.pixel();
+            let l = s.light(2);
+            let c = s.bounce(2);
+            [a, b, l.0, l.1, l.2, s.point_light(2), c.0, c.1, c.2, s.roulette(2)]
+        };
+        let base = at(1, 4, 5, 77);
+        assert_eq!(base, at(1, 4, 5, 77));
+        for other in [at(2, 4, 5, 77), at(1, 5, 4, 77), at(1, 4, 5, 78), at(1, 4, 5, 77 + SEQUENCE)] {
+            assert_ne!(base, other);
+        }
+        assert!(base.iter().all(|v| (0.0..1.0).contains(v)));
+        // Sets are decorrelated: vertex 2's light numbers differ from vertex 3's.
+        let seeds = PixelSeeds::new(1, 4, 5, 0);
+        let mut s = Sampler::Sobol(Sobol::new(&seeds, 77));
+        assert_ne!(s.light(2), s.light(3));
+    }
+
+    #[test]
+    fn independent_draws_the_tile_stream_in_call_order() {
+        let mut a = Rng::for_stream(5, 6, 7);
+        let mut b = Rng::for_stream(5, 6, 7);
+        let mut s = Sampler::Independent(&mut a);
+        let ((p0, p1), l, c, r) = (s.pixel(), s.light(0), s.bounce(9), s.roulette(3));
+        let got = [p0, p1, l.0, l.1, l.2, c.0, c.1, c.2, r];
+        let want: Vec<f32> = (0..9).map(|_| b.next_f32()).collect();
+        assert_eq!(got.to_vec(), want);
+    }
+}
