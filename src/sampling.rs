@@ -32,12 +32,38 @@ impl Frame {
     }
 }
 
-/// Cosine-weighted hemisphere around +z: cosθ = sqrt(1−u), φ = 2πv; pdf = cosθ/π.
+/// Shirley and Chiu's concentric map from [0,1)² to the unit disk: uniform by area, and it
+/// keeps strata compact (the polar map r = √u, φ = 2πv stretches them into thin wedges), so
+/// stratified points stay stratified on the disk.
+pub fn concentric_disk(u: f32, v: f32) -> (f32, f32) {
+    let (r, phi) = concentric_polar(u, v);
+    let (s, c) = phi.sin_cos();
+    (r * c, r * s)
+}
+
+/// `concentric_disk` as (signed radius, angle). The random numbers are multiples of 2^-24
+/// (or coarser) in [0, 1): the half-step offset centres them on the square, so |r| < 1 and no
+/// sample lands on the rim (a horizon direction, below every cosine).
+#[inline]
+fn concentric_polar(u: f32, v: f32) -> (f32, f32) {
+    const HALF_STEP: f32 = 1.0 / 16_777_216.0;
+    let (a, b) = (2.0 * u - 1.0 + HALF_STEP, 2.0 * v - 1.0 + HALF_STEP);
+    if a == 0.0 && b == 0.0 {
+        (0.0, 0.0)
+    } else if a.abs() > b.abs() {
+        (a, PI / 4.0 * (b / a))
+    } else {
+        (b, PI / 2.0 - PI / 4.0 * (a / b))
+    }
+}
+
+/// Cosine-weighted hemisphere around +z (Malley: the concentric disk lifted to the
+/// hemisphere); pdf = cosθ/π.
 pub fn cosine_hemisphere(u: f32, v: f32) -> Vec3A {
-    let cos_theta = (1.0 - u).max(0.0).sqrt();
-    let sin_theta = u.max(0.0).sqrt();
-    let phi = 2.0 * PI * v;
-    Vec3A::new(sin_theta * phi.cos(), sin_theta * phi.sin(), cos_theta)
+    let (r, phi) = concentric_polar(u, v);
+    let (s, c) = phi.sin_cos();
+    // z from r itself: x² + y² can round past 1 where r² does not.
+    Vec3A::new(r * c, r * s, (1.0 - r * r).max(0.0).sqrt())
 }
 
 /// Phong lobe around +z: cosα = u^(1/(n+1)), φ = 2πv; pdf = (n+1)/(2π)·cos^n α.
@@ -106,6 +132,27 @@ mod tests {
             let v = Vec3A::new(0.2, -0.7, 0.3);
             assert!((f.to_local(f.to_world(v)) - v).length() < 1e-5);
         }
+    }
+
+    #[test]
+    fn concentric_disk_is_uniform_by_area() {
+        // Fractions of 4e5 points inside r < 0.5 (1/4) and in the first quadrant (1/4):
+        // σ ≈ 6.8e-4 each; 5σ bounds. Every point lies in the disk.
+        let mut rng = crate::rng::Rng::for_stream(6, 0, 0);
+        let n = 400_000;
+        let pts: Vec<(f32, f32)> = (0..n).map(|_| concentric_disk(rng.next_f32(), rng.next_f32())).collect();
+        assert!(pts.iter().all(|&(x, y)| x * x + y * y <= 1.0 + 1e-6));
+        let inner = pts.iter().filter(|&&(x, y)| x * x + y * y < 0.25).count() as f64 / n as f64;
+        let quadrant = pts.iter().filter(|&&(x, y)| x > 0.0 && y > 0.0).count() as f64 / n as f64;
+        assert!((inner - 0.25).abs() < 5.0 * 6.8e-4, "{inner}");
+        assert!((quadrant - 0.25).abs() < 5.0 * 6.8e-4, "{quadrant}");
+        // The smallest and largest numbers stay inside the rim: no horizon directions.
+        for (u, v) in [(0.0, 0.0), (0.0, 0.5), (1.0 - f32::EPSILON / 2.0, 0.3)] {
+            assert!(cosine_hemisphere(u, v).z > 0.0, "({u}, {v})");
+        }
+        // The one input that lands on the centre gives the pole, not 0/0.
+        let c = 0.5 - f32::EPSILON / 4.0;
+        assert_eq!(cosine_hemisphere(c, c), Vec3A::Z);
     }
 
     #[test]

@@ -89,6 +89,7 @@ def main():
     ap.add_argument("--spp", default="64,256,1024")
     ap.add_argument("--alt-spp", type=int, default=256, help="spp of the other-roulette configurations")
     ap.add_argument("--rounds", type=int, default=3)
+    ap.add_argument("--configs", help="renderer:sampler:rr_depth,... at --spp only (default: the full set)")
     args = ap.parse_args()
     os.makedirs(args.out, exist_ok=True)
     spps = [int(s) for s in args.spp.split(",")]
@@ -104,15 +105,16 @@ def main():
         configs.append(("mitsuba", s, 3, (args.alt_spp,)))
     for s in ("sobol", "independent"):
         configs.append(("radiant", s, 3, tuple(spps)))
-        configs.append(("radiant", s, 5, tuple(spps) if s == "sobol" else (args.alt_spp,)))
+        configs.append(("radiant", s, 5, tuple(spps)))
     configs.append(("radiant", "sobol", 8, (args.alt_spp,)))
+    if args.configs:
+        configs = [(r, s, int(d), tuple(spps)) for r, s, d in (c.split(":") for c in args.configs.split(","))]
 
     scenes = {}
     for c in configs:
         if c[0] == "mitsuba":
             scenes[c] = mitsuba_scene(c[1], c[2])
-            for spp in c[3]:
-                mitsuba_render(scenes[c], spp, 1)  # warm-up: the JIT compiles this kernel
+            mitsuba_render(scenes[c], 16, 1)  # warm-up: the JIT compiles this configuration's kernels
     rows = []
     tmp = args.out
     for rnd in range(args.rounds):

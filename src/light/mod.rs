@@ -24,6 +24,10 @@ pub struct Emitter {
     tris: [Triangle; 2],
     /// Probability of the first triangle: its share of the area.
     p_first: f32,
+    /// A parallelogram quad (V00 + u·E1 + v·E2; Cornell-box lights are rectangles) is sampled
+    /// directly, which is uniform by area and keeps strata of (u, v) compact on the light;
+    /// other quads and triangles go through `tris`.
+    parallelogram: Option<[Vec3A; 3]>,
 }
 
 /// A point on a light seen from a shading point `x`.
@@ -75,15 +79,19 @@ impl Lights {
                 continue;
             }
             let shape = scene.shape(prim);
-            let (tris, p_first) = match shape {
-                Shape::Triangle(t) => ([t, t], 1.0),
+            let (tris, p_first, parallelogram) = match shape {
+                Shape::Triangle(t) => ([t, t], 1.0, None),
                 Shape::Quad(q) => {
                     let [a, b] = q.triangles();
-                    ([a, b], a.area() / (a.area() + b.area()))
+                    let (e1, e2) = (q.v10 - q.v00, q.v01 - q.v00);
+                    let gap = (q.v00 + q.v11 - q.v10 - q.v01).length();
+                    let flat = gap <= 1e-6 * e1.length().max(e2.length());
+                    ([a, b], a.area() / (a.area() + b.area()), flat.then_some([q.v00, e1, e2]))
                 }
             };
             of_prim[prim as usize] = emitters.len() as u32;
-            emitters.push(Emitter { prim, le, area: shape.area(), normal: shape.normal(), tris, p_first });
+            let normal = shape.normal();
+            emitters.push(Emitter { prim, le, area: shape.area(), normal, tris, p_first, parallelogram });
         }
         let power: Vec<f64> = emitters.iter().map(|e| luminance(e.le) as f64 * e.area as f64).collect();
         let total: f64 = power.iter().sum();
@@ -199,10 +207,13 @@ impl Lights {
 }
 
 impl Emitter {
-    /// A point uniformly distributed by area: a triangle by its share of the area (reusing
-    /// `u`), then a point in it.
+    /// A point uniformly distributed by area: on a parallelogram V00 + u·E1 + v·E2, else a
+    /// triangle by its share of the area (reusing `u`), then a point in it.
     #[inline]
     fn sample_point(&self, u: f32, v: f32) -> Vec3A {
+        if let Some([o, e1, e2]) = self.parallelogram {
+            return o + e1 * u + e2 * v;
+        }
         let (t, u) = if u < self.p_first {
             (&self.tris[0], (u / self.p_first).min(1.0))
         } else {
@@ -258,6 +269,35 @@ vertices = [[0, 0, 0], [4, 0, 0], [3, 1, 0], [0, 1, 0]]
         // Area with x < 1 is 1 of the total 3.5: p = 2/7, σ = sqrt(p(1-p)/n) ≈ 7e-4; 5σ bound.
         let frac = left as f64 / n as f64;
         assert!((frac - 2.0 / 7.0).abs() < 5.0 * 7.2e-4, "{frac}");
+        assert!(e.parallelogram.is_none(), "a trapezium is no parallelogram");
+    }
+
+    #[test]
+    fn parallelogram_lights_are_sampled_directly_and_uniformly() {
+        // A slanted parallelogram (0,0)-(4,0)-(5,1)-(1,1) of area 4: the part with x < 1 is
+        // the triangle (0,0)-(1,0)-(1,1) of area 1/2, so p = 1/8, σ ≈ 5.2e-4 at 4e5 samples;
+        // 5σ bound. And the map is the affine one.
+        let src = r#"
+[camera]
+position = [0, 0, 5]
+look_at = [0, 0, 0]
+fov_y = 40
+[materials.lamp]
+type = "lambert"
+emission = [1, 1, 1]
+[[quads]]
+material = "lamp"
+vertices = [[0, 0, 0], [4, 0, 0], [5, 1, 0], [1, 1, 0]]
+"#;
+        let lights = Lights::new(&Scene::from_toml(src, "parallelogram").unwrap());
+        let e = lights.emitters()[0];
+        assert!(e.parallelogram.is_some());
+        let mut rng = Rng::for_stream(10, 0, 0);
+        let n = 400_000;
+        let left = (0..n).filter(|_| e.sample_point(rng.next_f32(), rng.next_f32()).x < 1.0).count();
+        let frac = left as f64 / n as f64;
+        assert!((frac - 1.0 / 8.0).abs() < 5.0 * 5.2e-4, "{frac}");
+        assert_eq!(e.sample_point(0.25, 0.75), Vec3A::new(1.75, 0.75, 0.0));
     }
 
     #[test]

@@ -394,6 +394,17 @@ vertices = [[-1, -1, 0], [1, -1, 0], [1, 1, 0], [-1, 1, 0]]
     }
 
     #[test]
+    fn render_table_sets_the_sampler_and_refuses_unknown_ones() {
+        let with =
+            |v: &str| MINIMAL.replace("[materials.lamp]", &format!("[render]\nsampler = \"{v}\"\n[materials.lamp]"));
+        let s = parse(&with("independent"), "t.toml", Path::new(".")).unwrap();
+        assert_eq!(s.settings.sampler, crate::sampler::SamplerKind::Independent);
+        assert_eq!(RenderSettings::default().sampler, crate::sampler::SamplerKind::Sobol);
+        let e = err(&with("halton"));
+        assert!(e.starts_with("t.toml:7:11: unknown variant `halton`, expected `sobol` or `independent`"), "{e}");
+    }
+
+    #[test]
     fn nonplanar_and_concave_quads_are_split_with_a_warning() {
         let bent = MINIMAL.replace("[1, 1, 0], [-1", "[1, 1, 0.3], [-1");
         let s = parse(&bent, "t.toml", Path::new(".")).unwrap();
