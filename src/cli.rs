@@ -189,7 +189,7 @@ pub struct RenderArgs {
     #[arg(long, value_enum)]
     pub sampler: Option<SamplerKind>,
     /// Russian roulette from this many scattering events on.
-    #[arg(long, value_name = "N", default_value_t = 3)]
+    #[arg(long, value_name = "N", default_value_t = 5)]
     pub rr_depth: u32,
     /// Turn Russian roulette off (needs --max-depth D > 0).
     #[arg(long)]

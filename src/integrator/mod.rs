@@ -97,7 +97,7 @@ impl PathTracer {
         let prims = (0..scene.prim_count() as u32)
             .map(|p| PrimInfo { normal: scene.normal_raw(p).normalize(), scale: scene.prim_scale(p) })
             .collect();
-        PathTracer { max_depth, rr_depth: Some(3), estimator: Estimator::Mis, mirror_sampling: true, prims }
+        PathTracer { max_depth, rr_depth: Some(5), estimator: Estimator::Mis, mirror_sampling: true, prims }
     }
 
     /// The cached normal and offset scale of a primitive.

@@ -104,7 +104,7 @@ impl Default for RenderOptions {
             progress: false,
             sampler: SamplerKind::Sobol,
             estimator: Estimator::Mis,
-            rr_depth: Some(3),
+            rr_depth: Some(5),
             mirror_sampling: true,
             time_limit: None,
             crop: None,
