@@ -206,18 +206,7 @@ impl<'a> Sampler<'a> {
     /// Light sampling at `vertex`: (which area light, u, v of the point on it).
     #[inline]
     pub fn light(&mut self, vertex: u32) -> (f32, f32, f32) {
-        match self {
-            Sampler::Independent(r) => {
-                let c = r.next_f32();
-                let (u, v) = r.next_2d();
-                (c, u, v)
-            }
-            Sampler::Sobol(s) => {
-                let c = s.next();
-                let (u, v) = s.pair(vertex, 1);
-                (c, u, v)
-            }
-        }
+        self.choice_and_pair(vertex, 1)
     }
 
     /// The choice among several point lights at `vertex`.
@@ -232,6 +221,13 @@ impl<'a> Sampler<'a> {
     /// The bounce at `vertex`: (which lobe, u, v of the direction).
     #[inline]
     pub fn bounce(&mut self, vertex: u32) -> (f32, f32, f32) {
+        self.choice_and_pair(vertex.saturating_add(1), 0)
+    }
+
+    /// A 1-D choice, then dims `2h`, `2h + 1` of Sobol set `set` (in that order from the
+    /// stream for `Independent`).
+    #[inline]
+    fn choice_and_pair(&mut self, set: u32, h: usize) -> (f32, f32, f32) {
         match self {
             Sampler::Independent(r) => {
                 let c = r.next_f32();
@@ -240,7 +236,7 @@ impl<'a> Sampler<'a> {
             }
             Sampler::Sobol(s) => {
                 let c = s.next();
-                let (u, v) = s.pair(vertex.saturating_add(1), 0);
+                let (u, v) = s.pair(set, h);
                 (c, u, v)
             }
         }
