@@ -29,8 +29,32 @@ mod embree_benches {
     pub use radiant::accel::embree::{EmbreeAccel, EmbreeOptions, QuadMode, TriangleMode};
 }
 
+/// Shadow rays from the first hits of `camera_rays`, in the same order (neighbouring pixels
+/// next to each other), toward random points on the lights: what a wavefront integrator would
+/// trace together at a path's first vertex. Returns the rays and their lengths.
+fn first_shadow_rays(scene: &Scene, accel: &Bvh) -> (Vec<Ray>, Vec<f32>) {
+    let lights = radiant::light::Lights::new(scene);
+    let mut rng = radiant::rng::Rng::for_stream(7, 0, 0);
+    let (mut rays, mut tmax) = (Vec::new(), Vec::new());
+    for r in camera_rays(scene) {
+        let h = radiant::accel::Intersector::intersect(accel, &r, 0.0, f32::INFINITY);
+        let Some(h) = h else { continue };
+        let x = r.o + r.d * h.t;
+        let ng = scene.normal_raw(h.prim).normalize();
+        let n = if ng.dot(r.d) < 0.0 { ng } else { -ng };
+        let o = radiant::geometry::offset_origin(x, n, scene.prim_scale(h.prim));
+        let Some(ls) = lights.sample(x, rng.next_f32(), rng.next_f32(), rng.next_f32()) else { continue };
+        let to = ls.p - o;
+        let dist = to.length();
+        rays.push(Ray { o, d: to / dist });
+        tmax.push(dist * (1.0 - 1e-4));
+    }
+    (rays, tmax)
+}
+
 fn bench_scene(c: &mut Criterion, label: &str, scene: &Scene, quad_modes: bool) {
     let bvh = Bvh::build(scene);
+    let (shadow, shadow_tmax) = first_shadow_rays(scene, &bvh);
     // Incoherent rays two ways: uniform in the scene's box in every direction, and the
     // diffuse bounces a path tracer traces from surface points.
     let sets = [
@@ -59,6 +83,21 @@ fn bench_scene(c: &mut Criterion, label: &str, scene: &Scene, quad_modes: bool) 
                 g.bench_function(BenchmarkId::new(&id, 1), |b| b.iter(|| trace_single(&e, rays, &mut hits)));
                 for w in [4, 8, 16] {
                     let coherent = *kind == "coherent";
+                    if w == 16 && *kind == "coherent" {
+                        let mut occ = vec![false; shadow.len()];
+                        g.bench_function(BenchmarkId::new(format!("shadow-first/embree-{name}"), 1), |b| {
+                            b.iter(|| {
+                                for ((r, &t), o) in shadow.iter().zip(&shadow_tmax).zip(occ.iter_mut()) {
+                                    *o = radiant::accel::Intersector::occluded(&e, r, 0.0, t);
+                                }
+                            })
+                        });
+                        for w in [4, 8, 16] {
+                            g.bench_function(BenchmarkId::new(format!("shadow-first/embree-{name}"), w), |b| {
+                                b.iter(|| e.occluded_packets(w, &shadow, 0.0, &shadow_tmax, &mut occ))
+                            });
+                        }
+                    }
                     g.bench_function(BenchmarkId::new(&id, w), |b| {
                         b.iter(|| e.intersect_packets(w, rays, 0.0, &mut hits, coherent))
                     });
