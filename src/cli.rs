@@ -38,7 +38,14 @@ use std::time::Instant;
 pub struct Cli {
     #[command(subcommand)]
     pub command: Command,
+    /// List every loading problem (each non-planar quad, ...) instead of one line per file
+    /// and kind.
+    #[arg(short, long, global = true)]
+    pub verbose: bool,
 }
+
+/// `--verbose`, set once from the parsed arguments before any command runs.
+pub static VERBOSE: std::sync::atomic::AtomicBool = std::sync::atomic::AtomicBool::new(false);
 
 #[derive(Subcommand)]
 pub enum Command {
@@ -380,7 +387,7 @@ fn load_scene(path: Option<&Path>) -> Result<Scene> {
         None => Scene::cornell_box(),
         Some(p) => Scene::load(p)?,
     };
-    for w in &scene.warnings {
+    for w in scene.warnings.lines(VERBOSE.load(std::sync::atomic::Ordering::Relaxed)) {
         eprintln!("warning: {w}");
     }
     Ok(scene)

@@ -8,6 +8,7 @@ use cli::{Cli, Command};
 
 fn main() {
     let args = Cli::parse();
+    cli::VERBOSE.store(args.verbose, std::sync::atomic::Ordering::Relaxed);
     let result = match args.command {
         Command::Render(a) => cli::render(a),
         Command::Compare(a) => cli::compare(a),

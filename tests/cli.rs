@@ -288,3 +288,47 @@ fn closed_stdout_is_not_a_panic() {
     assert!(!err.contains("panicked"), "{err}");
     assert_eq!(o.status.code(), Some(0), "{err}");
 }
+
+/// A mesh of `n` bent quads (each corner lifted off the plane) and one concave quad, as OBJ.
+fn bad_quads_obj(n: usize) -> String {
+    let mut obj = String::new();
+    for i in 0..n {
+        let (x, lift) = (i as f32 * 0.001, 0.01 + 0.01 * (i % 7) as f32);
+        obj += &format!("v {x} 0 0\nv {} 0 0\nv {} {lift} 0.001\nv {x} 0 0.001\n", x + 0.001, x + 0.001);
+        obj += &format!("f {} {} {} {}\n", 4 * i + 1, 4 * i + 2, 4 * i + 3, 4 * i + 4);
+    }
+    let b = 4 * n;
+    obj += "v 0 1 0\nv 1 1 0\nv 0.2 1 0.2\nv 0 1 1\n";
+    obj += &format!("f {} {} {} {}\n", b + 1, b + 2, b + 3, b + 4);
+    obj
+}
+
+#[test]
+fn ten_thousand_bad_quads_give_one_warning_line_per_kind_and_verbose_lists_them() {
+    let dir = tempfile::tempdir().unwrap();
+    std::fs::write(dir.path().join("bent.obj"), bad_quads_obj(10_000)).unwrap();
+    let scene = dir.path().join("scene.toml");
+    std::fs::write(&scene, format!("{GOOD}[[meshes]]\nfile = \"bent.obj\"\nmaterial = \"white\"\n")).unwrap();
+    let warnings = |err: &str| err.lines().filter(|l| l.starts_with("warning: ")).map(String::from).collect::<Vec<_>>();
+
+    let (code, err, dir) = run_render(&scene, &[], dir);
+    assert_eq!(code, 0, "{err}");
+    let w = warnings(&err);
+    assert_eq!(w.len(), 2, "{err}");
+    assert!(
+        w[0].contains("bent.obj: 10,000 of 10,001 quads are not planar (up to ")
+            && w[0].contains("first: face 1 (object ")
+            && w[0].ends_with("each is split into two triangles"),
+        "{}",
+        w[0]
+    );
+    assert!(w[1].contains("bent.obj: 1 of 10,001 quads is concave (first: face 10001"), "{}", w[1]);
+    // The whole of stderr stays short: the warnings and the render's own line.
+    assert!(err.lines().count() <= 4, "{err}");
+
+    let (code, err, _dir) = run_render(&scene, &["--verbose"], dir);
+    assert_eq!(code, 0, "{err}");
+    let w = warnings(&err);
+    assert_eq!(w.len(), 10_001);
+    assert!(w[9_999].contains("face 10000 (object ") && w[9_999].contains("quad is not planar"), "{}", w[9_999]);
+}

@@ -118,7 +118,7 @@ fn mitsuba_cornell_box_export_keeps_mitsubas_geometry() {
     // 0.46 × 0.38 rectangle, and the camera is Mitsuba's (3.9 in front, fov 39.3077).
     let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("scenes/mitsuba_cornell_box.toml");
     let scene = Scene::load(&path).unwrap();
-    assert!(scene.warnings.is_empty(), "{:?}", scene.warnings);
+    assert!(scene.warnings.is_empty(), "{:?}", scene.warnings.summary());
     assert_eq!((scene.quads.len(), scene.triangles.len()), (18, 0));
     let lights = radiant::light::Lights::new(&scene);
     let [e] = lights.emitters() else { panic!("one emitter") };

@@ -1,6 +1,6 @@
 //! The TOML scene format. Every table denies unknown keys; every number must be finite.
 
-use super::{obj, Material, PointLight, RenderSettings, Scene, SceneError};
+use super::{obj, Material, PointLight, RenderSettings, Scene, SceneError, Warnings};
 use crate::bsdf::{Bsdf, Lambert, Phong};
 use crate::camera::{self, CameraDesc};
 use crate::Color;
@@ -173,7 +173,7 @@ pub(super) fn parse(src: &str, path: &str, dir: &Path) -> Result<Scene, SceneErr
         point_lights: Vec::new(),
         light_box: None,
         rrf_lights: None,
-        warnings: Vec::new(),
+        warnings: Warnings::default(),
     };
     for (i, l) in file.point_lights.iter().enumerate() {
         let item = format!("point_lights[{i}]");
@@ -409,10 +409,10 @@ vertices = [[-1, -1, 0], [1, -1, 0], [1, 1, 0], [-1, 1, 0]]
         let bent = MINIMAL.replace("[1, 1, 0], [-1", "[1, 1, 0.3], [-1");
         let s = parse(&bent, "t.toml", Path::new(".")).unwrap();
         assert_eq!((s.quads.len(), s.triangles.len()), (0, 2));
-        assert!(s.warnings[0].contains("not planar"), "{:?}", s.warnings);
+        assert!(s.warnings.summary()[0].contains("1 of 1 quads is not planar"), "{:?}", s.warnings.summary());
         let dart = MINIMAL.replace("[1, 1, 0], [-1, 1, 0]", "[-0.5, -0.5, 0], [-1, 1, 0]");
         let s = parse(&dart, "t.toml", Path::new(".")).unwrap();
         assert_eq!((s.quads.len(), s.triangles.len()), (0, 2));
-        assert!(s.warnings[0].contains("concave"), "{:?}", s.warnings);
+        assert!(s.warnings.summary()[0].contains("concave"), "{:?}", s.warnings.summary());
     }
 }

@@ -3,6 +3,7 @@
 
 mod file;
 mod obj;
+pub mod warnings;
 
 use crate::bsdf::Bsdf;
 use crate::camera::CameraDesc;
@@ -12,6 +13,7 @@ use crate::sampler::SamplerKind;
 use crate::Color;
 use glam::Vec3A;
 use std::path::Path;
+pub use warnings::{Problem, Warnings};
 
 /// The built-in default scene: the Cornell box, from the same file as scenes/cornell_box.toml
 /// so the two cannot drift apart.
@@ -87,7 +89,7 @@ pub struct Scene {
     /// `[rrf] lights`: the training light positions this scene needs (`rrf train`'s default).
     pub rrf_lights: Option<u32>,
     /// Non-fatal notes from loading (split non-planar or concave quads), shown to the user.
-    pub warnings: Vec<String>,
+    pub warnings: Warnings,
 }
 
 impl Scene {
@@ -208,6 +210,7 @@ impl Scene {
             3 => self.add_triangle(Triangle::new(v[0], v[1], v[2]), material).map_err(invalid),
             4 => {
                 let p = [v[0], v[1], v[2], v[3]];
+                self.warnings.count_quad(path);
                 match quad::classify(p) {
                     QuadClass::Convex => {
                         self.quads.push(Quad::new(p));
@@ -215,16 +218,11 @@ impl Scene {
                         Ok(())
                     }
                     QuadClass::NonPlanar { deviation } => {
-                        self.warnings.push(format!(
-                            "{path}: {item}: quad is not planar (off its plane by {:.1e} of its diagonal); split into two triangles",
-                            deviation
-                        ));
+                        self.warnings.push(path, item, Problem::NonPlanarQuad { deviation });
                         self.add_split(p, 0, material).map_err(invalid)
                     }
                     QuadClass::Concave { reflex } => {
-                        self.warnings.push(format!(
-                            "{path}: {item}: quad is concave at vertex {reflex}; split into two triangles"
-                        ));
+                        self.warnings.push(path, item, Problem::ConcaveQuad { reflex });
                         self.add_split(p, reflex, material).map_err(invalid)
                     }
                     QuadClass::Degenerate => Err(invalid("degenerate quad (zero area or collinear vertices)".into())),
@@ -281,7 +279,7 @@ mod tests {
     #[test]
     fn cornell_box_is_all_quads_with_one_light() {
         let s = Scene::cornell_box();
-        assert!(s.warnings.is_empty(), "{:?}", s.warnings);
+        assert!(s.warnings.is_empty(), "{:?}", s.warnings.summary());
         assert_eq!(s.triangles.len(), 0);
         // 5 walls, 1 light, 5 + 5 block faces.
         assert_eq!(s.quads.len(), 16);
