@@ -332,3 +332,20 @@ fn ten_thousand_bad_quads_give_one_warning_line_per_kind_and_verbose_lists_them(
     assert_eq!(w.len(), 10_001);
     assert!(w[9_999].contains("face 10000 (object ") && w[9_999].contains("quad is not planar"), "{}", w[9_999]);
 }
+
+#[test]
+fn a_ply_mesh_renders_and_one_without_a_material_is_refused() {
+    let dir = tempfile::tempdir().unwrap();
+    let ply = "ply\nformat ascii 1.0\nelement vertex 4\nproperty float x\nproperty float y\nproperty float z\nelement face 1\nproperty list uchar int vertex_indices\nend_header\n-1 0.5 -1\n1 0.5 -1\n1 0.5 1\n-1 0.5 1\n4 0 1 2 3\n";
+    std::fs::write(dir.path().join("plate.ply"), ply).unwrap();
+    let scene = dir.path().join("scene.toml");
+    std::fs::write(&scene, format!("{GOOD}[[meshes]]\nfile = \"plate.ply\"\nmaterial = \"white\"\n")).unwrap();
+    let (code, err, dir) = run_render(&scene, &[], dir);
+    assert_eq!(code, 0, "{err}");
+    assert!(dir.path().join("out.exr").exists());
+    std::fs::write(&scene, format!("{GOOD}[[meshes]]\nfile = \"plate.ply\"\n")).unwrap();
+    let (code, err, _dir) = run_render(&scene, &[], dir);
+    assert_eq!(code, 2, "{err}");
+    assert!(err.contains("plate.ply: PLY: has no materials: set material on the mesh in the scene"), "{err}");
+    assert_eq!(err.lines().count(), 1, "{err}");
+}

@@ -76,7 +76,7 @@ fn disagreements(scene: &Scene, rays: &[Ray], a: &[Option<Hit>], b: &[Option<Hit
 
 #[test]
 fn embree_user_native_and_bvh_agree_on_random_rays() {
-    for name in ["cornell_box.toml", "cornell_glossy.toml", "cornell_mesh.toml"] {
+    for name in ["cornell_box.toml", "cornell_glossy.toml", "cornell_mesh.toml", "cornell_ply.toml"] {
         let scene = shipped(name);
         let rays = random_rays(&scene, 1_000_000, 1);
         let trace = |acc: &dyn Intersector| -> Vec<Option<Hit>> {

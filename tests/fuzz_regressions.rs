@@ -48,3 +48,21 @@ fn a_device_file_as_mesh_is_refused_not_read_forever() {
     let e = radiant::scene::Scene::load(&scene).unwrap_err().to_string();
     assert!(e.contains("/dev/zero") && e.contains("not a regular file"), "{e}");
 }
+
+#[test]
+fn ply_import_survives_seeds_and_mutations() {
+    let seeds = files("fuzz/seeds/ply");
+    assert!(seeds.len() >= 3);
+    for seed in seeds {
+        assert!(radiant::scene::ply_from_bytes(&seed).is_ok(), "a seed must load");
+        // Every truncation, and every byte flipped in turn: a scene or an error.
+        for end in (0..seed.len()).step_by(3) {
+            assert!(radiant::scene::ply_from_bytes(&seed[..end]).is_err(), "cut at {end} accepted");
+        }
+        for i in 0..seed.len() {
+            let mut bad = seed.clone();
+            bad[i] ^= 0x5a;
+            let _ = radiant::scene::ply_from_bytes(&bad);
+        }
+    }
+}

@@ -67,6 +67,7 @@ fn shipped_scenes_render_without_nan() {
         "cornell_box.toml",
         "cornell_glossy.toml",
         "cornell_mesh.toml",
+        "cornell_ply.toml",
         "cornell_point.toml",
         "cornell_glossy_point.toml",
     ] {
@@ -91,6 +92,15 @@ fn mesh_scene_keeps_cube_faces_as_quads() {
         .materials
         .iter()
         .any(|m| m.name == "meshes.mtl:glossy_blue" || m.name == "icosphere.obj:glossy_blue"));
+}
+
+#[test]
+fn ply_scene_keeps_the_torus_quads_as_quads() {
+    let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("scenes/cornell_ply.toml");
+    let scene = Scene::load(&path).unwrap();
+    // 5 walls and the light + 48 × 24 torus quads (isosceles trapezoids: planar), no triangles.
+    assert_eq!((scene.quads.len(), scene.triangles.len()), (6 + 48 * 24, 0));
+    assert!(scene.warnings.is_empty(), "{:?}", scene.warnings.summary());
 }
 
 #[test]

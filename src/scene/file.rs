@@ -1,6 +1,6 @@
 //! The TOML scene format. Every table denies unknown keys; every number must be finite.
 
-use super::{obj, Material, PointLight, RenderSettings, Scene, SceneError, Warnings};
+use super::{obj, ply, Material, PointLight, RenderSettings, Scene, SceneError, Warnings};
 use crate::bsdf::{Bsdf, Lambert, Phong};
 use crate::camera::{self, CameraDesc};
 use crate::Color;
@@ -234,8 +234,13 @@ pub(super) fn parse(src: &str, path: &str, dir: &Path) -> Result<Scene, SceneErr
         let item = at(&format!("meshes[{i}]"), mesh.file.span());
         let transform = transform(mesh).map_err(|msg| invalid(&item, msg))?;
         let material = mesh.material.as_ref().map(|m| lookup(&item, m)).transpose()?;
-        let obj_path = dir.join(mesh.file.get_ref());
-        obj::load(&mut scene, &obj_path, transform, material)?;
+        let mesh_path = dir.join(mesh.file.get_ref());
+        let ply = mesh_path.extension().is_some_and(|e| e.eq_ignore_ascii_case("ply"));
+        if ply {
+            ply::load(&mut scene, &mesh_path, transform, material)?;
+        } else {
+            obj::load(&mut scene, &mesh_path, transform, material)?;
+        }
     }
 
     if scene.prim_count() == 0 {

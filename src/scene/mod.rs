@@ -3,6 +3,7 @@
 
 mod file;
 mod obj;
+mod ply;
 pub mod warnings;
 
 use crate::bsdf::Bsdf;
@@ -269,6 +270,15 @@ pub fn obj_from_bytes(data: &[u8]) -> Result<Scene, SceneError> {
     static BASE: std::sync::OnceLock<Scene> = std::sync::OnceLock::new();
     let mut scene = BASE.get_or_init(Scene::cornell_box).clone();
     obj::load_bytes(&mut scene, data, 0)?;
+    Ok(scene)
+}
+
+/// The built-in Cornell box plus the faces of PLY data `data` (one white material): the PLY
+/// fuzz target's way in.
+pub fn ply_from_bytes(data: &[u8]) -> Result<Scene, SceneError> {
+    static BASE: std::sync::OnceLock<Scene> = std::sync::OnceLock::new();
+    let mut scene = BASE.get_or_init(Scene::cornell_box).clone();
+    ply::load_bytes(&mut scene, data, 0)?;
     Ok(scene)
 }
 

@@ -13,33 +13,38 @@ pub(super) fn load(
     material: Option<u32>,
 ) -> Result<(), SceneError> {
     let shown = path.display().to_string();
-    // Read it ourselves first: tobj's own open error does not say why.
-    let meta = std::fs::metadata(path).map_err(|source| SceneError::Io { path: shown.clone(), source })?;
-    let size = meta.len();
+    check_mesh_file(path, &shown, "OBJ")?;
     let invalid = |item: String, message: String| SceneError::Invalid { path: shown.clone(), item, message };
-    // A device or pipe (/dev/zero, a FIFO) would be read forever.
-    if !meta.is_file() {
-        return Err(invalid("OBJ".into(), "is not a regular file".into()));
-    }
-    // tobj holds the whole mesh in memory, and radiant's geometry and accelerators take ~4×
-    // the text again: refuse a file that cannot fit before reading it. 4 GB of OBJ text is
-    // also about 100M triangles, the most a render on one machine should be asked to hold.
-    const MAX_OBJ: u64 = 4_000_000_000;
-    let avail = crate::render::available_memory();
-    if size > MAX_OBJ || size.saturating_mul(4) > avail {
-        return Err(invalid(
-            "OBJ".into(),
-            format!(
-                "is {:.1} GB; the limit is {:.1} GB (loading needs about 4× the file, and the OBJ limit is {:.0} GB, ~100M triangles)",
-                size as f64 / 1e9,
-                (avail / 4).min(MAX_OBJ) as f64 / 1e9,
-                MAX_OBJ as f64 / 1e9
-            ),
-        ));
-    }
     let (models, mtl) =
         tobj::load_obj(path, &OPTIONS).map_err(|e| invalid("OBJ".into(), format!("cannot parse: {e}")))?;
     add_models(scene, &shown, path, models, mtl, transform, material)
+}
+
+/// Refuses what cannot be a mesh file before reading it: a missing file, a device or pipe
+/// (which would be read forever), or one too large for this machine to load. `kind` names
+/// the format in messages.
+pub(super) fn check_mesh_file(path: &Path, shown: &str, kind: &str) -> Result<(), SceneError> {
+    // Read it ourselves first: the parsers' own open errors do not say why.
+    let meta = std::fs::metadata(path).map_err(|source| SceneError::Io { path: shown.to_string(), source })?;
+    let size = meta.len();
+    let invalid = |message: String| SceneError::Invalid { path: shown.to_string(), item: kind.into(), message };
+    if !meta.is_file() {
+        return Err(invalid("is not a regular file".into()));
+    }
+    // The parsers hold the whole mesh in memory, and radiant's geometry and accelerators take
+    // ~4× the text again: refuse a file that cannot fit before reading it. 4 GB of OBJ text is
+    // also about 100M triangles, the most a render on one machine should be asked to hold.
+    const MAX_MESH: u64 = 4_000_000_000;
+    let avail = crate::render::available_memory();
+    if size > MAX_MESH || size.saturating_mul(4) > avail {
+        return Err(invalid(format!(
+            "is {:.1} GB; the limit is {:.1} GB (loading needs about 4× the file, and the mesh limit is {:.0} GB, ~100M triangles)",
+            size as f64 / 1e9,
+            (avail / 4).min(MAX_MESH) as f64 / 1e9,
+            MAX_MESH as f64 / 1e9
+        )));
+    }
+    Ok(())
 }
 
 const OPTIONS: tobj::LoadOptions =
