@@ -100,6 +100,8 @@ fn ply_scene_keeps_the_torus_quads_as_quads() {
     let scene = Scene::load(&path).unwrap();
     // 5 walls and the light + 48 × 24 torus quads (isosceles trapezoids: planar), no triangles.
     assert_eq!((scene.quads.len(), scene.triangles.len()), (6 + 48 * 24, 0));
+    // Its vertex normals shade it smoothly.
+    assert_eq!(scene.vertex_normals.len(), 48 * 24);
     assert!(scene.warnings.is_empty(), "{:?}", scene.warnings.summary());
 }
 

@@ -1,6 +1,7 @@
 //! Rays, hits, bounds, and the two primitive tests radiant has: triangles and quads.
 
 pub mod quad;
+pub mod shading;
 pub mod triangle;
 
 pub use quad::Quad;

@@ -7,11 +7,12 @@
 
 use crate::accel::Intersector;
 use crate::bsdf::BsdfSample;
+use crate::geometry::shading::SmoothFace;
 use crate::geometry::{offset_origin, Hit, Ray};
 use crate::light::{mirror, Lights};
 use crate::sampler::Sampler;
 use crate::sampling::power_heuristic;
-use crate::scene::Scene;
+use crate::scene::{Scene, Shape, FLAT};
 use crate::Color;
 use glam::Vec3A;
 
@@ -48,6 +49,8 @@ pub struct PrimInfo {
     pub normal: Vec3A,
     /// Largest vertex coordinate magnitude, for the self-intersection offset.
     pub scale: f32,
+    /// Its entry in the tracer's smooth faces, or `scene::FLAT`.
+    pub smooth: u32,
 }
 
 /// Radiance reflected toward `wo` at `x` from one point light chosen with `u_sel`, divided by
@@ -90,14 +93,58 @@ pub struct PathTracer {
     /// Bounces also aim at point lights' mirror images in glossy quads (`light::mirror`).
     pub mirror_sampling: bool,
     prims: Vec<PrimInfo>,
+    smooth: Vec<SmoothFace>,
 }
 
 impl PathTracer {
     pub fn new(scene: &Scene, max_depth: u32) -> PathTracer {
+        let mut smooth = Vec::new();
         let prims = (0..scene.prim_count() as u32)
-            .map(|p| PrimInfo { normal: scene.normal_raw(p).normalize(), scale: scene.prim_scale(p) })
+            .map(|p| {
+                let face = scene.vertex_normals_of(p).map(|&ns| match scene.shape(p) {
+                    Shape::Quad(q) => SmoothFace::quad(&q, ns),
+                    Shape::Triangle(t) => SmoothFace::triangle(t.v, [ns[0], ns[1], ns[2]]),
+                });
+                let index = face.map_or(FLAT, |f| {
+                    smooth.push(f);
+                    (smooth.len() - 1) as u32
+                });
+                PrimInfo { normal: scene.normal_raw(p).normalize(), scale: scene.prim_scale(p), smooth: index }
+            })
             .collect();
-        PathTracer { max_depth, rr_depth: Some(5), estimator: Estimator::Mis, mirror_sampling: true, prims }
+        PathTracer { max_depth, rr_depth: Some(5), estimator: Estimator::Mis, mirror_sampling: true, prims, smooth }
+    }
+
+    /// The normal to shade with at `x` on `prim` (`info`), seen from `wo` on the side of `n`
+    /// (the geometric normal facing `wo`), and where shadow rays leave from: the interpolated
+    /// vertex normal turned to that side and `x` lifted onto the smooth surface it describes,
+    /// or `n` and `origin` themselves where the primitive is flat or where the interpolated
+    /// normal would hide the viewer (docs/stability.md: shading normals).
+    #[inline]
+    #[allow(clippy::too_many_arguments)]
+    fn shading(
+        &self,
+        scene: &Scene,
+        prim: u32,
+        info: PrimInfo,
+        x: Vec3A,
+        n: Vec3A,
+        origin: Vec3A,
+        wo: Vec3A,
+    ) -> (Vec3A, Vec3A) {
+        if info.smooth == FLAT {
+            return (n, origin);
+        }
+        let face = &self.smooth[info.smooth as usize];
+        let w = face.weights(x, scene.quads.get(prim as usize));
+        let Some(s) = face.normal_raw(w).try_normalize() else { return (n, origin) };
+        // A file's normals may face either way round its winding: take the shaded side's.
+        let side = if s.dot(n) < 0.0 { -1.0 } else { 1.0 };
+        let s = side * s;
+        if s.dot(wo) <= 0.0 {
+            return (n, origin);
+        }
+        (s, offset_origin(face.lifted(x, w, side), n, info.scale))
     }
 
     /// The cached normal and offset scale of a primitive.
@@ -171,6 +218,10 @@ impl PathTracer {
             // leaves on that side, from a point offset off the surface.
             let n = if front { ng } else { -ng };
             let origin = offset_origin(x, n, info.scale);
+            // The BRDF sees the shading normal `ns`; `n` still decides which directions
+            // leave the surface (a direction below it would enter the surface).
+            let smooth = info.smooth != FLAT;
+            let (ns, shadow_origin) = self.shading(scene, hit.prim, info, x, n, origin, wo);
 
             // The bounce density: the BRDF's, or its mixture with the lobes toward point
             // lights' images in glossy quads; the MIS weights use the same density.
@@ -183,23 +234,25 @@ impl PathTracer {
                 Some(a) if share > 0.0 => (1.0 - share) * bsdf_pdf + share * a.pdf(wi),
                 _ => bsdf_pdf,
             };
-            let bounce_pdf = |wi: Vec3A| mixture(mat.bsdf.pdf(n, wo, wi), wi);
+            let bounce_pdf = |wi: Vec3A| mixture(mat.bsdf.pdf(ns, wo, wi), wi);
 
             // Next-event estimation: a path with one more scattering event.
             let (u_sel, u, v) = rng.light(scatters);
             let nee = if self.estimator == Estimator::Bsdf { None } else { lights.sample(x, u_sel, u, v) };
             if let Some(ls) = nee {
-                let cos = n.dot(ls.wi);
-                let f = mat.bsdf.eval(n, wo, ls.wi);
+                let cos = ns.dot(ls.wi);
+                let f = mat.bsdf.eval(ns, wo, ls.wi);
                 if cos > 0.0 && f.max_element() > 0.0 {
                     // Aim at a point just off the light, on the side facing x.
                     let target = offset_origin(ls.p, ls.n, self.prims[ls.prim as usize].scale);
-                    let to = target - origin;
+                    let to = target - shadow_origin;
                     let dist = to.length();
-                    let shadow = Ray { o: origin, d: to / dist };
+                    let shadow = Ray { o: shadow_origin, d: to / dist };
                     if !accel.occluded(&shadow, 0.0, dist) {
+                        // Bounces never leave below the surface: there light sampling is alone.
+                        let reachable = !smooth || n.dot(ls.wi) > 0.0;
                         let w = match self.estimator {
-                            Estimator::Mis => power_heuristic(ls.pdf, bounce_pdf(ls.wi)),
+                            Estimator::Mis if reachable => power_heuristic(ls.pdf, bounce_pdf(ls.wi)),
                             _ => 1.0,
                         };
                         out[layer(scatters + 1)] += beta * f * ls.le * (cos * w / ls.pdf);
@@ -210,7 +263,7 @@ impl PathTracer {
             // Point lights: light sampling is the only way to reach them, whatever the estimator.
             if !lights.points().is_empty() {
                 let u_sel = if lights.point_dims() > 0 { rng.point_light(scatters) } else { 0.0 };
-                out[layer(scatters + 1)] += beta * point_light(lights, accel, mat, x, origin, n, wo, u_sel);
+                out[layer(scatters + 1)] += beta * point_light(lights, accel, mat, x, shadow_origin, ns, wo, u_sel);
             }
 
             // BRDF sampling continues the path.
@@ -222,23 +275,25 @@ impl PathTracer {
                     // A BRDF sample brings its own density (the same bits `pdf` gives).
                     let (wi, bsdf_pdf) = if from_lobes {
                         let wi = a.sample(u_lobe / share, u, v);
-                        (wi, mat.bsdf.pdf(n, wo, wi))
+                        (wi, mat.bsdf.pdf(ns, wo, wi))
                     } else {
-                        let s = mat.bsdf.sample(n, wo, ((u_lobe - share) / (1.0 - share)).min(ONE_BELOW), u, v);
+                        let s = mat.bsdf.sample(ns, wo, ((u_lobe - share) / (1.0 - share)).min(ONE_BELOW), u, v);
                         (s.wi, s.pdf)
                     };
                     let pdf = mixture(bsdf_pdf, wi);
-                    let cos = n.dot(wi);
+                    let cos = ns.dot(wi);
                     let ok = cos > 0.0 && pdf > 0.0;
                     BsdfSample {
                         wi,
-                        weight: if ok { mat.bsdf.eval(n, wo, wi) * (cos / pdf) } else { Color::ZERO },
+                        weight: if ok { mat.bsdf.eval(ns, wo, wi) * (cos / pdf) } else { Color::ZERO },
                         pdf,
                     }
                 }
-                _ => mat.bsdf.sample(n, wo, u_lobe, u, v),
+                _ => mat.bsdf.sample(ns, wo, u_lobe, u, v),
             };
-            if s.weight.max_element() <= 0.0 {
+            // Around a shading normal a sample can point into the surface: it ends the path
+            // (the energy it carried is lost, docs/stability.md).
+            if s.weight.max_element() <= 0.0 || (smooth && n.dot(s.wi) <= 0.0) {
                 break;
             }
             beta *= s.weight;

@@ -114,6 +114,8 @@ struct MeshFile {
     /// Degrees about x, then y, then z.
     rotate: Option<[f32; 3]>,
     scale: Option<Scale>,
+    /// Shade with the file's vertex normals where it has them (the default); false: flat.
+    smooth: Option<bool>,
 }
 
 /// 1-based line and column of a byte offset.
@@ -174,6 +176,9 @@ pub(super) fn parse(src: &str, path: &str, dir: &Path) -> Result<Scene, SceneErr
         light_box: None,
         rrf_lights: None,
         warnings: Warnings::default(),
+        vertex_normals: Vec::new(),
+        quad_normals: Vec::new(),
+        triangle_normals: Vec::new(),
     };
     for (i, l) in file.point_lights.iter().enumerate() {
         let item = format!("point_lights[{i}]");
@@ -236,10 +241,11 @@ pub(super) fn parse(src: &str, path: &str, dir: &Path) -> Result<Scene, SceneErr
         let material = mesh.material.as_ref().map(|m| lookup(&item, m)).transpose()?;
         let mesh_path = dir.join(mesh.file.get_ref());
         let ply = mesh_path.extension().is_some_and(|e| e.eq_ignore_ascii_case("ply"));
+        let smooth = mesh.smooth.unwrap_or(true);
         if ply {
-            ply::load(&mut scene, &mesh_path, transform, material)?;
+            ply::load(&mut scene, &mesh_path, transform, material, smooth)?;
         } else {
-            obj::load(&mut scene, &mesh_path, transform, material)?;
+            obj::load(&mut scene, &mesh_path, transform, material, smooth)?;
         }
     }
 

@@ -91,7 +91,17 @@ pub struct Scene {
     pub rrf_lights: Option<u32>,
     /// Non-fatal notes from loading (split non-planar or concave quads), shown to the user.
     pub warnings: Warnings,
+    /// Vertex normals of smoothly shaded primitives, by corner in the primitive's vertex order
+    /// (a triangle uses the first three); unit length, oriented as the file gave them.
+    pub vertex_normals: Vec<[Vec3A; 4]>,
+    /// Each quad's entry in `vertex_normals`, or `FLAT`; quads past the end are flat.
+    pub quad_normals: Vec<u32>,
+    /// The same for triangles.
+    pub triangle_normals: Vec<u32>,
 }
+
+/// A primitive without vertex normals: shaded with its geometric normal.
+pub const FLAT: u32 = u32::MAX;
 
 impl Scene {
     pub fn cornell_box() -> Scene {
@@ -142,10 +152,15 @@ impl Scene {
     }
 
     fn geometry_text(&self) -> String {
-        format!(
+        let mut text = format!(
             "{:?}{:?}{:?}{:?}{:?}{:?}",
             self.camera, self.materials, self.quads, self.quad_materials, self.triangles, self.triangle_materials
-        )
+        );
+        // Only scenes with vertex normals hash them, so flat scenes keep their hashes.
+        if !self.vertex_normals.is_empty() {
+            text += &format!("{:?}{:?}{:?}", self.vertex_normals, self.quad_normals, self.triangle_normals);
+        }
+        text
     }
 
     pub fn prim_count(&self) -> usize {
@@ -168,6 +183,18 @@ impl Scene {
         let m =
             if p < self.quads.len() { self.quad_materials[p] } else { self.triangle_materials[p - self.quads.len()] };
         &self.materials[m as usize]
+    }
+
+    /// The vertex normals of a smoothly shaded primitive; `None` where it shades flat.
+    #[inline]
+    pub fn vertex_normals_of(&self, prim: u32) -> Option<&[Vec3A; 4]> {
+        let p = prim as usize;
+        let k = if p < self.quads.len() {
+            self.quad_normals.get(p)
+        } else {
+            self.triangle_normals.get(p - self.quads.len())
+        };
+        k.filter(|&&k| k != FLAT).map(|&k| &self.vertex_normals[k as usize])
     }
 
     /// Unnormalised geometric normal of a primitive (constant over flat primitives).
@@ -203,12 +230,41 @@ impl Scene {
     /// quads, non-planar and concave ones are split into two triangles with a warning, and
     /// zero-area ones are an error naming `item`.
     pub(crate) fn add_polygon(&mut self, v: &[Vec3A], material: u32, path: &str, item: &str) -> Result<(), SceneError> {
+        self.add_smooth_polygon(v, None, material, path, item)
+    }
+
+    /// `add_polygon` with a vertex normal per vertex (`normals[i]` belongs to `v[i]`): the
+    /// pieces shade with the interpolated normal. Zero or non-finite normals shade the face
+    /// flat, with a warning.
+    pub(crate) fn add_smooth_polygon(
+        &mut self,
+        v: &[Vec3A],
+        normals: Option<&[Vec3A]>,
+        material: u32,
+        path: &str,
+        item: &str,
+    ) -> Result<(), SceneError> {
         let invalid = |message: String| SceneError::Invalid { path: path.to_string(), item: item.to_string(), message };
         if let Some(bad) = v.iter().find(|p| !p.is_finite()) {
             return Err(invalid(format!("vertex {bad} is not finite")));
         }
+        let normals: Option<Vec<Vec3A>> = match normals {
+            Some(ns) if ns.len() == v.len() && ns.len() >= 3 => {
+                let unit: Option<Vec<Vec3A>> = ns.iter().map(|n| n.try_normalize()).collect();
+                if unit.is_none() {
+                    self.warnings.push(path, item, Problem::BadNormals);
+                }
+                unit
+            }
+            _ => None,
+        };
+        let corner = |i: usize| normals.as_ref().map(|ns| ns[i]);
         match v.len() {
-            3 => self.add_triangle(Triangle::new(v[0], v[1], v[2]), material).map_err(invalid),
+            3 => {
+                self.add_triangle(Triangle::new(v[0], v[1], v[2]), material).map_err(invalid)?;
+                self.smooth_triangle([0, 1, 2].map(corner));
+                Ok(())
+            }
             4 => {
                 let p = [v[0], v[1], v[2], v[3]];
                 self.warnings.count_quad(path);
@@ -216,15 +272,20 @@ impl Scene {
                     QuadClass::Convex => {
                         self.quads.push(Quad::new(p));
                         self.quad_materials.push(material);
+                        if let Some(ns) = &normals {
+                            let k = self.push_normals([ns[0], ns[1], ns[2], ns[3]]);
+                            self.quad_normals.resize(self.quads.len() - 1, FLAT);
+                            self.quad_normals.push(k);
+                        }
                         Ok(())
                     }
                     QuadClass::NonPlanar { deviation } => {
                         self.warnings.push(path, item, Problem::NonPlanarQuad { deviation });
-                        self.add_split(p, 0, material).map_err(invalid)
+                        self.add_split(p, 0, material, &corner).map_err(invalid)
                     }
                     QuadClass::Concave { reflex } => {
                         self.warnings.push(path, item, Problem::ConcaveQuad { reflex });
-                        self.add_split(p, reflex, material).map_err(invalid)
+                        self.add_split(p, reflex, material, &corner).map_err(invalid)
                     }
                     QuadClass::Degenerate => Err(invalid("degenerate quad (zero area or collinear vertices)".into())),
                 }
@@ -232,6 +293,7 @@ impl Scene {
             n if n > 4 => {
                 for i in 1..n - 1 {
                     self.add_triangle(Triangle::new(v[0], v[i], v[i + 1]), material).map_err(invalid)?;
+                    self.smooth_triangle([0, i, i + 1].map(corner));
                 }
                 Ok(())
             }
@@ -239,9 +301,32 @@ impl Scene {
         }
     }
 
-    fn add_split(&mut self, p: [Vec3A; 4], at: usize, material: u32) -> Result<(), String> {
-        for t in quad::split(p, at) {
+    fn push_normals(&mut self, n: [Vec3A; 4]) -> u32 {
+        self.vertex_normals.push(n);
+        (self.vertex_normals.len() - 1) as u32
+    }
+
+    /// Records the last triangle's vertex normals, if it has them.
+    fn smooth_triangle(&mut self, n: [Option<Vec3A>; 3]) {
+        if let [Some(a), Some(b), Some(c)] = n {
+            let k = self.push_normals([a, b, c, Vec3A::ZERO]);
+            self.triangle_normals.resize(self.triangles.len() - 1, FLAT);
+            self.triangle_normals.push(k);
+        }
+    }
+
+    fn add_split(
+        &mut self,
+        p: [Vec3A; 4],
+        at: usize,
+        material: u32,
+        corner: &dyn Fn(usize) -> Option<Vec3A>,
+    ) -> Result<(), String> {
+        // `quad::split`'s triangles: (at, at+1, at+2) and (at, at+2, at+3), corners mod 4.
+        let c = |k: usize| corner((at + k) % 4);
+        for (t, ks) in quad::split(p, at).into_iter().zip([[0, 1, 2], [0, 2, 3]]) {
             self.add_triangle(t, material)?;
+            self.smooth_triangle(ks.map(c));
         }
         Ok(())
     }

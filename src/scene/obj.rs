@@ -11,13 +11,14 @@ pub(super) fn load(
     path: &Path,
     transform: Affine3A,
     material: Option<u32>,
+    smooth: bool,
 ) -> Result<(), SceneError> {
     let shown = path.display().to_string();
     check_mesh_file(path, &shown, "OBJ")?;
     let invalid = |item: String, message: String| SceneError::Invalid { path: shown.clone(), item, message };
     let (models, mtl) =
         tobj::load_obj(path, &OPTIONS).map_err(|e| invalid("OBJ".into(), format!("cannot parse: {e}")))?;
-    add_models(scene, &shown, path, models, mtl, transform, material)
+    add_models(scene, &shown, path, models, mtl, transform, material, smooth)
 }
 
 /// Refuses what cannot be a mesh file before reading it: a missing file, a device or pipe
@@ -61,9 +62,10 @@ pub(super) fn load_bytes(scene: &mut Scene, data: &[u8], material: u32) -> Resul
                 item: "OBJ".into(),
                 message: format!("cannot parse: {e}"),
             })?;
-    add_models(scene, &shown, Path::new("<bytes>"), models, mtl, Affine3A::IDENTITY, Some(material))
+    add_models(scene, &shown, Path::new("<bytes>"), models, mtl, Affine3A::IDENTITY, Some(material), true)
 }
 
+#[allow(clippy::too_many_arguments)]
 fn add_models(
     scene: &mut Scene,
     shown: &str,
@@ -72,6 +74,7 @@ fn add_models(
     mtl: Result<Vec<tobj::Material>, tobj::LoadError>,
     transform: Affine3A,
     material: Option<u32>,
+    smooth: bool,
 ) -> Result<(), SceneError> {
     let invalid = |item: String, message: String| SceneError::Invalid { path: shown.to_string(), item, message };
 
@@ -125,6 +128,14 @@ fn add_models(
             let i = i as usize * 3;
             transform.transform_point3a(Vec3A::new(mesh.positions[i], mesh.positions[i + 1], mesh.positions[i + 2]))
         };
+        // Normals map by the inverse transpose; `vn` indices parallel the position indices.
+        let normal_map = transform.matrix3.inverse().transpose();
+        let has_normals = smooth && !mesh.normals.is_empty() && mesh.normal_indices.len() == mesh.indices.len();
+        let normal = |i: u32| -> Option<Vec3A> {
+            let i = i as usize * 3;
+            let n = mesh.normals.get(i..i + 3)?;
+            Some(normal_map * Vec3A::new(n[0], n[1], n[2]))
+        };
         let arities: Vec<u32> =
             if mesh.face_arities.is_empty() { vec![3; mesh.indices.len() / 3] } else { mesh.face_arities.clone() };
         let mut start = 0usize;
@@ -136,7 +147,15 @@ fn add_models(
                 return Err(invalid(format!("face {face_no}"), format!("vertex index {} out of range", bad + 1)));
             }
             let verts: Vec<Vec3A> = idx.iter().map(|&i| pos(i)).collect();
-            scene.add_polygon(&verts, m, shown, &format!("face {face_no} (object '{}')", model.name))?;
+            let item = format!("face {face_no} (object '{}')", model.name);
+            let normals: Option<Vec<Vec3A>> = match has_normals {
+                true => mesh.normal_indices[start - arity as usize..start].iter().map(|&i| normal(i)).collect(),
+                false => None,
+            };
+            if has_normals && normals.is_none() {
+                return Err(invalid(item, "normal index out of range".into()));
+            }
+            scene.add_smooth_polygon(&verts, normals.as_deref(), m, shown, &item)?;
         }
     }
     if face_no == 0 {

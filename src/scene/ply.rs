@@ -15,6 +15,7 @@ pub(super) fn load(
     path: &Path,
     transform: Affine3A,
     material: Option<u32>,
+    smooth: bool,
 ) -> Result<(), SceneError> {
     let shown = path.display().to_string();
     super::obj::check_mesh_file(path, &shown, "PLY")?;
@@ -22,12 +23,12 @@ pub(super) fn load(
         return Err(invalid(&shown, "PLY", "has no materials: set material on the mesh in the scene".into()));
     };
     let file = std::fs::File::open(path).map_err(|source| SceneError::Io { path: shown.clone(), source })?;
-    add(scene, &shown, std::io::BufReader::new(file), transform, material)
+    add(scene, &shown, std::io::BufReader::new(file), transform, material, smooth)
 }
 
 /// PLY bytes from memory with one material for every face: the fuzz target's way in.
 pub(super) fn load_bytes(scene: &mut Scene, data: &[u8], material: u32) -> Result<(), SceneError> {
-    add(scene, "<bytes>", data, Affine3A::IDENTITY, material)
+    add(scene, "<bytes>", data, Affine3A::IDENTITY, material, true)
 }
 
 /// The parser's message on one line: its first line and its cause, without the echoed input
@@ -46,23 +47,27 @@ fn invalid(path: &str, item: &str, message: String) -> SceneError {
     SceneError::Invalid { path: path.to_string(), item: item.to_string(), message }
 }
 
-/// One vertex: its position (NaN until set, so a missing or non-finite one is caught).
-struct Vertex([f32; 3]);
+/// One vertex: its position and normal (NaN until set, so a missing or non-finite
+/// position is caught).
+struct Vertex([f32; 6]);
 
 impl PropertyAccess for Vertex {
     fn new() -> Self {
-        Vertex([f32::NAN; 3])
+        Vertex([f32::NAN; 6])
     }
     fn set_property(&mut self, name: &str, p: Property) -> PropertyAccessResult {
-        let axis = match name {
+        let k = match name {
             "x" => 0,
             "y" => 1,
             "z" => 2,
+            "nx" => 3,
+            "ny" => 4,
+            "nz" => 5,
             _ => return PropertyAccessResult::Ignored,
         };
         match p.to_f32_lossy() {
             Some(v) => {
-                self.0[axis] = v;
+                self.0[k] = v;
                 PropertyAccessResult::Set
             }
             None => PropertyAccessResult::UnsupportedType,
@@ -110,6 +115,7 @@ fn add<R: BufRead>(
     source: R,
     transform: Affine3A,
     material: u32,
+    smooth: bool,
 ) -> Result<(), SceneError> {
     let mut reader = Reader::new(source);
     let header = Parser::<Skip>::new()
@@ -154,13 +160,20 @@ fn add<R: BufRead>(
 
     let mut positions = Vec::with_capacity(vertices.len());
     for (i, v) in vertices.iter().enumerate() {
-        let p = Vec3A::from_array(v.0);
+        let p = Vec3A::new(v.0[0], v.0[1], v.0[2]);
         if !p.is_finite() {
             return Err(invalid(shown, &format!("vertex {i}"), format!("position {p} is not finite")));
         }
         positions.push(transform.transform_point3a(p));
     }
-    let mut verts = Vec::new();
+    // Normals where the vertex element has all three (a bad one shades its faces flat).
+    let smooth = smooth && ["nx", "ny", "nz"].into_iter().all(|a| has(vdef, a, false));
+    let normal_map = transform.matrix3.inverse().transpose();
+    let normals: Vec<Vec3A> = match smooth {
+        true => vertices.iter().map(|v| normal_map * Vec3A::new(v.0[3], v.0[4], v.0[5])).collect(),
+        false => Vec::new(),
+    };
+    let (mut verts, mut vnormals) = (Vec::new(), Vec::new());
     for (k, face) in faces.iter().enumerate() {
         // Faces are numbered from 1 as in OBJ; PLY's indices count from 0.
         let item = format!("face {}", k + 1);
@@ -168,6 +181,7 @@ fn add<R: BufRead>(
             return Err(invalid(shown, &item, "has a negative vertex index".into()));
         };
         verts.clear();
+        vnormals.clear();
         for &i in idx {
             let Some(&p) = positions.get(i as usize) else {
                 return Err(invalid(
@@ -177,8 +191,12 @@ fn add<R: BufRead>(
                 ));
             };
             verts.push(p);
+            if smooth {
+                vnormals.push(normals[i as usize]);
+            }
         }
-        scene.add_polygon(&verts, material, shown, &item)?;
+        let ns = smooth.then_some(vnormals.as_slice());
+        scene.add_smooth_polygon(&verts, ns, material, shown, &item)?;
     }
     Ok(())
 }
@@ -268,6 +286,21 @@ mod tests {
                 a.triangles.iter().map(|t| t.v).collect::<Vec<_>>()
             );
         }
+    }
+
+    #[test]
+    fn vertex_normals_are_read_and_zero_ones_shade_flat_with_one_warning() {
+        let ply = |n: &str| {
+            format!("ply\nformat ascii 1.0\nelement vertex 4\nproperty float x\nproperty float y\nproperty float z\nproperty float nx\nproperty float ny\nproperty float nz\nelement face 2\nproperty list uchar int vertex_indices\nend_header\n0 0 0 0 0 1\n1 0 0 0 0 1\n0 1 0 {n}\n1 1 0 0 0 1\n3 0 1 2\n3 1 3 2\n")
+        };
+        let s = load(ply("0 0.6 0.8").as_bytes()).unwrap();
+        assert_eq!(s.vertex_normals.len(), 2);
+        assert!((s.vertex_normals[0][2] - Vec3A::new(0.0, 0.6, 0.8)).length() < 1e-6);
+        let s = load(ply("0 0 0").as_bytes()).unwrap();
+        assert_eq!(s.vertex_normals.len(), 0);
+        assert_eq!(s.warnings.summary().len(), 1, "{:?}", s.warnings.summary());
+        assert!(s.warnings.summary()[0]
+            .contains("2 faces have a zero or non-finite vertex normal (first: face 1); they are shaded flat"));
     }
 
     #[test]

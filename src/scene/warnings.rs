@@ -12,6 +12,8 @@ pub enum Problem {
     NonPlanarQuad { deviation: f64 },
     /// A quad whose corner `reflex` (0-based) points inward.
     ConcaveQuad { reflex: usize },
+    /// A face with a zero or non-finite vertex normal.
+    BadNormals,
 }
 
 impl Problem {
@@ -20,6 +22,7 @@ impl Problem {
         match self {
             Problem::NonPlanarQuad { .. } => 0,
             Problem::ConcaveQuad { .. } => 1,
+            Problem::BadNormals => 2,
         }
     }
 }
@@ -42,6 +45,9 @@ impl Warning {
             ),
             Problem::ConcaveQuad { reflex } => {
                 format!("{path}: {item}: quad is concave at vertex {reflex}; split into two triangles")
+            }
+            Problem::BadNormals => {
+                format!("{path}: {item}: a vertex normal is zero or not finite; the face is shaded flat")
             }
         }
     }
@@ -120,6 +126,10 @@ impl Warnings {
             }
             Problem::ConcaveQuad { .. } => {
                 format!("{path}: {n} of {of} quads {verb} concave (first: {first}); {each} split into two triangles")
+            }
+            Problem::BadNormals => {
+                let (faces, they) = if g.len() == 1 { ("face has", "it is") } else { ("faces have", "they are") };
+                format!("{path}: {n} {faces} a zero or non-finite vertex normal (first: {first}); {they} shaded flat")
             }
         }
     }
