@@ -66,3 +66,38 @@ fn ply_import_survives_seeds_and_mutations() {
         }
     }
 }
+
+#[test]
+fn mitsuba_xml_reader_survives_seeds_and_mutations() {
+    let seeds = files("fuzz/seeds/mitsuba");
+    assert!(seeds.len() >= 2);
+    let dir = Path::new("/nonexistent-fuzz-dir");
+    for seed in seeds {
+        let text = String::from_utf8(seed).unwrap();
+        for end in (0..text.len()).step_by(5) {
+            if let Some(t) = text.get(..end) {
+                let _ = radiant::scene::Scene::from_mitsuba_xml(t, "fuzz.xml", dir);
+            }
+        }
+        // Every attribute value replaced by something else a file could hold.
+        for bad in ["", "-1", "nan", "1e40", "$x", "a, b, c", "0, 0, 0"] {
+            let mutated = each_value_replaced(&text, bad);
+            let _ = radiant::scene::Scene::from_mitsuba_xml(&mutated, "fuzz.xml", dir);
+        }
+    }
+}
+
+/// Replaces the k-th `value="..."` for each k in turn (one at a time), returning the last;
+/// each intermediate document goes through the reader as well.
+fn each_value_replaced(text: &str, with: &str) -> String {
+    let mut last = text.to_string();
+    let mut start = 0;
+    while let Some(i) = text[start..].find("value=\"") {
+        let open = start + i + 7;
+        let Some(len) = text[open..].find('"') else { break };
+        last = format!("{}{with}{}", &text[..open], &text[open + len..]);
+        let _ = radiant::scene::Scene::from_mitsuba_xml(&last, "fuzz.xml", Path::new("/nonexistent-fuzz-dir"));
+        start = open + len;
+    }
+    last
+}

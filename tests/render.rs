@@ -105,6 +105,31 @@ fn ply_scene_keeps_the_torus_quads_as_quads() {
     assert!(scene.warnings.is_empty(), "{:?}", scene.warnings.summary());
 }
 
+/// Mitsuba's Cornell box read from Mitsuba XML renders as the TOML export of the loaded
+/// Mitsuba scene does: the two differ less than two seeds of one, and their means agree to 0.1%.
+#[test]
+fn mitsuba_xml_cornell_box_renders_as_its_toml_export() {
+    let dir = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("scenes");
+    let xml = Scene::load(&dir.join("mitsuba_cornell_box.xml")).unwrap();
+    let toml = Scene::load(&dir.join("mitsuba_cornell_box.toml")).unwrap();
+    let render = |s: &Scene, seed| {
+        render_sampled(s, backends()[0], radiant::sampler::SamplerKind::Sobol, 32, 32, 256, seed, 0, 0).beauty()
+    };
+    let (a, b, b2) = (render(&xml, 1), render(&toml, 1), render(&toml, 2));
+    let rel = |x: &[radiant::Color], y: &[radiant::Color]| {
+        x.iter()
+            .zip(y)
+            .map(|(p, q)| ((p - q) * (p - q)).element_sum() as f64 / (q.element_sum() as f64 / 3.0 + 1e-2).powi(2))
+            .sum::<f64>()
+            / y.len() as f64
+    };
+    let mean = |x: &[radiant::Color]| x.iter().map(|c| c.element_sum() as f64).sum::<f64>();
+    let (between, seeds) = (rel(&a, &b), rel(&b2, &b));
+    println!("relMSE xml/toml {between:.3e}, between seeds {seeds:.3e}; means {} {}", mean(&a), mean(&b));
+    assert!(between <= seeds, "xml against toml {between}, two seeds {seeds}");
+    assert!((mean(&a) / mean(&b) - 1.0).abs() < 1e-3);
+}
+
 #[test]
 fn time_limited_render_equals_the_same_sample_count() {
     // Whatever count the budget reaches, the image is the one `--spp` gives at that count.

@@ -2,6 +2,7 @@
 //! triangles, in one global primitive index), loaded from TOML files with OBJ/MTL meshes.
 
 mod file;
+mod mitsuba;
 mod obj;
 mod ply;
 pub mod warnings;
@@ -119,12 +120,21 @@ impl Scene {
         file::parse(src, name, dir)
     }
 
-    /// Loads a TOML scene file (and the meshes it names, relative to its folder).
+    /// Loads a scene file (and the meshes it names, relative to its folder): radiant's TOML,
+    /// or a Mitsuba 3 XML scene (`.xml`, the subset radiant renders exactly).
     pub fn load(path: &Path) -> Result<Scene, SceneError> {
         let shown = path.display().to_string();
         let text = std::fs::read_to_string(path).map_err(|source| SceneError::Io { path: shown.clone(), source })?;
         let dir = path.parent().unwrap_or(Path::new("."));
+        if path.extension().is_some_and(|e| e.eq_ignore_ascii_case("xml")) {
+            return mitsuba::parse(&text, &shown, dir);
+        }
         file::parse(&text, &shown, dir)
+    }
+
+    /// Parses Mitsuba 3 XML text; meshes are found relative to `dir`.
+    pub fn from_mitsuba_xml(src: &str, name: &str, dir: &Path) -> Result<Scene, SceneError> {
+        mitsuba::parse(src, name, dir)
     }
 
     /// The scene under an affine map of space (geometry and camera), e.g. to test that
