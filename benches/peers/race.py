@@ -7,6 +7,10 @@ is Mitsuba (independent sampler) at --ref-spp, in two halves whose difference es
 own error. Then rounds alternate every configuration; Mitsuba is timed from `mi.render`
 (after one warm-up render of each configuration: its JIT compiles once), radiant as the
 whole process. Writes race.csv, race.png and prints medians and time-to-relMSE-1e-4.
+
+With --xml SCENE.xml both renderers read that Mitsuba scene file instead (radiant reads the
+subset it renders exactly, README "Mitsuba 3 scene files"); each configuration's sampler and
+roulette depth are written into Mitsuba's copy of it.
 """
 import argparse
 import csv
@@ -15,6 +19,7 @@ import statistics
 import subprocess
 import sys
 import time
+import xml.etree.ElementTree as ET
 
 import numpy as np
 
@@ -32,7 +37,33 @@ def rel_mse(x, r):
     return float(np.mean((x - r) ** 2 / (r * r + 0.01)))
 
 
+XML = None  # --xml: the Mitsuba scene file both renderers read
+
+
+def mitsuba_xml_scene(sampler, rr_depth):
+    """XML's scene with this sampler type and roulette depth (sample counts come from render)."""
+    root = ET.parse(XML).getroot()
+    sensor = root.find("sensor")
+    smp = sensor.find("sampler")
+    if smp is None:
+        smp = ET.SubElement(sensor, "sampler")
+        ET.SubElement(smp, "integer", name="sample_count", value="64")
+    smp.set("type", sampler)
+    integ = root.find("integrator")
+    if integ is None:
+        integ = ET.Element("integrator", type="path")
+        root.insert(0, integ)
+    for e in integ.findall("integer[@name='rr_depth']"):
+        integ.remove(e)
+    ET.SubElement(integ, "integer", name="rr_depth", value=str(rr_depth))
+    # Meshes are named relative to the file.
+    mi.Thread.thread().file_resolver().prepend(os.path.dirname(os.path.abspath(XML)))
+    return mi.load_string(ET.tostring(root, encoding="unicode"))
+
+
 def mitsuba_scene(sampler, rr_depth):
+    if XML:
+        return mitsuba_xml_scene(sampler, rr_depth)
     d = mi.cornell_box()
     d["sensor"]["film"]["rfilter"] = {"type": "box"}
     d["sensor"]["sampler"] = {"type": sampler, "sample_count": 64}
@@ -84,6 +115,7 @@ def main():
     ap = argparse.ArgumentParser()
     ap.add_argument("--radiant", default="target/release/radiant")
     ap.add_argument("--scene", default="scenes/mitsuba_cornell_box.toml")
+    ap.add_argument("--xml", help="a Mitsuba XML scene both renderers read (instead of the dict and --scene)")
     ap.add_argument("--out", default="target/peers/race")
     ap.add_argument("--ref-spp", type=int, default=8192)
     ap.add_argument("--spp", default="64,256,1024")
@@ -93,8 +125,13 @@ def main():
     args = ap.parse_args()
     os.makedirs(args.out, exist_ok=True)
     spps = [int(s) for s in args.spp.split(",")]
+    global XML
+    ref_name = "reference.exr"
+    if args.xml:
+        XML, args.scene = args.xml, args.xml
+        ref_name = "reference-%s-%d.exr" % (os.path.splitext(os.path.basename(args.xml))[0], args.ref_spp)
 
-    ref, ref_noise = reference(os.path.join(args.out, "reference.exr"), args.ref_spp, 16)
+    ref, ref_noise = reference(os.path.join(args.out, ref_name), args.ref_spp, 16)
     print("reference: Mitsuba independent, %d spp, own relMSE %.2e (from its halves)" % (args.ref_spp, ref_noise))
 
     # (renderer, sampler, roulette depth, sample counts): each renderer at its own default
@@ -179,7 +216,7 @@ def main():
         ax.set_yscale("log")
         ax.set_xlabel("seconds (2 threads)")
         ax.set_ylabel("relMSE against the Mitsuba reference")
-        ax.set_title("Mitsuba's Cornell box, 256x256, box filter")
+        ax.set_title(os.path.basename(args.xml) if args.xml else "Mitsuba's Cornell box, 256x256, box filter")
         ax.legend(fontsize=8)
         fig.tight_layout()
         fig.savefig(os.path.join(args.out, "race.png"), dpi=100)
