@@ -112,10 +112,6 @@ fn mitsuba_xml_cornell_box_renders_as_its_toml_export() {
     let dir = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("scenes");
     let xml = Scene::load(&dir.join("mitsuba_cornell_box.xml")).unwrap();
     let toml = Scene::load(&dir.join("mitsuba_cornell_box.toml")).unwrap();
-    let render = |s: &Scene, seed| {
-        render_sampled(s, backends()[0], radiant::sampler::SamplerKind::Sobol, 32, 32, 256, seed, 0, 0).beauty()
-    };
-    let (a, b, b2) = (render(&xml, 1), render(&toml, 1), render(&toml, 2));
     let rel = |x: &[radiant::Color], y: &[radiant::Color]| {
         x.iter()
             .zip(y)
@@ -124,10 +120,20 @@ fn mitsuba_xml_cornell_box_renders_as_its_toml_export() {
             / y.len() as f64
     };
     let mean = |x: &[radiant::Color]| x.iter().map(|c| c.element_sum() as f64).sum::<f64>();
-    let (between, seeds) = (rel(&a, &b), rel(&b2, &b));
-    println!("relMSE xml/toml {between:.3e}, between seeds {seeds:.3e}; means {} {}", mean(&a), mean(&b));
-    assert!(between <= seeds, "xml against toml {between}, two seeds {seeds}");
-    assert!((mean(&a) / mean(&b) - 1.0).abs() < 1e-3);
+    for backend in backends() {
+        let render = |s: &Scene, seed| {
+            render_sampled(s, backend, radiant::sampler::SamplerKind::Sobol, 32, 32, 256, seed, 0, 0).beauty()
+        };
+        let (a, b, b2) = (render(&xml, 1), render(&toml, 1), render(&toml, 2));
+        let (between, seeds) = (rel(&a, &b), rel(&b2, &b));
+        println!(
+            "{backend:?}: relMSE xml/toml {between:.3e}, between seeds {seeds:.3e}; means {} {}",
+            mean(&a),
+            mean(&b)
+        );
+        assert!(between <= seeds, "{backend:?}: xml against toml {between}, two seeds {seeds}");
+        assert!((mean(&a) / mean(&b) - 1.0).abs() < 1e-3, "{backend:?}");
+    }
 }
 
 #[test]

@@ -704,4 +704,23 @@ mod tests {
         let e = load("<scene><shape").unwrap_err();
         assert!(e.starts_with("t.xml:1:"), "{e}");
     }
+
+    #[test]
+    fn mesh_shapes_load_with_their_transform_and_face_normals_choice() {
+        let dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("scenes");
+        let shape = |extra: &str| {
+            MINIMAL.replacen(
+                "<emitter type=\"point\">",
+                &format!("<shape type=\"ply\"><string name=\"filename\" value=\"meshes/torus.ply\"/>{extra}<transform name=\"to_world\"><translate x=\"5\"/></transform></shape><emitter type=\"point\">"),
+                1,
+            )
+        };
+        let smooth = parse(&shape(""), "t.xml", &dir).unwrap();
+        assert_eq!((smooth.quads.len(), smooth.vertex_normals.len()), (1 + 48 * 24, 48 * 24));
+        assert!(smooth.quads[1..].iter().all(|q| q.vertices().iter().all(|v| v.x > 3.5)));
+        let flat = parse(&shape("<boolean name=\"face_normals\" value=\"true\"/>"), "t.xml", &dir).unwrap();
+        assert!(flat.vertex_normals.is_empty());
+        let e = parse(&shape("").replace("torus.ply", "nope.ply"), "t.xml", &dir).unwrap_err().to_string();
+        assert!(e.contains("<shape type=\"ply\">") && e.contains("nope.ply: cannot read"), "{e}");
+    }
 }
