@@ -195,9 +195,9 @@ pub struct RenderArgs {
     /// streams [default: the scene's, else sobol].
     #[arg(long, value_enum)]
     pub sampler: Option<SamplerKind>,
-    /// Russian roulette from this many scattering events on.
-    #[arg(long, value_name = "N", default_value_t = 5)]
-    pub rr_depth: u32,
+    /// Russian roulette from this many scattering events on [default: the scene's, else 5].
+    #[arg(long, value_name = "N")]
+    pub rr_depth: Option<u32>,
     /// Turn Russian roulette off (needs --max-depth D > 0).
     #[arg(long)]
     pub no_roulette: bool,
@@ -430,7 +430,7 @@ pub fn render(args: RenderArgs) -> Result<()> {
         progress: std::io::stderr().is_terminal(),
         sampler: args.sampler.unwrap_or(s.sampler),
         estimator: args.estimator,
-        rr_depth: (!args.no_roulette).then_some(args.rr_depth),
+        rr_depth: (!args.no_roulette).then_some(args.rr_depth.unwrap_or(s.rr_depth)),
         mirror_sampling: !args.no_mirror_sampling,
         time_limit: args.time_limit,
         crop: args.crop,
@@ -633,13 +633,14 @@ pub fn info(args: InfoArgs) -> Result<()> {
     out!("bounds:     {}", box_text(&b));
     let s = scene.settings;
     out!(
-        "render:     {}x{}, {} spp, max depth {}, seed {}, sampler {}",
+        "render:     {}x{}, {} spp, max depth {}, seed {}, sampler {}, roulette from {}",
         s.width,
         s.height,
         s.spp,
         s.max_depth,
         s.seed,
-        s.sampler.name()
+        s.sampler.name(),
+        s.rr_depth
     );
     out!("backends:   {}bvh (radiant's own BVH, pure Rust)", if embree::AVAILABLE { "embree (default), " } else { "" });
     print_embree()

@@ -349,3 +349,17 @@ fn a_ply_mesh_renders_and_one_without_a_material_is_refused() {
     assert!(err.contains("plate.ply: PLY: has no materials: set material on the mesh in the scene"), "{err}");
     assert_eq!(err.lines().count(), 1, "{err}");
 }
+
+#[test]
+fn the_scenes_roulette_depth_applies_and_the_flag_overrides_it() {
+    let src = GOOD.replace("[materials.white]", "[render]\nrr_depth = 2\n[materials.white]");
+    let rr = |extra: &[&str]| {
+        let (code, err, dir) = render_src(&src, extra);
+        assert_eq!(code, 0, "{err}");
+        let img = radiant::image_io::read_exr(&dir.path().join("out.exr")).unwrap();
+        img.attributes.get("radiant:rr_depth").cloned().unwrap_or_default()
+    };
+    assert_eq!(rr(&[]), "2");
+    assert_eq!(rr(&["--rr-depth", "7"]), "7");
+    assert_eq!(rr(&["--no-roulette", "--max-depth", "3"]), "off");
+}

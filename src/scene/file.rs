@@ -69,6 +69,7 @@ struct RenderFile {
     max_depth: Option<u32>,
     seed: Option<u64>,
     sampler: Option<crate::sampler::SamplerKind>,
+    rr_depth: Option<u32>,
 }
 
 #[derive(Deserialize, Clone, Copy, PartialEq)]
@@ -162,6 +163,7 @@ pub(super) fn parse(src: &str, path: &str, dir: &Path) -> Result<Scene, SceneErr
     settings.max_depth = file.render.max_depth.unwrap_or(settings.max_depth);
     settings.seed = file.render.seed.unwrap_or(settings.seed);
     settings.sampler = file.render.sampler.unwrap_or(settings.sampler);
+    settings.rr_depth = file.render.rr_depth.unwrap_or(settings.rr_depth);
 
     let mut scene = Scene {
         source: path.to_string(),
@@ -411,6 +413,9 @@ vertices = [[-1, -1, 0], [1, -1, 0], [1, 1, 0], [-1, 1, 0]]
         let s = parse(&with("independent"), "t.toml", Path::new(".")).unwrap();
         assert_eq!(s.settings.sampler, crate::sampler::SamplerKind::Independent);
         assert_eq!(RenderSettings::default().sampler, crate::sampler::SamplerKind::Sobol);
+        let rr = MINIMAL.replace("[materials.lamp]", "[render]\nrr_depth = 8\n[materials.lamp]");
+        assert_eq!(parse(&rr, "t.toml", Path::new(".")).unwrap().settings.rr_depth, 8);
+        assert_eq!(RenderSettings::default().rr_depth, 5);
         let e = err(&with("halton"));
         assert!(e.starts_with("t.toml:7:11: unknown variant `halton`, expected `sobol` or `independent`"), "{e}");
     }

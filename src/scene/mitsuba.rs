@@ -210,12 +210,12 @@ impl Ctx<'_> {
                             .err(c, format!("max_depth {d}: radiant renders -1 (unbounded) or 2 and up")))
                     }
                 },
-                "rr_depth" => {
-                    let d = self.int(c)?;
-                    if d != 5 {
-                        return Err(self.at.err(c, format!("rr_depth {d}: the scene file cannot set roulette; radiant starts it at 5 as Mitsuba does (give --rr-depth on the command line)")));
-                    }
-                }
+                // Both start roulette at the same vertex for the same number (Mitsuba's q is
+                // capped at 0.95, radiant's at 1: docs/performance.md).
+                "rr_depth" => match self.int(c)? {
+                    d @ 1..=1_000_000 => settings.rr_depth = d as u32,
+                    d => return Err(self.at.err(c, format!("rr_depth {d} is not between 1 and 1000000"))),
+                },
                 _ => {
                     if self.boolean(c)? {
                         return Err(self.unsupported(c, "hide_emitters = true", "emitters seen by the camera"));
@@ -645,6 +645,10 @@ mod tests {
             load(&MINIMAL.replace(r#"<float name="fov""#, r#"<string name="fov_axis" value="y"/><float name="fov""#))
                 .unwrap();
         assert!((y.camera.fov_y - 40.0).abs() < 1e-5);
+        assert_eq!(s.settings.rr_depth, 5);
+        let rr = MINIMAL
+            .replace("<sensor", r#"<integrator type="path"><integer name="rr_depth" value="3"/></integrator><sensor"#);
+        assert_eq!(load(&rr).unwrap().settings.rr_depth, 3);
     }
 
     #[test]

@@ -52,11 +52,21 @@ pub struct RenderSettings {
     pub seed: u64,
     /// Which numbers the samples draw (`--sampler`).
     pub sampler: SamplerKind,
+    /// Russian roulette from this many scattering events on (`--rr-depth`).
+    pub rr_depth: u32,
 }
 
 impl Default for RenderSettings {
     fn default() -> Self {
-        RenderSettings { width: 512, height: 512, spp: 64, max_depth: 0, seed: 0, sampler: SamplerKind::Sobol }
+        RenderSettings {
+            width: 512,
+            height: 512,
+            spp: 64,
+            max_depth: 0,
+            seed: 0,
+            sampler: SamplerKind::Sobol,
+            rr_depth: 5,
+        }
     }
 }
 
