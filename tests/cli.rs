@@ -153,7 +153,12 @@ fn zero_spp_and_zero_resolution() {
 #[test]
 fn missing_and_broken_obj() {
     let with_mesh = |file: &str| format!("{GOOD}[[meshes]]\nfile = \"{file}\"\nmaterial = \"white\"\n");
-    assert_rejected(&with_mesh("missing.obj"), &[], &["missing.obj: cannot read"]);
+    // The scene file and its entry, the path the mesh resolved to, and why.
+    assert_rejected(
+        &with_mesh("missing.obj"),
+        &[],
+        &["scene.toml: meshes[0]", "cannot read the mesh ", "/missing.obj (file = \"missing.obj\"): No such file"],
+    );
     // A face with a zero-area triangle in an OBJ of our own.
     let dir = tempfile::tempdir().unwrap();
     std::fs::write(dir.path().join("flat.obj"), "v 0 0 0\nv 1 0 0\nv 2 0 0\nf 1 2 3\n").unwrap();

@@ -139,6 +139,17 @@ pub fn render_from(
     render_shaded(&scene.camera, accel, opts, film, after_block, &shade)
 }
 
+/// Samples per second as a person reads them: "3.18 M samples/s".
+pub fn rate_text(per_sec: f64) -> String {
+    match per_sec {
+        r if !r.is_finite() || r <= 0.0 => "- samples/s".into(),
+        r if r >= 1e6 => format!("{:.2} M samples/s", r / 1e6),
+        // As the closing line prints it: "0.553 M samples/s".
+        r if r >= 1e3 => format!("{:.3} M samples/s", r / 1e6),
+        r => format!("{r:.0} samples/s"),
+    }
+}
+
 /// What a sample of a pixel is worth: the layers of radiance along a camera ray, given its
 /// closest hit (the path tracer, or the radiance regression renderer).
 pub type Shader<'a> = dyn Fn(Ray, Option<Hit>, &mut Sampler) -> Layers + Sync + 'a;
@@ -189,9 +200,13 @@ pub fn render_shaded(
     };
     bar.set_style(
         ProgressStyle::with_template(
-            "{bar:30} {percent:>3}% {human_pos}/{human_len} samples, {per_sec}, {elapsed} elapsed, {eta} left",
+            "{bar:30} {percent:>3}% {human_pos}/{human_len} samples, {rate}, {elapsed} elapsed, {eta} left",
         )
-        .expect("valid template"),
+        .expect("valid template")
+        // indicatif's {per_sec} prints e.g. "3,178,966.253/s": a rate reads as 3.18 M samples/s.
+        .with_key("rate", |s: &indicatif::ProgressState, w: &mut dyn std::fmt::Write| {
+            let _ = write!(w, "{}", rate_text(s.per_sec()));
+        }),
     );
 
     // Independent: sample s of every pixel lives in block s / BLOCK, whose stream is drawn
@@ -261,4 +276,15 @@ pub fn render_shaded(
     });
     bar.finish_and_clear();
     Ok(film)
+}
+
+#[cfg(test)]
+mod tests {
+    #[test]
+    fn rates_read_in_millions_or_ones() {
+        assert_eq!(super::rate_text(3_178_966.253), "3.18 M samples/s");
+        assert_eq!(super::rate_text(548_912.0), "0.549 M samples/s");
+        assert_eq!(super::rate_text(12.4), "12 samples/s");
+        assert_eq!(super::rate_text(f64::NAN), "- samples/s");
+    }
 }

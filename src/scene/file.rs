@@ -244,11 +244,21 @@ pub(super) fn parse(src: &str, path: &str, dir: &Path) -> Result<Scene, SceneErr
         let mesh_path = dir.join(mesh.file.get_ref());
         let ply = mesh_path.extension().is_some_and(|e| e.eq_ignore_ascii_case("ply"));
         let smooth = mesh.smooth.unwrap_or(true);
-        if ply {
-            ply::load(&mut scene, &mesh_path, transform, material, smooth)?;
+        let loaded = if ply {
+            ply::load(&mut scene, &mesh_path, transform, material, smooth)
         } else {
-            obj::load(&mut scene, &mesh_path, transform, material, smooth)?;
-        }
+            obj::load(&mut scene, &mesh_path, transform, material, smooth)
+        };
+        // A mesh that cannot be read is named by the scene entry that asked for it, with the
+        // path it resolved to.
+        loaded.map_err(|e| match e {
+            SceneError::Io { source, .. } => {
+                let resolved = std::path::absolute(&mesh_path).unwrap_or(mesh_path.clone());
+                let file = mesh.file.get_ref();
+                invalid(&item, format!("cannot read the mesh {} (file = \"{file}\"): {source}", resolved.display()))
+            }
+            other => other,
+        })?;
     }
 
     if scene.prim_count() == 0 {
