@@ -246,22 +246,18 @@ mod tests {
     use super::*;
     use crate::rng::Rng;
 
+    /// The lights of a scene whose one quad light has `vertices` (TOML).
+    fn one_quad_light(vertices: &str) -> Lights {
+        let src = format!(
+            "[camera]\nposition = [0, 0, 5]\nlook_at = [0, 0, 0]\nfov_y = 40\n[materials.lamp]\ntype = \"lambert\"\nemission = [1, 1, 1]\n[[quads]]\nmaterial = \"lamp\"\nvertices = {vertices}\n"
+        );
+        Lights::new(&Scene::from_toml(&src, "one light").unwrap())
+    }
+
     #[test]
     fn quad_area_sampling_is_uniform() {
         // A trapezium light: compare the fraction of samples with x < 1 with the area ratio.
-        let src = r#"
-[camera]
-position = [0, 0, 5]
-look_at = [0, 0, 0]
-fov_y = 40
-[materials.lamp]
-type = "lambert"
-emission = [1, 1, 1]
-[[quads]]
-material = "lamp"
-vertices = [[0, 0, 0], [4, 0, 0], [3, 1, 0], [0, 1, 0]]
-"#;
-        let lights = Lights::new(&Scene::from_toml(src, "trapezium").unwrap());
+        let lights = one_quad_light("[[0, 0, 0], [4, 0, 0], [3, 1, 0], [0, 1, 0]]");
         let e = lights.emitters()[0];
         let mut rng = Rng::for_stream(9, 0, 0);
         let n = 400_000;
@@ -277,19 +273,7 @@ vertices = [[0, 0, 0], [4, 0, 0], [3, 1, 0], [0, 1, 0]]
         // A slanted parallelogram (0,0)-(4,0)-(5,1)-(1,1) of area 4: the part with x < 1 is
         // the triangle (0,0)-(1,0)-(1,1) of area 1/2, so p = 1/8, σ ≈ 5.2e-4 at 4e5 samples;
         // 5σ bound. And the map is the affine one.
-        let src = r#"
-[camera]
-position = [0, 0, 5]
-look_at = [0, 0, 0]
-fov_y = 40
-[materials.lamp]
-type = "lambert"
-emission = [1, 1, 1]
-[[quads]]
-material = "lamp"
-vertices = [[0, 0, 0], [4, 0, 0], [5, 1, 0], [1, 1, 0]]
-"#;
-        let lights = Lights::new(&Scene::from_toml(src, "parallelogram").unwrap());
+        let lights = one_quad_light("[[0, 0, 0], [4, 0, 0], [5, 1, 0], [1, 1, 0]]");
         let e = lights.emitters()[0];
         assert!(e.parallelogram.is_some());
         let mut rng = Rng::for_stream(10, 0, 0);

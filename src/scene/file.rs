@@ -1,6 +1,6 @@
 //! The TOML scene format. Every table denies unknown keys; every number must be finite.
 
-use super::{obj, ply, Material, PointLight, RenderSettings, Scene, SceneError, Warnings};
+use super::{obj, ply, Material, PointLight, RenderSettings, Scene, SceneError};
 use crate::bsdf::{Bsdf, Lambert, Phong};
 use crate::camera::{self, CameraDesc};
 use crate::Color;
@@ -165,23 +165,7 @@ pub(super) fn parse(src: &str, path: &str, dir: &Path) -> Result<Scene, SceneErr
     settings.sampler = file.render.sampler.unwrap_or(settings.sampler);
     settings.rr_depth = file.render.rr_depth.unwrap_or(settings.rr_depth);
 
-    let mut scene = Scene {
-        source: path.to_string(),
-        camera,
-        settings,
-        materials: Vec::new(),
-        quads: Vec::new(),
-        quad_materials: Vec::new(),
-        triangles: Vec::new(),
-        triangle_materials: Vec::new(),
-        point_lights: Vec::new(),
-        light_box: None,
-        rrf_lights: None,
-        warnings: Warnings::default(),
-        vertex_normals: Vec::new(),
-        quad_normals: Vec::new(),
-        triangle_normals: Vec::new(),
-    };
+    let mut scene = Scene::empty(path, camera, settings);
     for (i, l) in file.point_lights.iter().enumerate() {
         let item = format!("point_lights[{i}]");
         let position = finite3(l.position).map_err(|m| invalid(&format!("{item}.position"), m))?;

@@ -5,7 +5,7 @@
 //! `ref`/`id`, `default` and `$name` substitution. Anything else is refused with its line
 //! and what radiant would need, never approximated.
 
-use super::{file::make_material, obj, ply, Material, PointLight, RenderSettings, Scene, SceneError, Warnings};
+use super::{file::make_material, obj, ply, Material, PointLight, RenderSettings, Scene, SceneError};
 use crate::camera::CameraDesc;
 use crate::sampler::SamplerKind;
 use crate::Color;
@@ -50,23 +50,9 @@ pub(super) fn parse(src: &str, path: &str, dir: &Path) -> Result<Scene, SceneErr
         return Err(at.err(root, "the root element must be <scene>"));
     }
     let mut ctx = Ctx { at: &at, dir, defaults: HashMap::new(), bsdfs: HashMap::new() };
-    let mut scene = Scene {
-        source: path.to_string(),
-        camera: CameraDesc { position: Vec3A::ZERO, look_at: Vec3A::Z, up: Vec3A::Y, fov_y: 40.0 },
-        settings: RenderSettings::default(),
-        materials: Vec::new(),
-        quads: Vec::new(),
-        quad_materials: Vec::new(),
-        triangles: Vec::new(),
-        triangle_materials: Vec::new(),
-        point_lights: Vec::new(),
-        light_box: None,
-        rrf_lights: None,
-        warnings: Warnings::default(),
-        vertex_normals: Vec::new(),
-        quad_normals: Vec::new(),
-        triangle_normals: Vec::new(),
-    };
+    // The sensor sets the camera; a scene without one is refused below.
+    let camera = CameraDesc { position: Vec3A::ZERO, look_at: Vec3A::Z, up: Vec3A::Y, fov_y: 40.0 };
+    let mut scene = Scene::empty(path, camera, RenderSettings::default());
     let mut sensor = false;
     for node in root.children().filter(Node::is_element) {
         match node.tag_name().name() {

@@ -115,6 +115,28 @@ pub struct Scene {
 pub const FLAT: u32 = u32::MAX;
 
 impl Scene {
+    /// A scene with a camera and render settings and nothing in it yet: where both scene-file
+    /// readers start.
+    fn empty(source: &str, camera: CameraDesc, settings: RenderSettings) -> Scene {
+        Scene {
+            source: source.to_string(),
+            camera,
+            settings,
+            materials: Vec::new(),
+            quads: Vec::new(),
+            quad_materials: Vec::new(),
+            triangles: Vec::new(),
+            triangle_materials: Vec::new(),
+            point_lights: Vec::new(),
+            light_box: None,
+            rrf_lights: None,
+            warnings: Warnings::default(),
+            vertex_normals: Vec::new(),
+            quad_normals: Vec::new(),
+            triangle_normals: Vec::new(),
+        }
+    }
+
     pub fn cornell_box() -> Scene {
         file::parse(CORNELL_BOX_TOML, CORNELL_BOX_NAME, Path::new(".")).expect("the built-in Cornell box parses")
     }

@@ -135,17 +135,9 @@ impl Warnings {
     }
 }
 
-/// 32207 → "32,207".
-pub fn thousands(n: usize) -> String {
-    let digits = n.to_string();
-    let mut out = String::with_capacity(digits.len() + digits.len() / 3);
-    for (i, c) in digits.chars().enumerate() {
-        if i > 0 && (digits.len() - i).is_multiple_of(3) {
-            out.push(',');
-        }
-        out.push(c);
-    }
-    out
+/// 32207 → "32,207" (indicatif's grouping, as the progress bar counts).
+fn thousands(n: usize) -> String {
+    indicatif::HumanCount(n as u64).to_string()
 }
 
 #[cfg(test)]
