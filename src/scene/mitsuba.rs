@@ -189,11 +189,10 @@ impl Ctx<'_> {
                 // Mitsuba counts path vertices from the camera; radiant counts scattering events.
                 "max_depth" => match self.int(c)? {
                     -1 => settings.max_depth = 0,
-                    d if d >= 2 => settings.max_depth = (d - 1) as u32,
+                    d @ 2..=1_000_000_001 => settings.max_depth = (d - 1) as u32,
                     d => {
-                        return Err(self
-                            .at
-                            .err(c, format!("max_depth {d}: radiant renders -1 (unbounded) or 2 and up")))
+                        let msg = format!("max_depth {d}: radiant renders -1 (unbounded) or 2 to 1000000001");
+                        return Err(self.at.err(c, msg));
                     }
                 },
                 // Both start roulette at the same vertex for the same number (Mitsuba's q is
@@ -681,7 +680,7 @@ mod tests {
             let e = load(&src).err().unwrap_or_else(|| panic!("accepted: {want}"));
             assert!(e.contains(want), "'{want}' missing from: {e}");
         }
-        for (depth, ok) in [("-1", true), ("2", true), ("1", false), ("0", false)] {
+        for (depth, ok) in [("-1", true), ("2", true), ("1", false), ("0", false), ("4294967298", false)] {
             let src = MINIMAL.replacen(
                 "<sensor",
                 &format!(
