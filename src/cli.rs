@@ -8,7 +8,7 @@ use radiant::accel::embree::{self, QuadMode, TriangleMode};
 use radiant::accel::{self, Backend, BuildOptions};
 use radiant::film::{Film, Window};
 use radiant::image_io;
-use radiant::integrator::Estimator;
+use radiant::integrator::{Estimator, LAYERS};
 use radiant::light::Lights;
 use radiant::render::{self, RenderOptions};
 use radiant::rrf;
@@ -488,7 +488,7 @@ pub fn render(args: RenderArgs) -> Result<()> {
     let mut ckpt_meta = meta.clone();
     ckpt_meta.insert("spp_target".into(), opts.spp.to_string());
 
-    let mut start = Film::cropped(width, height, opts.window());
+    let mut start = Film::cropped(width, height, opts.window(), LAYERS);
     if args.resume {
         match image_io::read_exr(&checkpoint) {
             Err(_) if !checkpoint.exists() => {
@@ -510,7 +510,8 @@ pub fn render(args: RenderArgs) -> Result<()> {
                         .into());
                     }
                 }
-                start = image_io::part_film(&img).map_err(|m| InputError(format!("{}: {m}", checkpoint.display())))?;
+                start = image_io::part_film(&img, LAYERS)
+                    .map_err(|m| InputError(format!("{}: {m}", checkpoint.display())))?;
                 if (start.width, start.height, start.window) != (width, height, opts.window()) {
                     return Err(InputError(format!("{}: another image size", checkpoint.display())).into());
                 }
@@ -747,7 +748,7 @@ pub fn merge(args: MergeArgs) -> Result<()> {
     let mut parts = Vec::new();
     for p in &args.parts {
         let img = image_io::read_exr(p).map_err(|e| InputError(format!("{e:#}")))?;
-        let film = image_io::part_film(&img).map_err(|m| InputError(format!("{}: {m}", p.display())))?;
+        let film = image_io::part_film(&img, LAYERS).map_err(|m| InputError(format!("{}: {m}", p.display())))?;
         let range = img
             .attributes
             .get("radiant:samples")
@@ -853,7 +854,7 @@ pub fn merge(args: MergeArgs) -> Result<()> {
     }
     let (start, end) = *r0;
     let first = &windows[0].3;
-    let mut film = Film::cropped(first.width, first.height, bounds);
+    let mut film = Film::cropped(first.width, first.height, bounds, LAYERS);
     film.spp = first.spp;
     for (_, _, _, f) in &windows {
         film.paste(f);

@@ -6,11 +6,17 @@
 //! The resolution (2⁻⁴⁰ ≈ 9e-13 per sample) is far below what the f32 output keeps, and the
 //! range (2⁸⁶ per pixel) holds 2³² samples of radiance up to 1e13.
 
-use crate::integrator::Layers;
 use crate::Color;
 
-/// Channels per pixel: 3 layers × RGB.
-pub const CHANNELS: usize = 9;
+/// Layers a film stores per sample, each RGB; what they hold and their names are given by the
+/// renderer that fills it (the path tracer's emitted, direct and indirect light).
+pub const LAYERS: usize = 3;
+/// One sample's value in each layer.
+pub type Sample = [Color; LAYERS];
+/// Names of a film's layers, in storage order (the EXR channels `<name>.R` etc.).
+pub type LayerNames = [String; LAYERS];
+/// Channels per pixel: the layers × RGB.
+pub const CHANNELS: usize = 3 * LAYERS;
 /// Fractional bits of the fixed-point sums.
 pub const FRAC_BITS: i32 = 40;
 /// Samples with a component beyond this magnitude are dropped like NaN (a radiance of 1e13 is
@@ -93,6 +99,7 @@ pub struct Film {
     /// Samples that came back NaN, infinite or absurdly large and were dropped (counted as
     /// zero, and reported: never hidden).
     pub discarded: u64,
+    names: LayerNames,
     sums: Vec<Sums>,
 }
 
@@ -114,7 +121,7 @@ impl TileSums {
     /// Adds one sample at tile-local pixel `i`; a non-finite or absurd sample is dropped and
     /// counted.
     #[inline]
-    pub fn add(&mut self, i: usize, l: &Layers) {
+    pub fn add(&mut self, i: usize, l: &Sample) {
         if !l.iter().all(|c| c.is_finite() && c.abs().max_element() <= MAX_SAMPLE) {
             self.discarded += 1;
             return;
@@ -129,14 +136,21 @@ impl TileSums {
 }
 
 impl Film {
-    pub fn new(width: u32, height: u32) -> Film {
-        Film::cropped(width, height, Window::full(width, height))
+    pub fn new(width: u32, height: u32, names: [&str; LAYERS]) -> Film {
+        Film::cropped(width, height, Window::full(width, height), names)
     }
 
     /// A film that holds only `window` of the image (which must lie inside it).
-    pub fn cropped(width: u32, height: u32, window: Window) -> Film {
+    pub fn cropped(width: u32, height: u32, window: Window, names: [&str; LAYERS]) -> Film {
         let n = window.area() as usize;
-        Film { width, height, window, spp: 0, discarded: 0, sums: vec![[0; CHANNELS]; n] }
+        let names = names.map(str::to_string);
+        Film { width, height, window, spp: 0, discarded: 0, names, sums: vec![[0; CHANNELS]; n] }
+    }
+
+    /// An empty film of the same image, window and layers.
+    pub fn empty_like(&self) -> Film {
+        let n = self.window.area() as usize;
+        Film { spp: 0, discarded: 0, names: self.names.clone(), sums: vec![[0; CHANNELS]; n], ..*self }
     }
 
     /// A film from exact sums read back (a part of a split render).
@@ -146,10 +160,24 @@ impl Film {
         window: Window,
         spp: u32,
         discarded: u64,
+        names: LayerNames,
         sums: Vec<Sums>,
     ) -> Option<Film> {
         let inside = window.x0 < window.x1 && window.y0 < window.y1 && window.x1 <= width && window.y1 <= height;
-        (inside && sums.len() as u64 == window.area()).then_some(Film { width, height, window, spp, discarded, sums })
+        (inside && sums.len() as u64 == window.area()).then_some(Film {
+            width,
+            height,
+            window,
+            spp,
+            discarded,
+            names,
+            sums,
+        })
+    }
+
+    /// The names of the layers, in storage order.
+    pub fn layer_names(&self) -> &LayerNames {
+        &self.names
     }
 
     /// Adds a tile's sums; pixels of the tile outside the window are dropped (a cropped render
@@ -171,6 +199,7 @@ impl Film {
     /// Adds another film of the same image and window (another range of samples).
     pub fn add_film(&mut self, other: &Film) {
         assert_eq!(self.window, other.window, "add_film needs films of the same window");
+        assert_eq!(self.names, other.names, "add_film needs films of the same layers");
         for (d, s) in self.sums.iter_mut().zip(&other.sums) {
             for k in 0..CHANNELS {
                 d[k] += s[k];
@@ -185,6 +214,7 @@ impl Film {
     pub fn paste(&mut self, part: &Film) {
         let (w, p) = (self.window, part.window);
         assert!(p.x0 >= w.x0 && p.y0 >= w.y0 && p.x1 <= w.x1 && p.y1 <= w.y1, "paste: {p} is not inside {w}");
+        assert_eq!(self.names, part.names, "paste needs films of the same layers");
         for y in p.y0..p.y1 {
             let src = ((y - p.y0) * p.width()) as usize;
             let dst = ((y - w.y0) * w.width() + p.x0 - w.x0) as usize;
@@ -193,7 +223,7 @@ impl Film {
         self.discarded += part.discarded;
     }
 
-    /// Mean of layer `k` (see `integrator::LAYERS`) per pixel of the window, row by row from the top.
+    /// Mean of layer `k` (named `layer_names()[k]`) per pixel of the window, row by row from the top.
     pub fn layer(&self, k: usize) -> Vec<Color> {
         let inv = 1.0 / self.spp.max(1) as f64;
         self.sums
@@ -227,6 +257,8 @@ impl Film {
 mod tests {
     use super::*;
 
+    const NAMES: [&str; LAYERS] = ["a", "b", "c"];
+
     #[test]
     fn non_finite_samples_are_counted_not_added() {
         let mut t = TileSums::new(0, 0, 2, 1);
@@ -235,7 +267,7 @@ mod tests {
         t.add(1, &[Color::ZERO, Color::splat(f32::INFINITY), Color::ZERO]);
         t.add(1, &[Color::ZERO, Color::splat(1e30), Color::ZERO]);
         assert_eq!(t.discarded, 3);
-        let mut film = Film::new(2, 1);
+        let mut film = Film::new(2, 1, NAMES);
         film.merge(&t);
         film.spp = 2;
         assert_eq!(film.discarded, 3);
@@ -267,7 +299,7 @@ mod tests {
             t.sums[0]
         };
         assert_eq!(add_all(&[0, 1, 2, 3, 4, 5]), add_all(&[5, 3, 1, 4, 0, 2]));
-        let mut f = Film::new(1, 1);
+        let mut f = Film::new(1, 1, NAMES);
         let mut t = TileSums::new(0, 0, 1, 1);
         t.add(0, &[Color::splat(0.1), Color::ZERO, Color::ZERO]);
         f.merge(&t);

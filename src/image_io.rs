@@ -1,8 +1,7 @@
 //! EXR and PNG writing (atomically: a temporary file renamed into place, so a failed write
 //! never leaves a partial image at the final path), EXR reading, and image comparison.
 
-use crate::film::{Film, Window};
-use crate::integrator::LAYERS;
+use crate::film::{Film, Window, LAYERS};
 use crate::Color;
 use anyhow::{bail, Context, Result};
 use exr::prelude::*;
@@ -106,8 +105,12 @@ pub struct ExrImage {
     pub attributes: BTreeMap<String, String>,
 }
 
-/// The film behind a part EXR, from its exact sums and header.
-pub fn part_film(img: &ExrImage) -> std::result::Result<Film, String> {
+/// The film behind a part EXR, from its exact sums and header; `names` are the layers the
+/// reader expects, in storage order (the renderer's), and the image must hold each of them.
+pub fn part_film(img: &ExrImage, names: [&str; LAYERS]) -> std::result::Result<Film, String> {
+    if let Some(missing) = names.iter().find(|n| img.rgb(n).is_none()) {
+        return Err(format!("has no layer {missing} (layers: {})", img.layers().join(", ")));
+    }
     let n = img.width * img.height;
     let mut sums = vec![[0i128; crate::film::CHANNELS]; n];
     for (k, _) in sums[0].clone().iter().enumerate() {
@@ -125,7 +128,8 @@ pub fn part_film(img: &ExrImage) -> std::result::Result<Film, String> {
     let discarded = num("radiant:discarded_samples")?;
     let (x0, y0) = (img.position.0 as u32, img.position.1 as u32);
     let window = Window { x0, y0, x1: x0 + img.width as u32, y1: y0 + img.height as u32 };
-    Film::from_sums(img.display.0 as u32, img.display.1 as u32, window, spp, discarded, sums)
+    let names = names.map(str::to_string);
+    Film::from_sums(img.display.0 as u32, img.display.1 as u32, window, spp, discarded, names, sums)
         .ok_or_else(|| format!("its data window {window} does not fit its {}x{} image", img.display.0, img.display.1))
 }
 
@@ -139,7 +143,7 @@ impl ExrImage {
             }
         };
         push("", film.beauty());
-        for (k, name) in LAYERS.iter().enumerate() {
+        for (k, name) in film.layer_names().iter().enumerate() {
             push(&format!("{name}."), film.layer(k));
         }
         let w = film.window;

@@ -20,6 +20,7 @@ pub mod rrf;
 pub mod sampler;
 pub mod sampling;
 pub mod scene;
+pub mod system;
 
 /// Linear Rec.709 RGB.
 pub type Color = glam::Vec3A;

@@ -114,7 +114,7 @@ fn crop_windows_and_sample_ranges_add_up_to_the_whole_render_bit_for_bit() {
             Window { x0: 21, y0: 0, x1: 37, y1: 7 },
             Window { x0: 0, y0: 7, x1: 37, y1: 29 },
         ];
-        let mut merged = Film::new(37, 29);
+        let mut merged = Film::new(37, 29, radiant::integrator::LAYERS);
         for w in windows {
             let mut film = None::<Film>;
             for (first, spp) in [(0, 5), (5, 19)] {

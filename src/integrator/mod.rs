@@ -20,8 +20,10 @@ use glam::Vec3A;
 const ONE_BELOW: f32 = 1.0 - f32::EPSILON / 2.0;
 
 /// The three layers of one sample, in the order `LAYERS` names them.
-pub type Layers = [Color; 3];
-pub const LAYERS: [&str; 3] = ["emitted", "direct", "indirect"];
+pub type Layers = crate::film::Sample;
+/// The film layers the path tracer fills: light seen directly, light by next-event estimation
+/// (and MIS), and light after more than one bounce.
+pub const LAYERS: [&str; crate::film::LAYERS] = ["emitted", "direct", "indirect"];
 
 /// Which layer a path with `scatters` scattering events belongs to.
 #[inline]

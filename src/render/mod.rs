@@ -59,25 +59,12 @@ impl RenderOptions {
 /// Bytes of film per pixel: 3 layers × RGB as i128 sums.
 pub const FILM_BYTES_PER_PIXEL: u64 = (crate::film::CHANNELS * std::mem::size_of::<i128>()) as u64;
 
-/// Memory this machine can give, from /proc/meminfo (Linux), else a conservative 8 GiB.
-pub fn available_memory() -> u64 {
-    std::fs::read_to_string("/proc/meminfo")
-        .ok()
-        .and_then(|m| {
-            m.lines()
-                .find(|l| l.starts_with("MemAvailable:"))
-                .and_then(|l| l.split_whitespace().nth(1))
-                .and_then(|kb| kb.parse::<u64>().ok())
-        })
-        .map_or(8 << 30, |kb| kb * 1024)
-}
-
 /// Refuses requests that cannot be served before anything is allocated: a film larger than
 /// half the available memory.
 pub fn check_limits(opts: &RenderOptions) -> Result<(), String> {
     let pixels = opts.window().area();
     let need = pixels.saturating_mul(FILM_BYTES_PER_PIXEL);
-    let avail = available_memory();
+    let avail = crate::system::available_memory();
     if need > avail / 2 {
         let gb = |b: u64| b as f64 / 1e9;
         return Err(format!(
@@ -113,7 +100,13 @@ impl Default for RenderOptions {
 }
 
 pub fn render(scene: &Scene, accel: &dyn Intersector, opts: &RenderOptions) -> anyhow::Result<Film> {
-    render_from(scene, accel, opts, Film::cropped(opts.width, opts.height, opts.window()), |_| true)
+    render_from(
+        scene,
+        accel,
+        opts,
+        Film::cropped(opts.width, opts.height, opts.window(), crate::integrator::LAYERS),
+        |_| true,
+    )
 }
 
 /// Renders `opts`'s samples on top of `film` (empty, or a checkpoint's samples), calling

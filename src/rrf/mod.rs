@@ -658,6 +658,6 @@ pub fn render(
         None => Color::ZERO,
     };
     let shade = |ray, hit, _: &mut Sampler| shade(scene, &tracer, &lights, accel, model, scale, ray, hit);
-    let film = crate::film::Film::cropped(opts.width, opts.height, opts.window());
+    let film = crate::film::Film::cropped(opts.width, opts.height, opts.window(), crate::integrator::LAYERS);
     crate::render::render_shaded(&scene.camera, accel, opts, film, |_| true, &shade)
 }

@@ -36,7 +36,7 @@ pub(super) fn check_mesh_file(path: &Path, shown: &str, kind: &str) -> Result<()
     // ~4× the text again: refuse a file that cannot fit before reading it. 4 GB of OBJ text is
     // also about 100M triangles, the most a render on one machine should be asked to hold.
     const MAX_MESH: u64 = 4_000_000_000;
-    let avail = crate::render::available_memory();
+    let avail = crate::system::available_memory();
     if size > MAX_MESH || size.saturating_mul(4) > avail {
         return Err(invalid(format!(
             "is {:.1} GB; the limit is {:.1} GB (loading needs about 4× the file, and the mesh limit is {:.0} GB, ~100M triangles)",
