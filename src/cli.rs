@@ -14,7 +14,6 @@ use radiant::render::{self, RenderOptions};
 use radiant::rrf;
 use radiant::sampler::SamplerKind;
 use radiant::scene::{Scene, SceneError, CORNELL_BOX_NAME};
-use std::collections::BTreeMap;
 use std::io::Write;
 
 /// println! that returns the error instead of panicking (a closed pipe: `radiant info | head`).
@@ -739,143 +738,27 @@ pub fn converge(args: ConvergeArgs) -> Result<()> {
 }
 
 pub fn merge(args: MergeArgs) -> Result<()> {
-    struct Part {
-        range: (u32, u32),
-        path: PathBuf,
-        attrs: BTreeMap<String, String>,
-        film: Film,
-    }
-    let mut parts = Vec::new();
-    for p in &args.parts {
-        let img = image_io::read_exr(p).map_err(|e| InputError(format!("{e:#}")))?;
-        let film = image_io::part_film(&img, LAYERS).map_err(|m| InputError(format!("{}: {m}", p.display())))?;
-        let range = img
-            .attributes
-            .get("radiant:samples")
-            .and_then(|r| parse_range(r).ok())
-            .ok_or_else(|| InputError(format!("{}: no radiant:samples range in the header", p.display())))?;
-        parts.push(Part { range, path: p.clone(), attrs: img.attributes, film });
-    }
-    // Everything but the sample range, the window and the counts must match: the same scene
-    // and settings.
-    let same = [
-        "radiant:scene_hash",
-        "radiant:seed",
-        "radiant:max_depth",
-        "radiant:estimator",
-        "radiant:sampler",
-        "radiant:rr_depth",
-        "radiant:mirror_sampling",
-        "radiant:version",
-    ];
-    let first = &parts[0];
-    for p in &parts[1..] {
-        for key in same {
-            if p.attrs.get(key) != first.attrs.get(key) {
-                return Err(InputError(format!(
-                    "{} and {} differ in {key} ({} vs {}): they are not parts of one render",
-                    first.path.display(),
-                    p.path.display(),
-                    first.attrs.get(key).map_or("none", |v| v.as_str()),
-                    p.attrs.get(key).map_or("none", |v| v.as_str())
-                ))
-                .into());
-            }
-        }
-        if (p.film.width, p.film.height) != (first.film.width, first.film.height) {
-            return Err(
-                InputError(format!("{} and {} differ in image size", first.path.display(), p.path.display())).into()
-            );
-        }
-    }
-    // Parts of one window split by samples add up; the windows then tile a rectangle, each
-    // with the same samples.
-    let header = first.attrs.clone();
-    let mut by_window: BTreeMap<Window, Vec<Part>> = BTreeMap::new();
-    for p in parts {
-        by_window.entry(p.film.window).or_default().push(p);
-    }
-    let mut windows = Vec::new();
-    for (window, mut group) in by_window {
-        group.sort_by_key(|p| p.range);
-        for w in group.windows(2) {
-            let ((_, a_end), (b_start, _)) = (w[0].range, w[1].range);
-            let (a, b) = (w[0].path.display(), w[1].path.display());
-            if b_start < a_end {
-                return Err(InputError(format!("{a} and {b} overlap in samples {b_start}..{a_end}")).into());
-            }
-            if b_start > a_end {
-                return Err(InputError(format!("samples {a_end}..{b_start} are missing between {a} and {b}")).into());
-            }
-        }
-        let range = (group[0].range.0, group[group.len() - 1].range.1);
-        let mut film = group[0].film.clone();
-        for p in &group[1..] {
-            film.add_film(&p.film);
-        }
-        windows.push((window, range, group[0].path.clone(), film));
-    }
-    let (w0, r0, p0, _) = &windows[0];
-    for (w, r, p, _) in &windows[1..] {
-        if r != r0 {
-            return Err(InputError(format!(
-                "window {w0} ({}...) has samples {}..{} but window {w} ({}...) has {}..{}: every window needs the same samples",
-                p0.display(),
-                r0.0,
-                r0.1,
-                p.display(),
-                r.0,
-                r.1
-            ))
-            .into());
-        }
-    }
-    for (i, (a, _, pa, _)) in windows.iter().enumerate() {
-        for (b, _, pb, _) in &windows[i + 1..] {
-            if a.overlaps(b) {
-                return Err(InputError(format!(
-                    "{} (window {a}) and {} (window {b}) overlap in pixels {}",
-                    pa.display(),
-                    pb.display(),
-                    a.intersect(b)
-                ))
-                .into());
-            }
-        }
-    }
-    let bounds = windows.iter().fold(*w0, |u, (w, ..)| u.union(w));
-    let covered: u64 = windows.iter().map(|(w, ..)| w.area()).sum();
-    if covered != bounds.area() {
-        return Err(InputError(format!(
-            "the parts' windows cover {covered} of the {} pixels of {bounds}: pixels are missing",
-            bounds.area()
-        ))
-        .into());
-    }
-    let (start, end) = *r0;
-    let first = &windows[0].3;
-    let mut film = Film::cropped(first.width, first.height, bounds, LAYERS);
-    film.spp = first.spp;
-    for (_, _, _, f) in &windows {
-        film.paste(f);
-    }
-    let mut meta: image_io::Metadata = BTreeMap::new();
-    for (k, v) in &header {
-        if let Some(k) = k.strip_prefix("radiant:") {
-            meta.insert(k.to_string(), v.clone());
-        }
-    }
-    meta.insert("spp".into(), film.spp.to_string());
+    let parts = args
+        .parts
+        .iter()
+        .map(|p| image_io::read_part(p, LAYERS).map_err(|e| InputError(format!("{e:#}"))))
+        .collect::<Result<Vec<_>, _>>()?;
+    let m = radiant::film::merge::merge(parts).map_err(|e| InputError(e.0))?;
+    let (start, end) = m.range;
+    let mut meta: image_io::Metadata =
+        m.header.iter().filter_map(|(k, v)| Some((k.strip_prefix("radiant:")?.to_string(), v.clone()))).collect();
+    meta.insert("spp".into(), m.film.spp.to_string());
     meta.insert("samples".into(), format!("{start}..{end}"));
-    meta.insert("window".into(), bounds.to_string());
-    meta.insert("discarded_samples".into(), film.discarded.to_string());
-    image_io::write_exr(&args.output, &film, &meta, true)?;
+    meta.insert("window".into(), m.film.window.to_string());
+    meta.insert("discarded_samples".into(), m.film.discarded.to_string());
+    image_io::write_exr(&args.output, &m.film, &meta, true)?;
     let png = args.png.unwrap_or_else(|| args.output.with_extension("png"));
-    image_io::write_png(&png, &film)?;
+    image_io::write_png(&png, &m.film)?;
     eprintln!(
-        "merged {} parts ({} windows), samples {start}..{end}, pixels {bounds}: {}, {}",
+        "merged {} parts ({} windows), samples {start}..{end}, pixels {}: {}, {}",
         args.parts.len(),
-        windows.len(),
+        m.windows,
+        m.film.window,
         args.output.display(),
         png.display()
     );

@@ -1,6 +1,7 @@
 //! EXR and PNG writing (atomically: a temporary file renamed into place, so a failed write
 //! never leaves a partial image at the final path), EXR reading, and image comparison.
 
+use crate::film::merge::Part;
 use crate::film::{Film, Window, LAYERS};
 use crate::Color;
 use anyhow::{bail, Context, Result};
@@ -131,6 +132,21 @@ pub fn part_film(img: &ExrImage, names: [&str; LAYERS]) -> std::result::Result<F
     let names = names.map(str::to_string);
     Film::from_sums(img.display.0 as u32, img.display.1 as u32, window, spp, discarded, names, sums)
         .ok_or_else(|| format!("its data window {window} does not fit its {}x{} image", img.display.0, img.display.1))
+}
+
+/// A part of a split render read back for `film::merge::merge`: its exact sums, its sample
+/// range and its header attributes.
+pub fn read_part(path: &Path, names: [&str; LAYERS]) -> Result<Part> {
+    let img = read_exr(path)?;
+    let film = part_film(&img, names).map_err(|m| anyhow::anyhow!("{}: {m}", path.display()))?;
+    let header = img.attributes;
+    let range = header
+        .get("radiant:samples")
+        .and_then(|r| r.split_once(".."))
+        .and_then(|(a, b)| Some((a.parse::<u32>().ok()?, b.parse::<u32>().ok()?)))
+        .filter(|(a, b)| a < b)
+        .with_context(|| format!("{}: no radiant:samples range in the header", path.display()))?;
+    Ok(Part { name: path.display().to_string(), range, header, film })
 }
 
 impl ExrImage {

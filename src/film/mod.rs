@@ -8,6 +8,8 @@
 
 use crate::Color;
 
+pub mod merge;
+
 /// Layers a film stores per sample, each RGB; what they hold and their names are given by the
 /// renderer that fills it (the path tracer's emitted, direct and indirect light).
 pub const LAYERS: usize = 3;
@@ -145,12 +147,6 @@ impl Film {
         let n = window.area() as usize;
         let names = names.map(str::to_string);
         Film { width, height, window, spp: 0, discarded: 0, names, sums: vec![[0; CHANNELS]; n] }
-    }
-
-    /// An empty film of the same image, window and layers.
-    pub fn empty_like(&self) -> Film {
-        let n = self.window.area() as usize;
-        Film { spp: 0, discarded: 0, names: self.names.clone(), sums: vec![[0; CHANNELS]; n], ..*self }
     }
 
     /// A film from exact sums read back (a part of a split render).

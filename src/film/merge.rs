@@ -1,0 +1,210 @@
+//! Joining the parts of a split render: parts of one window split by samples add their exact
+//! sums; windows with the same samples then tile the image. The result has the bits one render
+//! of all the samples gives, wherever the splits fall.
+
+use super::{Film, Window};
+use std::collections::BTreeMap;
+
+/// Header attributes that must agree between the parts of one render: the same scene and
+/// settings; only the sample range, the window and the counts differ.
+pub const SAME_RENDER: [&str; 8] = [
+    "radiant:scene_hash",
+    "radiant:seed",
+    "radiant:max_depth",
+    "radiant:estimator",
+    "radiant:sampler",
+    "radiant:rr_depth",
+    "radiant:mirror_sampling",
+    "radiant:version",
+];
+
+/// One part: its film (exact sums), the sample indices `range.0..range.1` it holds, the header
+/// attributes that say how it was made (as in its file: `radiant:seed`, ...), and a name for
+/// messages (its file).
+pub struct Part {
+    pub name: String,
+    pub range: (u32, u32),
+    pub header: BTreeMap<String, String>,
+    pub film: Film,
+}
+
+/// The joined image: the film, its sample range, the first part's header, and how many windows
+/// it was joined from.
+pub struct Merged {
+    pub film: Film,
+    pub range: (u32, u32),
+    pub header: BTreeMap<String, String>,
+    pub windows: usize,
+}
+
+/// Why parts do not join into one image (always the user's files, never a failure of radiant).
+#[derive(Debug, thiserror::Error)]
+#[error("{0}")]
+pub struct MergeError(pub String);
+
+/// Joins `parts` (in any order) into one image, refusing parts of different renders, samples
+/// that overlap or are missing, windows that overlap, leave pixels out or differ in samples.
+pub fn merge(parts: Vec<Part>) -> Result<Merged, MergeError> {
+    let err = |m: String| Err(MergeError(m));
+    let Some(first) = parts.first() else { return err("no parts to merge".into()) };
+    for p in &parts[1..] {
+        for key in SAME_RENDER {
+            let (a, b) = (first.header.get(key), p.header.get(key));
+            if a != b {
+                return err(format!(
+                    "{} and {} differ in {key} ({} vs {}): they are not parts of one render",
+                    first.name,
+                    p.name,
+                    a.map_or("none", |v| v.as_str()),
+                    b.map_or("none", |v| v.as_str())
+                ));
+            }
+        }
+        if (p.film.width, p.film.height) != (first.film.width, first.film.height) {
+            return err(format!("{} and {} differ in image size", first.name, p.name));
+        }
+        if p.film.layer_names() != first.film.layer_names() {
+            return err(format!("{} and {} differ in their layers", first.name, p.name));
+        }
+    }
+    let header = first.header.clone();
+    let mut by_window: BTreeMap<Window, Vec<Part>> = BTreeMap::new();
+    for p in parts {
+        by_window.entry(p.film.window).or_default().push(p);
+    }
+    // Each window: its parts' sample ranges must follow one another exactly.
+    let mut windows = Vec::new();
+    for (window, mut group) in by_window {
+        group.sort_by_key(|p| p.range);
+        for w in group.windows(2) {
+            let ((_, a_end), (b_start, _)) = (w[0].range, w[1].range);
+            let (a, b) = (&w[0].name, &w[1].name);
+            if b_start < a_end {
+                return err(format!("{a} and {b} overlap in samples {b_start}..{a_end}"));
+            }
+            if b_start > a_end {
+                return err(format!("samples {a_end}..{b_start} are missing between {a} and {b}"));
+            }
+        }
+        let range = (group[0].range.0, group[group.len() - 1].range.1);
+        let mut film = group[0].film.clone();
+        for p in &group[1..] {
+            film.add_film(&p.film);
+        }
+        windows.push((window, range, group[0].name.clone(), film));
+    }
+    // The windows: the same samples each, no pixel twice, no pixel missing.
+    let (w0, r0, n0, _) = &windows[0];
+    for (w, r, n, _) in &windows[1..] {
+        if r != r0 {
+            return err(format!(
+                "window {w0} ({n0}...) has samples {}..{} but window {w} ({n}...) has {}..{}: every window needs the same samples",
+                r0.0, r0.1, r.0, r.1
+            ));
+        }
+    }
+    for (i, (a, _, na, _)) in windows.iter().enumerate() {
+        for (b, _, nb, _) in &windows[i + 1..] {
+            if a.overlaps(b) {
+                return err(format!("{na} (window {a}) and {nb} (window {b}) overlap in pixels {}", a.intersect(b)));
+            }
+        }
+    }
+    let bounds = windows.iter().fold(*w0, |u, (w, ..)| u.union(w));
+    let covered: u64 = windows.iter().map(|(w, ..)| w.area()).sum();
+    if covered != bounds.area() {
+        return err(format!(
+            "the parts' windows cover {covered} of the {} pixels of {bounds}: pixels are missing",
+            bounds.area()
+        ));
+    }
+    let range = *r0;
+    let one = &windows[0].3;
+    let mut film = Film::from_sums(
+        one.width,
+        one.height,
+        bounds,
+        one.spp,
+        0,
+        one.layer_names().clone(),
+        vec![[0; super::CHANNELS]; bounds.area() as usize],
+    )
+    .expect("the union of windows inside the image lies inside it");
+    for (_, _, _, f) in &windows {
+        film.paste(f);
+    }
+    Ok(Merged { film, range, header, windows: windows.len() })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::film::{TileSums, LAYERS};
+    use crate::Color;
+
+    const NAMES: [&str; LAYERS] = ["a", "b", "c"];
+
+    /// A part of a 4×3 image: pixel values that depend on the pixel and the sample index, so
+    /// any sample counted twice, lost or put in the wrong pixel changes the sums.
+    fn part(name: &str, range: (u32, u32), window: Window) -> Part {
+        let mut film = Film::cropped(4, 3, window, NAMES);
+        let mut t = TileSums::new(0, 0, 4, 3);
+        for s in range.0..range.1 {
+            for i in 0..12 {
+                let v = (i as f32 + 1.0) * 0.37 + s as f32 * 0.011;
+                t.add(i, &[Color::splat(v), Color::splat(v * 0.5), Color::splat(1.0 / (v + s as f32))]);
+            }
+        }
+        film.merge(&t);
+        film.spp = range.1 - range.0;
+        let header =
+            [("radiant:seed", "1"), ("radiant:version", "x")].map(|(k, v)| (k.to_string(), v.to_string())).into();
+        Part { name: name.into(), range, header, film }
+    }
+
+    fn full() -> Window {
+        Window::full(4, 3)
+    }
+
+    #[test]
+    fn parts_by_samples_and_by_window_join_to_one_render_bit_for_bit() {
+        let whole = part("whole", (0, 9), full());
+        let left = Window { x0: 0, y0: 0, x1: 1, y1: 3 };
+        let right = Window { x0: 1, y0: 0, x1: 4, y1: 3 };
+        // Left window split in samples 0..2, 2..9; right window one part; given out of order.
+        let parts = vec![part("l2", (2, 9), left), part("r", (0, 9), right), part("l1", (0, 2), left)];
+        let m = merge(parts).unwrap();
+        assert_eq!((m.range, m.windows, m.film.spp), ((0, 9), 2, 9));
+        assert_eq!(m.film.window, full());
+        assert_eq!(m.film.sums(), whole.film.sums());
+    }
+
+    #[test]
+    fn missing_and_overlapping_samples_are_refused_with_the_range() {
+        let e = merge(vec![part("a.exr", (0, 4), full()), part("b.exr", (6, 9), full())]).err().unwrap();
+        assert_eq!(e.0, "samples 4..6 are missing between a.exr and b.exr");
+        let e = merge(vec![part("a.exr", (0, 5), full()), part("b.exr", (4, 9), full())]).err().unwrap();
+        assert_eq!(e.0, "a.exr and b.exr overlap in samples 4..5");
+    }
+
+    #[test]
+    fn windows_that_leave_pixels_out_or_overlap_are_refused() {
+        let a = Window { x0: 0, y0: 0, x1: 2, y1: 3 };
+        let gap = Window { x0: 3, y0: 0, x1: 4, y1: 3 };
+        let e = merge(vec![part("a", (0, 3), a), part("b", (0, 3), gap)]).err().unwrap();
+        assert!(e.0.contains("pixels are missing"), "{}", e.0);
+        let over = Window { x0: 1, y0: 0, x1: 4, y1: 3 };
+        let e = merge(vec![part("a", (0, 3), a), part("b", (0, 3), over)]).err().unwrap();
+        assert!(e.0.contains("overlap in pixels 1,0,2,3"), "{}", e.0);
+        let e = merge(vec![part("a", (0, 3), a), part("b", (0, 4), Window { x0: 2, ..over })]).err().unwrap();
+        assert!(e.0.contains("every window needs the same samples"), "{}", e.0);
+    }
+
+    #[test]
+    fn parts_of_another_render_are_refused() {
+        let mut b = part("b", (3, 6), full());
+        b.header.insert("radiant:seed".into(), "2".into());
+        let e = merge(vec![part("a", (0, 3), full()), b]).err().unwrap();
+        assert_eq!(e.0, "a and b differ in radiant:seed (1 vs 2): they are not parts of one render");
+    }
+}
