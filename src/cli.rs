@@ -6,10 +6,11 @@ use glam::Vec3A;
 use indicatif::{ProgressBar, ProgressDrawTarget, ProgressStyle};
 use radiant::accel::embree::{self, QuadMode, TriangleMode};
 use radiant::accel::{self, Backend, BuildOptions};
-use radiant::film::{Film, Window};
+use radiant::film::Window;
 use radiant::image_io;
 use radiant::integrator::{Estimator, LAYERS};
 use radiant::light::Lights;
+use radiant::render::job::{self, CheckpointError, Job};
 use radiant::render::{self, RenderOptions};
 use radiant::rrf;
 use radiant::sampler::SamplerKind;
@@ -24,7 +25,7 @@ macro_rules! out {
 }
 use std::io::IsTerminal;
 use std::path::{Path, PathBuf};
-use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::atomic::AtomicBool;
 use std::sync::Arc;
 use std::time::Instant;
 
@@ -462,67 +463,15 @@ pub fn render(args: RenderArgs) -> Result<()> {
     }
     let (accel, _) = accel::build(&scene, &build)?;
     let build_s = t0.elapsed().as_secs_f64();
-    // What an image, a part or a checkpoint records about how it was made; `merge` and
-    // `--resume` refuse to mix files that differ in any of it but the sample range.
-    let mut meta = image_io::Metadata::new();
-    meta.insert("seed".into(), opts.seed.to_string());
-    meta.insert("max_depth".into(), opts.max_depth.to_string());
-    meta.insert("estimator".into(), format!("{:?}", opts.estimator).to_lowercase());
-    meta.insert("sampler".into(), opts.sampler.name().into());
-    meta.insert("rr_depth".into(), opts.rr_depth.map_or("off".into(), |d| d.to_string()));
-    meta.insert("mirror_sampling".into(), if opts.mirror_sampling { "on" } else { "off" }.into());
-    meta.insert("scene".into(), scene.source.clone());
-    meta.insert("scene_hash".into(), format!("{:016x}", scene.content_hash()));
-    meta.insert("backend".into(), accel.name().to_string());
-    meta.insert("version".into(), env!("CARGO_PKG_VERSION").to_string());
-    meta.insert("window".into(), opts.window().to_string());
-    let with_counts = |film: &Film, meta: &image_io::Metadata| {
-        let mut m = meta.clone();
-        m.insert("spp".into(), film.spp.to_string());
-        m.insert("samples".into(), format!("{}..{}", opts.first_sample, opts.first_sample + film.spp));
-        m.insert("discarded_samples".into(), film.discarded.to_string());
-        m
+    let job = Job {
+        opts,
+        exr: exr.clone(),
+        png: png.clone(),
+        checkpoint_every: (args.checkpoint > 0.0 && args.samples.is_none()).then_some(args.checkpoint),
+        resume: args.resume,
+        part: args.samples.is_some() || args.crop.is_some(),
+        metadata: job::metadata(&scene, &opts, accel.name()),
     };
-    let checkpoint = PathBuf::from(format!("{}.checkpoint", exr.display()));
-    let mut ckpt_meta = meta.clone();
-    ckpt_meta.insert("spp_target".into(), opts.spp.to_string());
-
-    let mut start = Film::cropped(width, height, opts.window(), LAYERS);
-    if args.resume {
-        match image_io::read_exr(&checkpoint) {
-            Err(_) if !checkpoint.exists() => {
-                eprintln!("note: no checkpoint {}: starting from sample 0", checkpoint.display())
-            }
-            Err(e) => return Err(InputError(format!("{e:#}")).into()),
-            Ok(img) => {
-                for (key, want) in &ckpt_meta {
-                    if key == "scene" || key == "backend" {
-                        continue; // a moved file or another backend renders the same image
-                    }
-                    let got = img.attributes.get(&format!("radiant:{key}"));
-                    if got != Some(want) {
-                        return Err(InputError(format!(
-                            "{}: made with {key} = {}, this render has {want}; refusing to mix (delete it or drop --resume)",
-                            checkpoint.display(),
-                            got.map_or("nothing", |v| v.as_str())
-                        ))
-                        .into());
-                    }
-                }
-                start = image_io::part_film(&img, LAYERS)
-                    .map_err(|m| InputError(format!("{}: {m}", checkpoint.display())))?;
-                if (start.width, start.height, start.window) != (width, height, opts.window()) {
-                    return Err(InputError(format!("{}: another image size", checkpoint.display())).into());
-                }
-                eprintln!("resuming from {} at {} of {} spp", checkpoint.display(), start.spp, opts.spp);
-            }
-        }
-    }
-    let done = start.spp;
-    let mut todo = opts;
-    todo.first_sample = opts.first_sample + done;
-    todo.spp = opts.spp - done;
-
     // Ctrl-C or SIGTERM: finish the current pass, write the image so far and a checkpoint.
     // A second one exits at once (the last checkpoint on disk stays intact: it is replaced
     // only by an atomic rename).
@@ -531,48 +480,17 @@ pub fn render(args: RenderArgs) -> Result<()> {
         signal_hook::flag::register_conditional_shutdown(sig, 130, stop.clone())?;
         signal_hook::flag::register(sig, stop.clone())?;
     }
-    let every = (args.checkpoint > 0.0 && args.samples.is_none()).then_some(args.checkpoint);
-    let mut last = Instant::now();
-    let mut ckpt_error = None;
-    let t1 = Instant::now();
-    let film = render::render_from(&scene, accel.as_ref(), &todo, start, |film| {
-        if stop.load(Ordering::Relaxed) {
-            return false;
-        }
-        if every.is_some_and(|e| last.elapsed().as_secs_f64() >= e) && film.spp < opts.spp {
-            if let Err(e) = image_io::write_exr(&checkpoint, film, &with_counts(film, &ckpt_meta), true) {
-                ckpt_error = Some(e);
-                return false;
-            }
-            last = Instant::now();
-        }
-        true
-    })?;
-    if let Some(e) = ckpt_error {
-        return Err(e.context("writing the checkpoint"));
-    }
-    let secs = t1.elapsed().as_secs_f64();
-    let interrupted = stop.load(Ordering::Relaxed) && film.spp < opts.spp && args.time_limit.is_none();
-    let mut out_meta = with_counts(&film, &meta);
-    if interrupted {
-        out_meta.insert("partial".into(), "true".into());
-        image_io::write_exr(&checkpoint, &film, &with_counts(&film, &ckpt_meta), true)?;
-    }
-    // A part of a split render carries its exact sums so `merge` can add them bit for bit.
-    image_io::write_exr(&exr, &film, &out_meta, args.samples.is_some() || args.crop.is_some())?;
-    image_io::write_png(&png, &film)?;
-    if interrupted {
+    let report = job::run(&scene, accel.as_ref(), &job, &stop, |n| eprintln!("note: {n}"))?;
+    let (film, secs, done) = (&report.film, report.seconds, report.resumed);
+    if report.interrupted {
         return Err(Interrupted(format!(
             "interrupted at {} of {} spp: wrote the partial image {} and the checkpoint {} (continue with --resume)",
             film.spp,
             opts.spp,
             exr.display(),
-            checkpoint.display()
+            report.checkpoint.display()
         ))
         .into());
-    }
-    if checkpoint.exists() {
-        let _ = std::fs::remove_file(&checkpoint);
     }
     // Only this run's samples count toward its speed.
     let samples = film.window.area() as f64 * (film.spp - done) as f64;
@@ -923,7 +841,7 @@ fn rrf_render(args: RrfRenderArgs) -> Result<()> {
 pub fn exit_code(e: &anyhow::Error) -> i32 {
     if e.chain().any(|c| c.is::<Interrupted>()) {
         130
-    } else if e.chain().any(|c| c.is::<SceneError>() || c.is::<InputError>()) {
+    } else if e.chain().any(|c| c.is::<SceneError>() || c.is::<InputError>() || c.is::<CheckpointError>()) {
         2
     } else {
         1

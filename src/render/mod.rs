@@ -15,6 +15,8 @@ use crate::scene::Scene;
 use indicatif::{ProgressBar, ProgressDrawTarget, ProgressStyle};
 use rayon::prelude::*;
 
+pub mod job;
+
 pub const TILE: u32 = 16;
 /// Samples per pixel in one pass; the unit of the random streams.
 pub const BLOCK: u32 = 16;

@@ -1,0 +1,235 @@
+//! A render job: one image to its files, with the policies around the scheduler that a render
+//! farm or a long render needs — a header that records how the image was made, checkpoints
+//! every few seconds (written atomically), resuming from a checkpoint to the bits of an
+//! uninterrupted render, and stopping on request (the caller's flag: a signal handler, a farm's
+//! own scheduler) with the partial image and a checkpoint on disk.
+
+use super::{render_from, RenderOptions};
+use crate::accel::Intersector;
+use crate::film::Film;
+use crate::image_io::{self, Metadata};
+use crate::integrator::LAYERS;
+use crate::scene::Scene;
+use anyhow::Result;
+use std::path::{Path, PathBuf};
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::time::Instant;
+
+/// A checkpoint that cannot be resumed from: another render's, or not a radiant part. It is the
+/// user's file, so the command line treats it as bad input.
+#[derive(Debug, thiserror::Error)]
+#[error("{0}")]
+pub struct CheckpointError(pub String);
+
+/// What to render and where.
+pub struct Job {
+    pub opts: RenderOptions,
+    /// The image (multi-layer EXR) and its preview (PNG).
+    pub exr: PathBuf,
+    pub png: PathBuf,
+    /// Seconds between checkpoints; `None` writes none (a stop still writes one).
+    pub checkpoint_every: Option<f64>,
+    /// Continue from the checkpoint beside `exr`, when there is one.
+    pub resume: bool,
+    /// Write the exact sums too: a part of a split render (samples or crop) that `merge` joins.
+    pub part: bool,
+    /// How the image is made (see `metadata`), written into the EXR header.
+    pub metadata: Metadata,
+}
+
+/// How a job ended.
+pub struct Report {
+    pub film: Film,
+    /// Samples per pixel the job began with (from a checkpoint), so `film.spp - resumed` were
+    /// rendered by this run.
+    pub resumed: u32,
+    /// Seconds spent rendering (not loading, building or writing).
+    pub seconds: f64,
+    /// Stopped by the flag before all samples: `exr` is the partial image (marked
+    /// `radiant:partial`), and the checkpoint holds its samples.
+    pub interrupted: bool,
+    pub checkpoint: PathBuf,
+}
+
+/// What an image, a part or a checkpoint records about how it was made; `merge` and a resume
+/// refuse to mix files that differ in any of it but the sample range.
+pub fn metadata(scene: &Scene, opts: &RenderOptions, backend: &str) -> Metadata {
+    let mut meta = Metadata::new();
+    meta.insert("seed".into(), opts.seed.to_string());
+    meta.insert("max_depth".into(), opts.max_depth.to_string());
+    meta.insert("estimator".into(), format!("{:?}", opts.estimator).to_lowercase());
+    meta.insert("sampler".into(), opts.sampler.name().into());
+    meta.insert("rr_depth".into(), opts.rr_depth.map_or("off".into(), |d| d.to_string()));
+    meta.insert("mirror_sampling".into(), if opts.mirror_sampling { "on" } else { "off" }.into());
+    meta.insert("scene".into(), scene.source.clone());
+    meta.insert("scene_hash".into(), format!("{:016x}", scene.content_hash()));
+    meta.insert("backend".into(), backend.to_string());
+    meta.insert("version".into(), env!("CARGO_PKG_VERSION").to_string());
+    meta.insert("window".into(), opts.window().to_string());
+    meta
+}
+
+/// The checkpoint file of an image: `<exr>.checkpoint`.
+pub fn checkpoint_path(exr: &Path) -> PathBuf {
+    PathBuf::from(format!("{}.checkpoint", exr.display()))
+}
+
+/// Runs `job`: resumes, renders, checkpoints, and writes the image, stopping after the current
+/// pass once `stop` is set. `note` hears what a user should know on the way (resuming, or no
+/// checkpoint to resume from).
+pub fn run(
+    scene: &Scene,
+    accel: &dyn Intersector,
+    job: &Job,
+    stop: &AtomicBool,
+    mut note: impl FnMut(&str),
+) -> Result<Report> {
+    let opts = job.opts;
+    let with_counts = |film: &Film, meta: &Metadata| {
+        let mut m = meta.clone();
+        m.insert("spp".into(), film.spp.to_string());
+        m.insert("samples".into(), format!("{}..{}", opts.first_sample, opts.first_sample + film.spp));
+        m.insert("discarded_samples".into(), film.discarded.to_string());
+        m
+    };
+    let checkpoint = checkpoint_path(&job.exr);
+    let mut ckpt_meta = job.metadata.clone();
+    ckpt_meta.insert("spp_target".into(), opts.spp.to_string());
+
+    let mut start = Film::cropped(opts.width, opts.height, opts.window(), LAYERS);
+    if job.resume {
+        start = match resume_from(&checkpoint, &ckpt_meta, &start)? {
+            None => {
+                note(&format!("no checkpoint {}: starting from sample 0", checkpoint.display()));
+                start
+            }
+            Some(film) => {
+                note(&format!("resuming from {} at {} of {} spp", checkpoint.display(), film.spp, opts.spp));
+                film
+            }
+        };
+    }
+    let resumed = start.spp;
+    let mut todo = opts;
+    todo.first_sample = opts.first_sample + resumed;
+    todo.spp = opts.spp - resumed;
+
+    let mut last = Instant::now();
+    let mut ckpt_error = None;
+    let t0 = Instant::now();
+    let film = render_from(scene, accel, &todo, start, |film| {
+        if stop.load(Ordering::Relaxed) {
+            return false;
+        }
+        if job.checkpoint_every.is_some_and(|e| last.elapsed().as_secs_f64() >= e) && film.spp < opts.spp {
+            if let Err(e) = image_io::write_exr(&checkpoint, film, &with_counts(film, &ckpt_meta), true) {
+                ckpt_error = Some(e);
+                return false;
+            }
+            last = Instant::now();
+        }
+        true
+    })?;
+    if let Some(e) = ckpt_error {
+        return Err(e.context("writing the checkpoint"));
+    }
+    let seconds = t0.elapsed().as_secs_f64();
+    // A time limit ends the render by design: that is not an interruption.
+    let interrupted = stop.load(Ordering::Relaxed) && film.spp < opts.spp && opts.time_limit.is_none();
+    let mut out_meta = with_counts(&film, &job.metadata);
+    if interrupted {
+        out_meta.insert("partial".into(), "true".into());
+        image_io::write_exr(&checkpoint, &film, &with_counts(&film, &ckpt_meta), true)?;
+    }
+    // A part of a split render carries its exact sums so `merge` can add them bit for bit.
+    image_io::write_exr(&job.exr, &film, &out_meta, job.part)?;
+    image_io::write_png(&job.png, &film)?;
+    if !interrupted && checkpoint.exists() {
+        let _ = std::fs::remove_file(&checkpoint);
+    }
+    Ok(Report { film, resumed, seconds, interrupted, checkpoint })
+}
+
+/// The checkpoint's film, if there is a checkpoint; refuses one made with other settings
+/// (`want`) or for another image than `like`.
+fn resume_from(checkpoint: &Path, want: &Metadata, like: &Film) -> Result<Option<Film>> {
+    let img = match image_io::read_exr(checkpoint) {
+        Err(_) if !checkpoint.exists() => return Ok(None),
+        Err(e) => return Err(CheckpointError(format!("{e:#}")).into()),
+        Ok(img) => img,
+    };
+    for (key, want) in want {
+        if key == "scene" || key == "backend" {
+            continue; // a moved file or another backend renders the same image
+        }
+        let got = img.attributes.get(&format!("radiant:{key}"));
+        if got != Some(want) {
+            return Err(CheckpointError(format!(
+                "{}: made with {key} = {}, this render has {want}; refusing to mix (delete it or drop --resume)",
+                checkpoint.display(),
+                got.map_or("nothing", |v| v.as_str())
+            ))
+            .into());
+        }
+    }
+    let film =
+        image_io::part_film(&img, LAYERS).map_err(|m| CheckpointError(format!("{}: {m}", checkpoint.display())))?;
+    if (film.width, film.height, film.window) != (like.width, like.height, like.window) {
+        return Err(CheckpointError(format!("{}: another image size", checkpoint.display())).into());
+    }
+    Ok(Some(film))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::accel::{self, Backend, BuildOptions};
+
+    fn job(dir: &Path, seed: u64, resume: bool) -> Job {
+        let opts = RenderOptions { width: 24, height: 20, spp: 48, seed, threads: 1, ..RenderOptions::default() };
+        let scene = Scene::cornell_box();
+        Job {
+            opts,
+            exr: dir.join("out.exr"),
+            png: dir.join("out.png"),
+            checkpoint_every: None,
+            resume,
+            part: false,
+            metadata: metadata(&scene, &opts, "bvh"),
+        }
+    }
+
+    #[test]
+    fn a_stopped_job_resumed_gives_the_uninterrupted_bits() {
+        let dir = tempfile::tempdir().unwrap();
+        let scene = Scene::cornell_box();
+        let (bvh, _) = accel::build(&scene, &BuildOptions::new(Backend::Bvh)).unwrap();
+        // Stopped before it starts: it renders one pass, writes it partial with a checkpoint.
+        let stopped = run(&scene, bvh.as_ref(), &job(dir.path(), 7, false), &AtomicBool::new(true), |_| {}).unwrap();
+        assert!(stopped.interrupted && stopped.film.spp == super::super::BLOCK && stopped.checkpoint.exists());
+        let partial = image_io::read_exr(&dir.path().join("out.exr")).unwrap();
+        assert_eq!(partial.attributes.get("radiant:partial").map(String::as_str), Some("true"));
+        let mut notes = Vec::new();
+        let go = AtomicBool::new(false);
+        let resumed = run(&scene, bvh.as_ref(), &job(dir.path(), 7, true), &go, |n| notes.push(n.to_string())).unwrap();
+        assert!(!resumed.interrupted && resumed.resumed == stopped.film.spp && !stopped.checkpoint.exists());
+        assert!(notes[0].starts_with("resuming from"), "{notes:?}");
+        let whole = super::super::render(&scene, bvh.as_ref(), &job(dir.path(), 7, false).opts).unwrap();
+        assert_eq!(resumed.film.spp, 48);
+        assert_eq!(resumed.film.sums(), whole.sums());
+    }
+
+    #[test]
+    fn a_checkpoint_of_another_render_is_refused() {
+        let dir = tempfile::tempdir().unwrap();
+        let scene = Scene::cornell_box();
+        let (bvh, _) = accel::build(&scene, &BuildOptions::new(Backend::Bvh)).unwrap();
+        run(&scene, bvh.as_ref(), &job(dir.path(), 7, false), &AtomicBool::new(true), |_| {}).unwrap();
+        let e = run(&scene, bvh.as_ref(), &job(dir.path(), 8, true), &AtomicBool::new(false), |_| {}).err().unwrap();
+        let m = e.downcast_ref::<CheckpointError>().expect("a CheckpointError").0.clone();
+        assert!(
+            m.ends_with("made with seed = 7, this render has 8; refusing to mix (delete it or drop --resume)"),
+            "{m}"
+        );
+    }
+}
