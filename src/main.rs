@@ -4,19 +4,12 @@
 mod cli;
 
 use clap::Parser;
-use cli::{Cli, Command};
+use cli::Cli;
 
 fn main() {
     let args = Cli::parse();
     cli::VERBOSE.store(args.verbose, std::sync::atomic::Ordering::Relaxed);
-    let result = match args.command {
-        Command::Render(a) => cli::render(a),
-        Command::Compare(a) => cli::compare(a),
-        Command::Info(a) => cli::info(a),
-        Command::Converge(a) => cli::converge(a),
-        Command::Merge(a) => cli::merge(a),
-        Command::Rrf(c) => cli::rrf(c),
-    };
+    let result = cli::run(args.command);
     if let Err(e) = result {
         // A reader that stopped early (`radiant info | head`) is not an error.
         let broken_pipe = e

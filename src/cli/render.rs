@@ -1,0 +1,195 @@
+//! `radiant render`: a scene to a multi-layer EXR and a PNG preview, through a render job.
+
+use super::{
+    load_scene, move_light, output_paths, parse_crop, parse_packet, parse_point, parse_range, parse_resolution,
+    parse_seconds, parse_spp, scene_stem, InputError, Interrupted,
+};
+use anyhow::Result;
+use clap::Args;
+use glam::Vec3A;
+use radiant::accel::embree::{self, QuadMode, TriangleMode};
+use radiant::accel::{self, Backend, BuildOptions};
+use radiant::film::Window;
+use radiant::integrator::Estimator;
+use radiant::render::job::{self, Job};
+use radiant::render::{self, RenderOptions};
+use radiant::sampler::SamplerKind;
+use std::io::IsTerminal;
+use std::path::PathBuf;
+use std::sync::atomic::AtomicBool;
+use std::sync::Arc;
+use std::time::Instant;
+
+#[derive(Args)]
+pub struct RenderArgs {
+    /// Scene file (TOML); without one, the built-in Cornell box.
+    pub scene: Option<PathBuf>,
+    /// Samples per pixel [default: the scene's, else 64; with --time-limit, the most].
+    #[arg(long, value_name = "N", value_parser = parse_spp)]
+    pub spp: Option<u32>,
+    /// Render only sample indices A..B of every pixel (a part of a split render; see merge).
+    #[arg(long, value_name = "A..B", value_parser = parse_range, conflicts_with_all = ["spp", "time_limit"])]
+    pub samples: Option<(u32, u32)>,
+    /// Render only the pixels x0..x1 × y0..y1 (x0,y0 inclusive, x1,y1 exclusive, from the
+    /// top left): an EXR data window in the full image, and a part that `merge` can join.
+    #[arg(long, value_name = "X0,Y0,X1,Y1", value_parser = parse_crop)]
+    pub crop: Option<Window>,
+    /// Write the accumulated samples to OUT.exr.checkpoint every SECS seconds (atomically);
+    /// 0 turns it off.
+    #[arg(long, value_name = "SECS", default_value_t = 60.0)]
+    pub checkpoint: f64,
+    /// Continue from OUT.exr.checkpoint (same scene, seed, spp and settings) to the same
+    /// bits an uninterrupted render gives.
+    #[arg(long, conflicts_with = "samples")]
+    pub resume: bool,
+    /// Render whole passes of 16 samples per pixel until this many seconds have passed.
+    #[arg(long, value_name = "SECS", value_parser = parse_seconds)]
+    pub time_limit: Option<f64>,
+    /// Seed of the image's random streams [default: the scene's, else 0].
+    #[arg(long, value_name = "S")]
+    pub seed: Option<u64>,
+    /// Worker threads; 0 = one per core. The image does not depend on it.
+    #[arg(long, value_name = "N", default_value_t = 0)]
+    pub threads: usize,
+    /// Maximum scattering events per path; 0 = unbounded (Russian roulette ends paths).
+    #[arg(long, value_name = "D")]
+    pub max_depth: Option<u32>,
+    /// Image size, e.g. 512x512 [default: the scene's].
+    #[arg(long, value_name = "WxH", value_parser = parse_resolution)]
+    pub resolution: Option<(u32, u32)>,
+    /// Ray intersection backend [default: embree where this build has it, else bvh].
+    #[arg(long, value_enum)]
+    pub backend: Option<Backend>,
+    /// Direct-light estimator: light sampling, BRDF sampling, or both with MIS.
+    #[arg(long, value_enum, default_value_t = Estimator::Mis)]
+    pub estimator: Estimator,
+    /// Sample numbers: Owen-scrambled Sobol points (stratified) or independent MT19937
+    /// streams [default: the scene's, else sobol].
+    #[arg(long, value_enum)]
+    pub sampler: Option<SamplerKind>,
+    /// Russian roulette from this many scattering events on [default: the scene's, else 5].
+    #[arg(long, value_name = "N")]
+    pub rr_depth: Option<u32>,
+    /// Turn Russian roulette off (needs --max-depth D > 0).
+    #[arg(long)]
+    pub no_roulette: bool,
+    /// Draw bounces from the BRDF alone, not also toward point lights' mirror images in
+    /// glossy faces (the same image in expectation; for validation).
+    #[arg(long)]
+    pub no_mirror_sampling: bool,
+    /// Embree packet width for camera rays: 1 (single rays), 4, 8 or 16.
+    #[arg(long, value_name = "W", default_value_t = 16, value_parser = parse_packet)]
+    pub packet: usize,
+    /// How the embree backend represents quads (native and triangles are for comparison).
+    #[arg(long, value_enum, default_value_t = QuadMode::User)]
+    pub quads: QuadMode,
+    /// How the embree backend represents triangles: Embree's own (fast) or radiant's
+    /// watertight test in a user geometry (no ray escapes a closed mesh).
+    #[arg(long, value_enum, default_value_t = TriangleMode::Native)]
+    pub triangles: TriangleMode,
+    /// Move the scene's point light here (a scene with one point light).
+    #[arg(long, value_name = "X,Y,Z", value_parser = parse_point)]
+    pub light: Option<Vec3A>,
+    /// Output EXR [default: <scene name>.exr in the current folder].
+    #[arg(short = 'o', long = "output", value_name = "OUT.exr")]
+    pub output: Option<PathBuf>,
+    /// Output PNG preview [default: the EXR path with .png].
+    #[arg(long, value_name = "OUT.png")]
+    pub png: Option<PathBuf>,
+}
+
+pub fn run(args: RenderArgs) -> Result<()> {
+    let scene = move_light(load_scene(args.scene.as_deref())?, args.light)?;
+    let s = scene.settings;
+    let (width, height) = args.resolution.unwrap_or((s.width, s.height));
+    let mut opts = RenderOptions {
+        width,
+        height,
+        spp: args.samples.map_or(args.spp.unwrap_or(s.spp), |(a, b)| b - a),
+        first_sample: args.samples.map_or(0, |(a, _)| a),
+        seed: args.seed.unwrap_or(s.seed),
+        max_depth: args.max_depth.unwrap_or(s.max_depth),
+        threads: args.threads,
+        progress: std::io::stderr().is_terminal(),
+        sampler: args.sampler.unwrap_or(s.sampler),
+        estimator: args.estimator,
+        rr_depth: (!args.no_roulette).then_some(args.rr_depth.unwrap_or(s.rr_depth)),
+        mirror_sampling: !args.no_mirror_sampling,
+        time_limit: args.time_limit,
+        crop: args.crop,
+    };
+    if let Some(c) = args.crop {
+        if c.x1 > width || c.y1 > height {
+            return Err(InputError(format!("--crop {c} leaves the {width}x{height} image")).into());
+        }
+    }
+    if args.time_limit.is_some() && args.spp.is_none() {
+        // The time decides; no sample count caps it.
+        opts.spp = u32::MAX;
+    }
+    render::check_limits(&opts).map_err(|m| InputError(format!("--resolution {m}")))?;
+    if opts.rr_depth.is_none() && opts.max_depth == 0 {
+        return Err(InputError(
+            "--no-roulette needs --max-depth D > 0: without roulette or a depth bound paths never end".into(),
+        )
+        .into());
+    }
+    let (exr, png) = output_paths(args.output, args.png, &scene_stem(args.scene.as_deref()))?;
+
+    let t0 = Instant::now();
+    let mut build = BuildOptions::new(args.backend.unwrap_or_else(Backend::default_available));
+    build.embree.quads = args.quads;
+    build.embree.triangles = args.triangles;
+    build.embree.packet = args.packet;
+    if !embree::AVAILABLE {
+        eprintln!("note: {}", embree::MISSING);
+    }
+    let (accel, _) = accel::build(&scene, &build)?;
+    let build_s = t0.elapsed().as_secs_f64();
+    let job = Job {
+        opts,
+        exr: exr.clone(),
+        png: png.clone(),
+        checkpoint_every: (args.checkpoint > 0.0 && args.samples.is_none()).then_some(args.checkpoint),
+        resume: args.resume,
+        part: args.samples.is_some() || args.crop.is_some(),
+        metadata: job::metadata(&scene, &opts, accel.name()),
+    };
+    // Ctrl-C or SIGTERM: finish the current pass, write the image so far and a checkpoint.
+    // A second one exits at once (the last checkpoint on disk stays intact: it is replaced
+    // only by an atomic rename).
+    let stop = Arc::new(AtomicBool::new(false));
+    for sig in [signal_hook::consts::SIGINT, signal_hook::consts::SIGTERM] {
+        signal_hook::flag::register_conditional_shutdown(sig, 130, stop.clone())?;
+        signal_hook::flag::register(sig, stop.clone())?;
+    }
+    let report = job::run(&scene, accel.as_ref(), &job, &stop, |n| eprintln!("note: {n}"))?;
+    let (film, secs, done) = (&report.film, report.seconds, report.resumed);
+    if report.interrupted {
+        return Err(Interrupted(format!(
+            "interrupted at {} of {} spp: wrote the partial image {} and the checkpoint {} (continue with --resume)",
+            film.spp,
+            opts.spp,
+            exr.display(),
+            report.checkpoint.display()
+        ))
+        .into());
+    }
+    // Only this run's samples count toward its speed.
+    let samples = film.window.area() as f64 * (film.spp - done) as f64;
+    let crop = args.crop.map_or(String::new(), |c| format!(" (crop {c})"));
+    eprintln!(
+        "rendered {} at {width}x{height}{crop}, {} spp in {secs:.2} s ({:.3} M samples/s, {} backend, build {:.1} ms): {}, {}",
+        scene.source,
+        film.spp,
+        samples / secs / 1e6,
+        accel.name(),
+        build_s * 1e3,
+        exr.display(),
+        png.display()
+    );
+    if film.discarded > 0 {
+        eprintln!("warning: {} samples were NaN or infinite and were dropped (counted as black)", film.discarded);
+    }
+    Ok(())
+}
