@@ -3,7 +3,8 @@
 //! The pieces follow the rendering equation one concept per module: `geometry` (rays, the
 //! triangle and Lagae–Dutré quad tests), `accel` (the `Intersector` trait and its backends),
 //! `bsdf`, `light`, `sampling`, `camera`, `integrator` (the path tracer), `render` (the tile
-//! scheduler), `film` and `image_io`.
+//! scheduler and a render job with checkpoints and resume), `film` (exact sums, and joining the
+//! parts of a split render) and `image_io`. The README's Layout section maps files to concepts.
 
 pub mod accel;
 pub mod bsdf;

@@ -183,3 +183,19 @@ fn merge_command_joins_crops_and_refuses_overlaps_and_holes() {
     let (code, err) = part("0,0,25,20", "0..1", "y.exr");
     assert!(code == Some(2) && err.contains("leaves the 24x20 image"), "{err}");
 }
+
+#[test]
+fn merge_with_an_expected_range_refuses_a_missing_last_part() {
+    let dir = tempfile::tempdir().unwrap();
+    let p = |n: &str| dir.path().join(n).to_str().unwrap().to_string();
+    for (range, out) in [("0..8", "a.exr"), ("8..16", "b.exr")] {
+        let (code, err) = radiant(&["render", "--samples", range, "-o", &p(out), "--resolution", "8x6"]);
+        assert_eq!(code, Some(0), "{err}");
+    }
+    // Without the range the two parts are a valid image of 16 samples; with it, the end is missing.
+    let (code, err) = radiant(&["merge", "--samples", "0..24", &p("a.exr"), &p("b.exr"), "-o", &p("x.exr")]);
+    assert!(code == Some(2) && err.contains("samples 16..24 are missing: the parts hold 0..16"), "{err}");
+    assert!(!dir.path().join("x.exr").exists());
+    let (code, err) = radiant(&["merge", "--samples", "0..16", &p("a.exr"), &p("b.exr"), "-o", &p("x.exr")]);
+    assert_eq!(code, Some(0), "{err}");
+}

@@ -1,6 +1,6 @@
 //! `radiant merge`: the parts of a split render joined into one image.
 
-use super::InputError;
+use super::{parse_range, InputError};
 use anyhow::Result;
 use clap::Args;
 use radiant::image_io;
@@ -18,6 +18,10 @@ pub struct MergeArgs {
     /// Output PNG preview [default: the EXR path with .png].
     #[arg(long, value_name = "OUT.png")]
     pub png: Option<PathBuf>,
+    /// The sample range the merged image must hold: refuses parts that leave samples out at
+    /// either end (a farm's last task missing), not only between parts.
+    #[arg(long, value_name = "A..B", value_parser = parse_range)]
+    pub samples: Option<(u32, u32)>,
 }
 
 pub fn run(args: MergeArgs) -> Result<()> {
@@ -27,6 +31,9 @@ pub fn run(args: MergeArgs) -> Result<()> {
         .map(|p| image_io::read_part(p, LAYERS).map_err(|e| InputError(format!("{e:#}"))))
         .collect::<Result<Vec<_>, _>>()?;
     let m = radiant::film::merge::merge(parts).map_err(|e| InputError(e.0))?;
+    if let Some(want) = args.samples {
+        m.check_samples(want).map_err(|e| InputError(e.0))?;
+    }
     let (start, end) = m.range;
     let mut meta: image_io::Metadata =
         m.header.iter().filter_map(|(k, v)| Some((k.strip_prefix("radiant:")?.to_string(), v.clone()))).collect();

@@ -37,6 +37,29 @@ pub struct Merged {
     pub windows: usize,
 }
 
+impl Merged {
+    /// Refuses a merge that holds other samples than `want` (a farm's last part missing, say:
+    /// a range that merely ends early is otherwise a valid image of fewer samples).
+    pub fn check_samples(&self, want: (u32, u32)) -> Result<(), MergeError> {
+        let (a, b) = self.range;
+        let missing =
+            |x: u32, y: u32| Err(MergeError(format!("samples {x}..{y} are missing: the parts hold {a}..{b}")));
+        if want.0 < a {
+            return missing(want.0, a.min(want.1));
+        }
+        if b < want.1 {
+            return missing(b.max(want.0), want.1);
+        }
+        if (a, b) != want {
+            return Err(MergeError(format!(
+                "the parts hold samples {a}..{b}, more than the {}..{} asked for",
+                want.0, want.1
+            )));
+        }
+        Ok(())
+    }
+}
+
 /// Why parts do not join into one image (always the user's files, never a failure of radiant).
 #[derive(Debug, thiserror::Error)]
 #[error("{0}")]
@@ -198,6 +221,19 @@ mod tests {
         assert!(e.0.contains("overlap in pixels 1,0,2,3"), "{}", e.0);
         let e = merge(vec![part("a", (0, 3), a), part("b", (0, 4), Window { x0: 2, ..over })]).err().unwrap();
         assert!(e.0.contains("every window needs the same samples"), "{}", e.0);
+    }
+
+    #[test]
+    fn a_missing_last_part_is_caught_by_the_expected_range() {
+        let m = merge(vec![part("a", (0, 3), full()), part("b", (3, 6), full())]).unwrap();
+        assert!(m.check_samples((0, 6)).is_ok());
+        assert_eq!(m.check_samples((0, 9)).err().unwrap().0, "samples 6..9 are missing: the parts hold 0..6");
+        assert_eq!(
+            m.check_samples((0, 4)).err().unwrap().0,
+            "the parts hold samples 0..6, more than the 0..4 asked for"
+        );
+        let late = merge(vec![part("b", (3, 6), full())]).unwrap();
+        assert_eq!(late.check_samples((0, 6)).err().unwrap().0, "samples 0..3 are missing: the parts hold 3..6");
     }
 
     #[test]
