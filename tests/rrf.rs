@@ -95,9 +95,12 @@ fn no_indirect_light_gives_a_zero_indirect_layer() {
     assert!(film.layer(1).iter().all(|c| c.x > 0.0), "direct light is missing");
 }
 
-/// Trains a small model of the point-lit Cornell box (about 4k samples, a few seconds).
+/// Trains a small model of the point-lit Cornell box through its one camera (about 4k samples,
+/// a few seconds): the moving light alone. The scene's camera region is dropped here; models
+/// trained through it are tested below.
 fn cornell_model() -> (Scene, Box<dyn radiant::accel::Intersector>, rrf::Model) {
-    let scene = Scene::load(std::path::Path::new(POINT_SCENE)).unwrap();
+    let mut scene = Scene::load(std::path::Path::new(POINT_SCENE)).unwrap();
+    scene.camera_region = None;
     let (acc, _) = build(&scene, &BuildOptions::new(Backend::default_available())).unwrap();
     let model = rrf::fit(&scene, acc.as_ref(), &small_config(), &|| {}, &|_| {}).unwrap();
     (scene, acc, model)
@@ -260,4 +263,80 @@ fn scene_sets_the_training_light_count() {
     let (code, err) = train(&[]);
     assert_eq!(code, Some(2), "{err}");
     assert!(err.contains("rrf.lights") && err.contains("three.toml"), "{err}");
+}
+
+#[test]
+fn a_moved_camera_is_accepted_warned_outside_the_region_and_frames_are_checked() {
+    let dir = tempfile::tempdir().unwrap();
+    let p = |n: &str| dir.path().join(n).to_str().unwrap().to_string();
+    let model = p("box.rrf");
+    let (code, err) = radiant(&[
+        "rrf",
+        "train",
+        POINT_SCENE,
+        "--lights",
+        "6",
+        "--points",
+        "200",
+        "--paths",
+        "32",
+        "--max-split-depth",
+        "0",
+        "-o",
+        &model,
+    ]);
+    assert_eq!(code, Some(0), "{err}");
+    // Frame 0 inside the scene's camera region, frame 1 with its eye 300 mm behind it.
+    let head = "eye_x,eye_y,eye_z,target_x,target_y,target_z,light_x,light_y,light_z";
+    std::fs::write(
+        p("walk.csv"),
+        format!("{head}\n200,300,-700,300,200,450,300,450,250\n278,273,-1250,278,273,400,300,450,250\n"),
+    )
+    .unwrap();
+    let out = p("walk.exr");
+    let (code, err) = radiant(&[
+        "rrf",
+        "render",
+        POINT_SCENE,
+        "--model",
+        &model,
+        "--frames",
+        &p("walk.csv"),
+        "--resolution",
+        "16x16",
+        "-o",
+        &out,
+    ]);
+    assert_eq!(code, Some(0), "{err}");
+    let warned: Vec<&str> = err.lines().filter(|l| l.starts_with("warning:")).collect();
+    assert!(
+        warned.len() == 1 && warned[0].contains("frame 1 of 2") && warned[0].contains("outside the cameras"),
+        "{err}"
+    );
+    for n in ["walk_0000.exr", "walk_0001.exr", "walk_0000.png", "walk_0001.png"] {
+        assert!(dir.path().join(n).exists(), "no {n}");
+    }
+    assert!(err.contains("2 frames in") && err.contains("s per frame"), "{err}");
+    // The case: the camera moved in the scene file itself is the same scene to the model.
+    let src = std::fs::read_to_string(POINT_SCENE).unwrap();
+    let moved = src.replace(
+        "position = [278, 273, -800]\nlook_at = [278, 273, 0]",
+        "position = [120, 380, -500]\nlook_at = [330, 200, 300]",
+    );
+    assert_ne!(moved, src);
+    std::fs::write(p("moved.toml"), moved).unwrap();
+    let (code, err) =
+        radiant(&["rrf", "render", &p("moved.toml"), "--model", &model, "--resolution", "16x16", "-o", &p("m.exr")]);
+    assert!(code == Some(0) && err.contains("outside the cameras"), "{err}");
+    // A bad row, for both renderers: refused with its line, nothing rendered.
+    std::fs::write(p("bad.csv"), format!("{head}\n200,300,-700,300,200,450,300,450,250\n1,2,3,4,5,six,7,8,9\n"))
+        .unwrap();
+    for args in [
+        vec!["rrf", "render", POINT_SCENE, "--model", &model, "--frames", &p("bad.csv"), "-o", &p("b.exr")],
+        vec!["render", POINT_SCENE, "--frames", &p("bad.csv"), "-o", &p("b.exr")],
+    ] {
+        let (code, err) = radiant(&args);
+        assert!(code == Some(2) && err.contains("bad.csv: line 3: target_z: 'six' is not a finite number"), "{err}");
+        assert!(!dir.path().join("b_0000.exr").exists());
+    }
 }

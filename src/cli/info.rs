@@ -34,6 +34,9 @@ pub fn run(args: InfoArgs) -> Result<()> {
     if let Some(lb) = scene.light_box {
         out!("rrf box:    {}", box_text(&lb));
     }
+    if let Some(r) = scene.camera_region {
+        out!("rrf eyes:   {}, looking into {}", box_text(&r.eye), box_text(&r.target));
+    }
     out!("materials:  {}", scene.materials.len());
     out!("bounds:     {}", box_text(&b));
     let s = scene.settings;

@@ -7,6 +7,7 @@ use clap::{Parser, Subcommand};
 use glam::Vec3A;
 use radiant::film::Window;
 use radiant::render::job::CheckpointError;
+use radiant::scene::frames::{frame_path, read_frames, Frame};
 use radiant::scene::{Scene, SceneError};
 use std::path::{Path, PathBuf};
 
@@ -195,6 +196,103 @@ fn output_paths(exr: Option<PathBuf>, png: Option<PathBuf>, stem: &str) -> Resul
     check_folder(&exr)?;
     check_folder(&png)?;
     Ok((exr, png))
+}
+
+/// What a command renders: the scene as given, or one frame per row of a `--frames` file (the
+/// camera, and the light where the file says), each to its numbered outputs.
+pub struct Frames {
+    rows: Option<(String, Vec<Frame>)>,
+    exr: PathBuf,
+    png: PathBuf,
+}
+
+/// One frame of `Frames`.
+pub struct FrameRef<'a> {
+    index: usize,
+    row: Option<&'a Frame>,
+    of: &'a Frames,
+}
+
+impl Frames {
+    pub fn new(scene: &Scene, file: Option<&Path>, exr: &Path, png: &Path) -> Result<Frames> {
+        let rows = match file {
+            None => None,
+            Some(f) => {
+                let rows = read_frames(f, scene.camera.up)?;
+                if let Some(r) = rows.iter().find(|r| r.light.is_some()) {
+                    if scene.point_lights.len() != 1 {
+                        return Err(InputError(format!(
+                            "{}: line {}: moves the point light, but {} has {} point lights (it needs one)",
+                            f.display(),
+                            r.line,
+                            scene.source,
+                            scene.point_lights.len()
+                        ))
+                        .into());
+                    }
+                }
+                Some((f.display().to_string(), rows))
+            }
+        };
+        Ok(Frames { rows, exr: exr.to_path_buf(), png: png.to_path_buf() })
+    }
+
+    pub fn iter(&self) -> impl Iterator<Item = FrameRef<'_>> {
+        let rows: Vec<Option<&Frame>> = match &self.rows {
+            None => vec![None],
+            Some((_, r)) => r.iter().map(Some).collect(),
+        };
+        rows.into_iter().enumerate().map(move |(index, row)| FrameRef { index, row, of: self })
+    }
+
+    /// After the frames: their times (a walkthrough's frame rate is what a user asked for).
+    pub fn summary(&self, seconds: &[f64]) {
+        if self.rows.is_none() || seconds.is_empty() {
+            return;
+        }
+        let mut t = seconds.to_vec();
+        t.sort_by(f64::total_cmp);
+        eprintln!(
+            "{} frames in {:.2} s: {:.3} s per frame (median; fastest {:.3}, slowest {:.3})",
+            t.len(),
+            t.iter().sum::<f64>(),
+            t[t.len() / 2],
+            t[0],
+            t[t.len() - 1]
+        );
+    }
+}
+
+impl FrameRef<'_> {
+    /// The scene of this frame.
+    pub fn apply<'s>(&self, scene: &'s Scene) -> std::borrow::Cow<'s, Scene> {
+        match self.row {
+            None => std::borrow::Cow::Borrowed(scene),
+            Some(r) => std::borrow::Cow::Owned(r.apply(scene)),
+        }
+    }
+    pub fn exr(&self) -> PathBuf {
+        self.numbered(&self.of.exr)
+    }
+    pub fn png(&self) -> PathBuf {
+        self.numbered(&self.of.png)
+    }
+    fn numbered(&self, p: &Path) -> PathBuf {
+        if self.row.is_some() {
+            frame_path(p, self.index)
+        } else {
+            p.to_path_buf()
+        }
+    }
+    /// "frame 3 of 10 (walk.csv line 5): " for messages, or nothing for a single image.
+    pub fn label(&self) -> String {
+        match (self.row, &self.of.rows) {
+            (Some(r), Some((file, rows))) => {
+                format!("frame {} of {} ({file} line {}): ", self.index, rows.len(), r.line)
+            }
+            _ => String::new(),
+        }
+    }
 }
 
 /// Runs one command.

@@ -2,7 +2,7 @@
 
 use super::{
     load_scene, move_light, output_paths, parse_crop, parse_packet, parse_point, parse_range, parse_resolution,
-    parse_seconds, parse_spp, scene_stem, InputError, Interrupted,
+    parse_seconds, parse_spp, scene_stem, Frames, InputError, Interrupted,
 };
 use anyhow::Result;
 use clap::Args;
@@ -90,6 +90,10 @@ pub struct RenderArgs {
     /// Move the scene's point light here (a scene with one point light).
     #[arg(long, value_name = "X,Y,Z", value_parser = parse_point)]
     pub light: Option<Vec3A>,
+    /// A walkthrough: one image per row of FILE.csv (eye, target and optionally the light;
+    /// README, "Walkthroughs"), written as OUT_0000.exr, OUT_0001.exr, ...
+    #[arg(long, value_name = "FILE.csv", conflicts_with_all = ["light", "resume"])]
+    pub frames: Option<PathBuf>,
     /// Output EXR [default: <scene name>.exr in the current folder].
     #[arg(short = 'o', long = "output", value_name = "OUT.exr")]
     pub output: Option<PathBuf>,
@@ -135,6 +139,7 @@ pub fn run(args: RenderArgs) -> Result<()> {
         .into());
     }
     let (exr, png) = output_paths(args.output, args.png, &scene_stem(args.scene.as_deref()))?;
+    let frames = Frames::new(&scene, args.frames.as_deref(), &exr, &png)?;
 
     let t0 = Instant::now();
     let mut build = BuildOptions::new(args.backend.unwrap_or_else(Backend::default_available));
@@ -146,15 +151,6 @@ pub fn run(args: RenderArgs) -> Result<()> {
     }
     let (accel, _) = accel::build(&scene, &build)?;
     let build_s = t0.elapsed().as_secs_f64();
-    let job = Job {
-        opts,
-        exr: exr.clone(),
-        png: png.clone(),
-        checkpoint_every: (args.checkpoint > 0.0 && args.samples.is_none()).then_some(args.checkpoint),
-        resume: args.resume,
-        part: args.samples.is_some() || args.crop.is_some(),
-        metadata: job::metadata(&scene, &opts, accel.name()),
-    };
     // Ctrl-C or SIGTERM: finish the current pass, write the image so far and a checkpoint.
     // A second one exits at once (the last checkpoint on disk stays intact: it is replaced
     // only by an atomic rename).
@@ -163,33 +159,55 @@ pub fn run(args: RenderArgs) -> Result<()> {
         signal_hook::flag::register_conditional_shutdown(sig, 130, stop.clone())?;
         signal_hook::flag::register(sig, stop.clone())?;
     }
-    let report = job::run(&scene, accel.as_ref(), &job, &stop, |n| eprintln!("note: {n}"))?;
-    let (film, secs, done) = (&report.film, report.seconds, report.resumed);
-    if report.interrupted {
-        return Err(Interrupted(format!(
-            "interrupted at {} of {} spp: wrote the partial image {} and the checkpoint {} (continue with --resume)",
+    let mut times = Vec::new();
+    for f in frames.iter() {
+        let scene = f.apply(&scene);
+        let (exr, png) = (f.exr(), f.png());
+        let job = Job {
+            opts,
+            exr: exr.clone(),
+            png: png.clone(),
+            checkpoint_every: (args.checkpoint > 0.0 && args.samples.is_none()).then_some(args.checkpoint),
+            resume: args.resume,
+            part: args.samples.is_some() || args.crop.is_some(),
+            metadata: job::metadata(&scene, &opts, accel.name()),
+        };
+        let report = job::run(&scene, accel.as_ref(), &job, &stop, |n| eprintln!("note: {n}"))?;
+        let (film, secs, done) = (&report.film, report.seconds, report.resumed);
+        if report.interrupted {
+            return Err(Interrupted(format!(
+                "{}interrupted at {} of {} spp: wrote the partial image {} and the checkpoint {} (continue with --resume)",
+                f.label(),
+                film.spp,
+                opts.spp,
+                exr.display(),
+                report.checkpoint.display()
+            ))
+            .into());
+        }
+        // Only this run's samples count toward its speed.
+        let samples = film.window.area() as f64 * (film.spp - done) as f64;
+        let crop = args.crop.map_or(String::new(), |c| format!(" (crop {c})"));
+        eprintln!(
+            "{}rendered {} at {width}x{height}{crop}, {} spp in {secs:.2} s ({:.3} M samples/s, {} backend, build {:.1} ms): {}, {}",
+            f.label(),
+            scene.source,
             film.spp,
-            opts.spp,
+            samples / secs / 1e6,
+            accel.name(),
+            build_s * 1e3,
             exr.display(),
-            report.checkpoint.display()
-        ))
-        .into());
+            png.display()
+        );
+        if film.discarded > 0 {
+            eprintln!(
+                "warning: {}{} samples were NaN or infinite and were dropped (counted as black)",
+                f.label(),
+                film.discarded
+            );
+        }
+        times.push(secs);
     }
-    // Only this run's samples count toward its speed.
-    let samples = film.window.area() as f64 * (film.spp - done) as f64;
-    let crop = args.crop.map_or(String::new(), |c| format!(" (crop {c})"));
-    eprintln!(
-        "rendered {} at {width}x{height}{crop}, {} spp in {secs:.2} s ({:.3} M samples/s, {} backend, build {:.1} ms): {}, {}",
-        scene.source,
-        film.spp,
-        samples / secs / 1e6,
-        accel.name(),
-        build_s * 1e3,
-        exr.display(),
-        png.display()
-    );
-    if film.discarded > 0 {
-        eprintln!("warning: {} samples were NaN or infinite and were dropped (counted as black)", film.discarded);
-    }
+    frames.summary(&times);
     Ok(())
 }

@@ -1,7 +1,7 @@
 //! `radiant rrf train|render`: radiance regression functions.
 
 use super::{
-    check_folder, load_scene, move_light, output_paths, parse_point, parse_resolution, parse_spp, scene_stem,
+    check_folder, load_scene, move_light, output_paths, parse_point, parse_resolution, parse_spp, scene_stem, Frames,
     InputError,
 };
 use anyhow::Result;
@@ -67,9 +67,13 @@ pub struct RrfRenderArgs {
     /// The model from `radiant rrf train`.
     #[arg(long, value_name = "scene.rrf")]
     pub model: PathBuf,
-    /// Where the point light is.
+    /// Where the point light is [default: where the scene puts it].
     #[arg(long, value_name = "X,Y,Z", value_parser = parse_point)]
-    pub light: Vec3A,
+    pub light: Option<Vec3A>,
+    /// A walkthrough: one frame per row of FILE.csv (eye, target and optionally the light;
+    /// README, "Walkthroughs"), written as OUT_0000.exr, OUT_0001.exr, ...
+    #[arg(long, value_name = "FILE.csv", conflicts_with = "light")]
+    pub frames: Option<PathBuf>,
     /// Samples per pixel (camera rays; each costs one shadow ray and one network).
     #[arg(long, value_name = "N", default_value_t = 4, value_parser = parse_spp)]
     pub spp: u32,
@@ -195,16 +199,9 @@ fn read_model(path: &Path) -> Result<rrf::Model> {
 }
 
 fn rrf_render(args: RrfRenderArgs) -> Result<()> {
-    let scene = move_light(load_rrf_scene(args.scene.as_deref())?, Some(args.light))?;
+    let scene = move_light(load_rrf_scene(args.scene.as_deref())?, args.light)?;
     let model = read_model(&args.model)?;
     model.check(&scene).map_err(|m| InputError(format!("{}: {m}", args.model.display())))?;
-    let (lo, hi) = (Vec3A::from(model.light_min), Vec3A::from(model.light_max));
-    if args.light.cmplt(lo).any() || args.light.cmpgt(hi).any() {
-        eprintln!(
-            "warning: the light {} is outside the box the model was trained in ({lo} to {hi}): expect large errors",
-            args.light
-        );
-    }
     let s = scene.settings;
     let (width, height) = args.resolution.unwrap_or((s.width, s.height));
     let opts = RenderOptions {
@@ -213,31 +210,52 @@ fn rrf_render(args: RrfRenderArgs) -> Result<()> {
         spp: args.spp,
         seed: args.seed,
         threads: args.threads,
-        progress: std::io::stderr().is_terminal(),
+        progress: std::io::stderr().is_terminal() && args.frames.is_none(),
         ..RenderOptions::default()
     };
     render::check_limits(&opts).map_err(|m| InputError(format!("--resolution {m}")))?;
     let (exr, png) = output_paths(args.output, args.png, &format!("{}_rrf", scene_stem(args.scene.as_deref())))?;
+    let frames = Frames::new(&scene, args.frames.as_deref(), &exr, &png)?;
     let (accel, _) = accel::build(&scene, &BuildOptions::new(args.backend.unwrap_or_else(Backend::default_available)))?;
-    let t0 = Instant::now();
-    let film = rrf::render(&scene, accel.as_ref(), &model, &opts)?;
-    let secs = t0.elapsed().as_secs_f64();
-    let mut meta = image_io::Metadata::new();
-    meta.insert("renderer".into(), "rrf".into());
-    meta.insert("model".into(), args.model.display().to_string());
-    meta.insert("light".into(), format!("{},{},{}", args.light.x, args.light.y, args.light.z));
-    meta.insert("spp".into(), film.spp.to_string());
-    meta.insert("seconds".into(), format!("{secs:.6}"));
-    meta.insert("scene".into(), scene.source.clone());
-    image_io::write_exr(&exr, &film, &meta, false)?;
-    image_io::write_png(&png, &film)?;
-    eprintln!(
-        "rrf rendered {} at {width}x{height}, {} spp in {secs:.3} s ({} networks): {}, {}",
-        scene.source,
-        film.spp,
-        model.networks(),
-        exr.display(),
-        png.display()
-    );
+    let (lo, hi) = (Vec3A::from(model.light_min), Vec3A::from(model.light_max));
+    let mut times = Vec::new();
+    for f in frames.iter() {
+        let (scene, exr, png) = (f.apply(&scene), f.exr(), f.png());
+        let light = scene.point_lights[0].position;
+        if light.cmplt(lo).any() || light.cmpgt(hi).any() {
+            eprintln!(
+                "warning: {}the light {light} is outside the box the model was trained in ({lo} to {hi}): expect large errors",
+                f.label()
+            );
+        }
+        if let Some(w) = model.camera_warning(&scene.camera) {
+            eprintln!("warning: {}{w}", f.label());
+        }
+        let t0 = Instant::now();
+        let film = rrf::render(&scene, accel.as_ref(), &model, &opts)?;
+        let secs = t0.elapsed().as_secs_f64();
+        let mut meta = image_io::Metadata::new();
+        meta.insert("renderer".into(), "rrf".into());
+        meta.insert("model".into(), args.model.display().to_string());
+        meta.insert("light".into(), format!("{},{},{}", light.x, light.y, light.z));
+        let (e, t) = (scene.camera.position, scene.camera.look_at);
+        meta.insert("camera".into(), format!("{},{},{},{},{},{}", e.x, e.y, e.z, t.x, t.y, t.z));
+        meta.insert("spp".into(), film.spp.to_string());
+        meta.insert("seconds".into(), format!("{secs:.6}"));
+        meta.insert("scene".into(), scene.source.clone());
+        image_io::write_exr(&exr, &film, &meta, false)?;
+        image_io::write_png(&png, &film)?;
+        eprintln!(
+            "{}rrf rendered {} at {width}x{height}, {} spp in {secs:.3} s ({} networks): {}, {}",
+            f.label(),
+            scene.source,
+            film.spp,
+            model.networks(),
+            exr.display(),
+            png.display()
+        );
+        times.push(secs);
+    }
+    frames.summary(&times);
     Ok(())
 }

@@ -10,13 +10,13 @@
 pub mod mlp;
 
 use crate::accel::Intersector;
-use crate::camera::Camera;
+use crate::camera::{Camera, CameraDesc};
 use crate::geometry::{offset_origin, Aabb, Hit, Ray};
 use crate::integrator::{point_light, Layers, PathTracer};
 use crate::light::Lights;
 use crate::rng::Rng;
 use crate::sampler::Sampler;
-use crate::scene::Scene;
+use crate::scene::{CameraRegion, Scene};
 use crate::Color;
 use glam::Vec3A;
 use mlp::{train_lm, weight_count, Mlp};
@@ -25,7 +25,7 @@ use serde::{Deserialize, Serialize};
 
 /// The model file's format tag and version; a file of another version is refused.
 pub const FORMAT: &str = "radiant-rrf";
-pub const VERSION: u32 = 1;
+pub const VERSION: u32 = 2;
 /// Per-sample inputs: position x, view direction v, light position l, shading normal n. The
 /// paper's BRDF parameters are constant inside an object (each leaf is one material), so as
 /// inputs they carry nothing and are left out.
@@ -152,16 +152,27 @@ pub struct Model {
     pub format: String,
     pub version: u32,
     pub radiant_version: String,
-    /// `Scene::geometry_hash` of the scene it was trained on, in hex.
+    /// `Scene::world_hash` of the scene it was trained on (everything but the camera), in hex.
     pub scene_hash: String,
     /// The point light's intensity it was trained with (radiance scales linearly with it).
     pub intensity: [f32; 3],
     pub light_min: [f32; 3],
     pub light_max: [f32; 3],
+    /// The cameras it was trained through: the scene's `[rrf]` camera region (eye box and
+    /// target box: min, max, min, max), or `None` for the scene's camera alone, `camera`.
+    pub camera_region: Option<[[f32; 3]; 4]>,
+    pub camera: CameraTrained,
     pub trees: Vec<Tree>,
     /// Tree index per primitive, or `u32::MAX` (never seen in training: no indirect light).
     pub prim_tree: Vec<u32>,
     pub training: TrainingStats,
+}
+
+/// The scene camera at training time: where a model without a camera region is right.
+#[derive(Clone, Copy, Debug, Default, Serialize, Deserialize, PartialEq)]
+pub struct CameraTrained {
+    pub position: [f32; 3],
+    pub look_at: [f32; 3],
 }
 
 #[derive(Clone, Debug, Default, Serialize, Deserialize, PartialEq)]
@@ -201,7 +212,7 @@ impl Model {
                 self.format, self.version
             ));
         }
-        let hash = format!("{:016x}", scene.geometry_hash());
+        let hash = format!("{:016x}", scene.world_hash());
         if self.scene_hash != hash {
             return Err(format!(
                 "was trained on another scene (scene hash {} , this scene {hash}): retrain it with `radiant rrf train`",
@@ -212,6 +223,38 @@ impl Model {
             return Err("has another primitive count than the scene".into());
         }
         self.validate()
+    }
+
+    /// The cameras it was trained through, as a region (`None`: the scene camera alone).
+    pub fn region(&self) -> Option<CameraRegion> {
+        self.camera_region.map(|[a, b, c, d]| CameraRegion {
+            eye: Aabb { min: a.into(), max: b.into() },
+            target: Aabb { min: c.into(), max: d.into() },
+        })
+    }
+
+    /// Why `camera` may render badly with this model (outside the cameras it was trained
+    /// through), or `None`.
+    pub fn camera_warning(&self, camera: &CameraDesc) -> Option<String> {
+        let v = |a: [f32; 3]| format!("({}, {}, {})", a[0], a[1], a[2]);
+        let this = format!("the camera at {} looking at {}", v(camera.position.into()), v(camera.look_at.into()));
+        match self.region() {
+            Some(r) if !r.contains(camera) => Some(format!(
+                "{this} is outside the cameras the model was trained through (eye in {} to {}, looking into {} to {}): expect large errors",
+                v(r.eye.min.into()),
+                v(r.eye.max.into()),
+                v(r.target.min.into()),
+                v(r.target.max.into())
+            )),
+            None if (camera.position.to_array(), camera.look_at.to_array()) != (self.camera.position, self.camera.look_at) => {
+                Some(format!(
+                    "{this} is not the one camera the model was trained through (at {} looking at {}): expect errors where the view differs (an [rrf] camera region trains for walkthroughs)",
+                    v(self.camera.position),
+                    v(self.camera.look_at)
+                ))
+            }
+            _ => None,
+        }
     }
 
     /// Checks the structure a file could get wrong, so that rendering cannot index out of
@@ -357,18 +400,39 @@ pub fn latin_hypercube(b: &Aabb, n: usize, rng: &mut Rng) -> Vec<Vec3A> {
     (0..n).map(|i| b.min + (b.max - b.min) * Vec3A::new(axes[0][i], axes[1][i], axes[2][i])).collect()
 }
 
-/// Training samples: for each light position, camera rays through random points of the image
-/// (so samples fall where the image has pixels), and the mean of `paths` indirect estimates
-/// at each hit.
+/// Training cameras, one per light position: a Latin hypercube over the eye box and the
+/// target box together (6-D; with the light's own 3-D hypercube, drawn with independent
+/// permutations, the pairs form a 9-D Latin hypercube over light and camera), or the scene's
+/// camera for all when there is no region. Up and field of view are the scene camera's; a draw
+/// whose view would be degenerate (along up, or onto its own eye) looks at the target box's
+/// centre instead.
+pub fn training_cameras(scene: &Scene, n: usize, rng: &mut Rng) -> Vec<CameraDesc> {
+    let Some(r) = scene.camera_region else { return vec![scene.camera; n] };
+    let eyes = latin_hypercube(&r.eye, n, rng);
+    let targets = latin_hypercube(&r.target, n, rng);
+    let up = scene.camera.up.normalize();
+    let fine = |e: Vec3A, t: Vec3A| (t - e).length_squared() > 0.0 && (t - e).normalize().cross(up).length() > 1e-3;
+    eyes.into_iter()
+        .zip(targets)
+        .map(|(position, t)| {
+            let look_at = if fine(position, t) { t } else { (r.target.min + r.target.max) * 0.5 };
+            CameraDesc { position, look_at, ..scene.camera }
+        })
+        .collect()
+}
+
+/// Training samples: for each light position, camera rays of its camera through random points
+/// of the image (so samples fall where the images have pixels), and the mean of `paths`
+/// indirect estimates at each hit.
 pub fn gather(
     scene: &Scene,
     accel: &dyn Intersector,
     lights: &[Vec3A],
+    cameras: &[CameraDesc],
     cfg: &TrainConfig,
     progress: &(dyn Fn() + Sync),
 ) -> Vec<Sample> {
     let (w, h) = (scene.settings.width, scene.settings.height);
-    let camera = Camera::new(&scene.camera, w, h);
     let mut tracer = PathTracer::new(scene, cfg.path_depth);
     tracer.rr_depth = Some(3);
     let per_light: Vec<Vec<Sample>> = lights
@@ -376,6 +440,7 @@ pub fn gather(
         .enumerate()
         .map(|(li, &l)| {
             crate::accel::embree::enable_ftz_daz();
+            let camera = Camera::new(&cameras[li], w, h);
             let lit = with_light(scene, l);
             let lights = Lights::new(&lit);
             let mut rng = Rng::for_stream(cfg.seed, li as u32, u32::MAX);
@@ -611,7 +676,8 @@ pub fn fit(
     let light_box = scene.light_box.ok_or("no [rrf] table with light_min and light_max: where does the light move?")?;
     let t0 = std::time::Instant::now();
     let lights = latin_hypercube(&light_box, cfg.lights, &mut Rng::for_stream(cfg.seed, u32::MAX, 0));
-    let samples = gather(scene, accel, &lights, cfg, on_light);
+    let cameras = training_cameras(scene, cfg.lights, &mut Rng::for_stream(cfg.seed, u32::MAX, 1));
+    let samples = gather(scene, accel, &lights, &cameras, cfg, on_light);
     let sampling_seconds = t0.elapsed().as_secs_f64();
     let signal: f64 = samples.iter().map(|s| s.y.iter().map(|y| y * y).sum::<f64>()).sum();
     let noise: f64 = samples.iter().map(|s| s.noise.iter().sum::<f64>()).sum();
@@ -622,10 +688,14 @@ pub fn fit(
         format: FORMAT.into(),
         version: VERSION,
         radiant_version: env!("CARGO_PKG_VERSION").into(),
-        scene_hash: format!("{:016x}", scene.geometry_hash()),
+        scene_hash: format!("{:016x}", scene.world_hash()),
         intensity: [l.x, l.y, l.z],
         light_min: light_box.min.to_array(),
         light_max: light_box.max.to_array(),
+        camera_region: scene
+            .camera_region
+            .map(|r| [r.eye.min, r.eye.max, r.target.min, r.target.max].map(|v| v.to_array())),
+        camera: CameraTrained { position: scene.camera.position.into(), look_at: scene.camera.look_at.into() },
         trees,
         prim_tree,
         training: TrainingStats {

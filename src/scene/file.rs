@@ -1,8 +1,9 @@
 //! The TOML scene format. Every table denies unknown keys; every number must be finite.
 
-use super::{obj, ply, Material, PointLight, RenderSettings, Scene, SceneError};
+use super::{obj, ply, CameraRegion, Material, PointLight, RenderSettings, Scene, SceneError};
 use crate::bsdf::{Bsdf, Lambert, Phong};
 use crate::camera::{self, CameraDesc};
+use crate::geometry::Aabb;
 use crate::Color;
 use glam::{Affine3A, EulerRot, Quat, Vec3, Vec3A};
 use serde::Deserialize;
@@ -45,6 +46,38 @@ struct RrfFile {
     light_max: [f32; 3],
     /// How many light positions `rrf train` draws unless `--lights` says.
     lights: Option<u32>,
+    /// The box the camera's eye moves in and the box it looks into (all four or none).
+    camera_min: Option<[f32; 3]>,
+    camera_max: Option<[f32; 3]>,
+    target_min: Option<[f32; 3]>,
+    target_max: Option<[f32; 3]>,
+}
+
+/// `[rrf] camera_min/camera_max/target_min/target_max`: all four, or none.
+fn camera_region(r: &RrfFile) -> Result<Option<CameraRegion>, (String, String)> {
+    let given = [r.camera_min, r.camera_max, r.target_min, r.target_max];
+    if given.iter().all(Option::is_none) {
+        return Ok(None);
+    }
+    let names = ["camera_min", "camera_max", "target_min", "target_max"];
+    let mut v = [Vec3A::ZERO; 4];
+    for (k, (g, name)) in given.iter().zip(names).enumerate() {
+        let item = format!("rrf.{name}");
+        let Some(g) = g else {
+            return Err((
+                "rrf".into(),
+                format!("{name} is missing: a camera region needs camera_min, camera_max, target_min and target_max"),
+            ));
+        };
+        v[k] = finite3(*g).map_err(|m| (item, m))?;
+    }
+    let (eye, target) = (Aabb { min: v[0], max: v[1] }, Aabb { min: v[2], max: v[3] });
+    for (b, what) in [(eye, "camera"), (target, "target")] {
+        if b.min.cmpgt(b.max).any() {
+            return Err(("rrf".into(), format!("{what}_min {} exceeds {what}_max {}", b.min, b.max)));
+        }
+    }
+    Ok(Some(CameraRegion { eye, target }))
 }
 
 #[derive(Deserialize)]
@@ -188,6 +221,7 @@ pub(super) fn parse(src: &str, path: &str, dir: &Path) -> Result<Scene, SceneErr
             }
         }
         scene.rrf_lights = r.lights;
+        scene.camera_region = camera_region(r).map_err(|(item, m)| invalid(&item, m))?;
     }
     let mut index = BTreeMap::new();
     for (name, m) in &file.materials {

@@ -2,6 +2,7 @@
 //! triangles, in one global primitive index), loaded from TOML files with OBJ/MTL meshes.
 
 mod file;
+pub mod frames;
 mod mitsuba;
 mod obj;
 mod ply;
@@ -100,6 +101,9 @@ pub struct Scene {
     pub light_box: Option<Aabb>,
     /// `[rrf] lights`: the training light positions this scene needs (`rrf train`'s default).
     pub rrf_lights: Option<u32>,
+    /// Where a walkthrough's camera may be (`[rrf] camera_min` ... in the file): radiance
+    /// regression trains through cameras drawn there; `None` trains through the scene's camera.
+    pub camera_region: Option<CameraRegion>,
     /// Non-fatal notes from loading (split non-planar or concave quads), shown to the user.
     pub warnings: Warnings,
     /// Vertex normals of smoothly shaded primitives, by corner in the primitive's vertex order
@@ -109,6 +113,33 @@ pub struct Scene {
     pub quad_normals: Vec<u32>,
     /// The same for triangles.
     pub triangle_normals: Vec<u32>,
+}
+
+/// Where cameras may be: the eye in one box, the point it looks at in another; up and the field
+/// of view are the scene camera's. An eye box and a target box are how walkthroughs are laid out
+/// (a path through a room, looking at what is in it), and the view directions they span are a
+/// cone that a renderer can test a camera against (`contains`).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct CameraRegion {
+    pub eye: Aabb,
+    pub target: Aabb,
+}
+
+impl CameraRegion {
+    /// Whether a camera lies inside: its eye in the eye box and its line of sight through the
+    /// target box (the look-at point itself may be anywhere on that line).
+    pub fn contains(&self, c: &CameraDesc) -> bool {
+        let inside = |b: &Aabb, p: Vec3A| p.cmpge(b.min).all() && p.cmple(b.max).all();
+        let d = c.look_at - c.position;
+        if !inside(&self.eye, c.position) || d.length_squared() == 0.0 {
+            return false;
+        }
+        // Slab test of the ray eye + t·d, t ≥ 0, against the target box.
+        let inv = d.recip();
+        let (t0, t1) = ((self.target.min - c.position) * inv, (self.target.max - c.position) * inv);
+        let (near, far) = (t0.min(t1).max_element().max(0.0), t0.max(t1).min_element());
+        near <= far
+    }
 }
 
 /// A primitive without vertex normals: shaded with its geometric normal.
@@ -130,6 +161,7 @@ impl Scene {
             point_lights: Vec::new(),
             light_box: None,
             rrf_lights: None,
+            camera_region: None,
             warnings: Warnings::default(),
             vertex_normals: Vec::new(),
             quad_normals: Vec::new(),
@@ -193,10 +225,20 @@ impl Scene {
         fnv(&self.geometry_text())
     }
 
+    /// A hash of what the scene holds without the camera (shapes, materials, normals): a
+    /// radiance regression model serves any camera of the scene it was trained on.
+    pub fn world_hash(&self) -> u64 {
+        fnv(&self.world_text())
+    }
+
     fn geometry_text(&self) -> String {
+        format!("{:?}{}", self.camera, self.world_text())
+    }
+
+    fn world_text(&self) -> String {
         let mut text = format!(
-            "{:?}{:?}{:?}{:?}{:?}{:?}",
-            self.camera, self.materials, self.quads, self.quad_materials, self.triangles, self.triangle_materials
+            "{:?}{:?}{:?}{:?}{:?}",
+            self.materials, self.quads, self.quad_materials, self.triangles, self.triangle_materials
         );
         // Only scenes with vertex normals hash them, so flat scenes keep their hashes.
         if !self.vertex_normals.is_empty() {
@@ -426,6 +468,41 @@ mod tests {
         // The light faces down into the box.
         assert!(s.normal_raw(lights[0]).normalize().dot(-Vec3A::Y) > 0.999);
         assert_eq!(s.camera.position, Vec3A::new(278.0, 273.0, -800.0));
+    }
+
+    #[test]
+    fn camera_region_contains_eyes_in_its_box_looking_through_its_target() {
+        let point = Path::new(env!("CARGO_MANIFEST_DIR")).join("scenes/cornell_point.toml");
+        let scene = Scene::load(&point).unwrap();
+        let r = scene.camera_region.expect("the point-lit box has a camera region");
+        let cam = |e: [f32; 3], t: [f32; 3]| CameraDesc { position: e.into(), look_at: t.into(), ..scene.camera };
+        assert!(r.contains(&scene.camera), "the scene's own camera");
+        // The look-at point may lie before the target box: its line of sight counts.
+        assert!(r.contains(&cam([278.0, 273.0, -800.0], [278.0, 273.0, -700.0])));
+        assert!(!r.contains(&cam([278.0, 273.0, -1250.0], [278.0, 273.0, 400.0])), "eye behind the box");
+        assert!(!r.contains(&cam([278.0, 273.0, -800.0], [278.0, 0.0, 100.0])), "looks at the front floor");
+        assert!(!r.contains(&cam([278.0, 273.0, -800.0], [278.0, 273.0, -900.0])), "looks away");
+        // The world hash ignores the camera; the geometry hash does not.
+        let moved = Scene { camera: cam([120.0, 380.0, -500.0], [330.0, 200.0, 300.0]), ..scene.clone() };
+        assert_eq!(moved.world_hash(), scene.world_hash());
+        assert_ne!(moved.geometry_hash(), scene.geometry_hash());
+    }
+
+    #[test]
+    fn a_camera_region_needs_all_four_corners_in_order() {
+        let src =
+            std::fs::read_to_string(Path::new(env!("CARGO_MANIFEST_DIR")).join("scenes/cornell_point.toml")).unwrap();
+        let err = |from: &str, to: &str| {
+            let text = src.replace(from, to);
+            assert_ne!(text, src, "{from}");
+            Scene::from_toml(&text, "p.toml").unwrap_err().to_string()
+        };
+        let e = err("target_max = [556, 548.8, 559.2]\n", "");
+        assert!(e.contains("rrf: target_max is missing"), "{e}");
+        let e = err("camera_max = [428, 423, -650]", "camera_max = [428, 423, -1000]");
+        assert!(e.contains("camera_min [128, 123, -950] exceeds camera_max [428, 423, -1000]"), "{e}");
+        let e = err("target_min = [0, 0, 280]", "target_min = [0, nan, 280]");
+        assert!(e.contains("rrf.target_min"), "{e}");
     }
 
     #[test]
