@@ -3,6 +3,8 @@
 # For each scene: train a model with the defaults, then for 10 held-out light positions (and
 # three where it is expected to fail) compare the RRF render with a converged path-traced
 # reference, and time the path tracer to the same error.
+# The models are trained through the scene's camera alone (--fixed-camera): these are the
+# moving-light measurements; docs/measure_rrf_walk.sh measures models of moving cameras.
 # Usage: docs/measure_rrf.sh [OUT_DIR]   (default /tmp/radiant-rrf)
 set -euo pipefail
 cd "$(dirname "$0")/.."
@@ -41,7 +43,7 @@ for scene in $scenes; do
   f=scenes/$scene.toml
   paths=${PATHS:-512}
   echo "== $scene: training (--paths $paths${LIGHTS:+ --lights $LIGHTS}) =="
-  "$r" rrf train "$f" --paths $paths ${LIGHTS:+--lights $LIGHTS} -o "$out/$scene.rrf" 2>&1 | grep -v '^  quad\|^  triangles' | tee "$out/$scene-train.log"
+  "$r" rrf train "$f" --fixed-camera --paths $paths --lights ${LIGHTS:-$([ $scene = cornell_point ] && echo 64 || echo 128)} -o "$out/$scene.rrf" 2>&1 | grep -v '^  quad\|^  triangles' | tee "$out/$scene-train.log"
   ls -l "$out/$scene.rrf" | awk '{print "model file: " $5 " bytes"}'
   echo "== $scene: held-out lights at $res (reference: path tracer, 4096 spp) =="
   echo "| case | light | image relMSE | indirect relMSE | ref noise | rrf s | pt s | speedup |"

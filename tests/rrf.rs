@@ -244,7 +244,7 @@ fn scene_sets_the_training_light_count() {
     let dir = tempfile::tempdir().unwrap();
     let src = std::fs::read_to_string(POINT_SCENE).unwrap();
     let scene = dir.path().join("three.toml");
-    std::fs::write(&scene, src.replace("[rrf]\n", "[rrf]\nlights = 3\n")).unwrap();
+    std::fs::write(&scene, src.replace("lights = 128\n", "lights = 3\n")).unwrap();
     let model = dir.path().join("m.rrf");
     let train = |extra: &[&str]| {
         let mut args =
@@ -259,7 +259,7 @@ fn scene_sets_the_training_light_count() {
     let (code, err) = train(&["--lights", "2"]);
     assert_eq!(code, Some(0), "{err}");
     assert!(err.contains(": 2 light positions"), "{err}");
-    std::fs::write(&scene, src.replace("[rrf]\n", "[rrf]\nlights = 0\n")).unwrap();
+    std::fs::write(&scene, src.replace("lights = 128\n", "lights = 0\n")).unwrap();
     let (code, err) = train(&[]);
     assert_eq!(code, Some(2), "{err}");
     assert!(err.contains("rrf.lights") && err.contains("three.toml"), "{err}");
@@ -339,4 +339,60 @@ fn a_moved_camera_is_accepted_warned_outside_the_region_and_frames_are_checked()
         assert!(code == Some(2) && err.contains("bad.csv: line 3: target_z: 'six' is not a finite number"), "{err}");
         assert!(!dir.path().join("b_0000.exr").exists());
     }
+}
+
+/// A small model of the point-lit box trained through its camera region (as `cornell_model`).
+fn walkthrough_model() -> (Scene, Box<dyn radiant::accel::Intersector>, rrf::Model) {
+    let scene = Scene::load(std::path::Path::new(POINT_SCENE)).unwrap();
+    assert!(scene.camera_region.is_some());
+    let (acc, _) = build(&scene, &BuildOptions::new(Backend::default_available())).unwrap();
+    let cfg = TrainConfig { lights: 64, ..small_config() };
+    let model = rrf::fit(&scene, acc.as_ref(), &cfg, &|| {}, &|_| {}).unwrap();
+    (scene, acc, model)
+}
+
+/// `scene` seen from `eye` looking at `target`, lit from `light`.
+fn view(scene: &Scene, eye: [f32; 3], target: [f32; 3], light: [f32; 3]) -> Scene {
+    let f =
+        radiant::scene::frames::Frame { line: 0, eye: eye.into(), target: target.into(), light: Some(light.into()) };
+    f.apply(scene)
+}
+
+#[test]
+fn rrf_error_grows_for_cameras_outside_the_region() {
+    // Held out, inside the region: an eye and a target off the training draws. Outside it: an
+    // eye 270 mm beside the region looking obliquely through the box's open front, at walls
+    // and blocks from directions no camera of the region has (docs/rrf.md, "eye-beside").
+    let (scene, acc, model) = walkthrough_model();
+    let opts = RenderOptions { width: 32, height: 32, spp: 16, ..Default::default() };
+    let error = |s: &Scene| {
+        assert!(model.check(s).is_ok());
+        let a = rrf::render(s, acc.as_ref(), &model, &opts).unwrap();
+        let reference = render(s, acc.as_ref(), &RenderOptions { spp: 1024, seed: 9, ..opts }).unwrap();
+        (layer_rel_mse(&a, &reference, "indirect"), layer_rel_mse(&a, &reference, "beauty"))
+    };
+    let light = [300.0, 430.0, 250.0];
+    let inside = view(&scene, [298.0, 297.0, -681.0], [459.0, 366.0, 401.0], light);
+    let beside = view(&scene, [700.0, 273.0, -800.0], [278.0, 273.0, 400.0], light);
+    assert!(model.camera_warning(&inside.camera).is_none());
+    assert!(model.camera_warning(&beside.camera).is_some());
+    let (inside, beside) = (error(&inside), error(&beside));
+    eprintln!("indirect, image relMSE: inside the region {inside:.3?}, beside {beside:.3?}");
+    assert!(inside.1 < 0.01, "in-region image relMSE {:.3e}", inside.1);
+    assert!(beside.0 > 2.0 * inside.0, "inside {inside:.3?}, beside {beside:.3?}");
+}
+
+#[test]
+fn a_side_no_training_camera_saw_gets_no_indirect_light() {
+    // From outside the red wall (x = 900) the camera sees only the wall's outside, which no
+    // camera of the region sees: in the closed box no light reaches it, and the model, which
+    // has no data there, gives exactly zero instead of extrapolating the inside's light.
+    let (scene, acc, model) = walkthrough_model();
+    let outside = view(&scene, [900.0, 273.0, 280.0], [278.0, 273.0, 280.0], [300.0, 430.0, 250.0]);
+    let opts = RenderOptions { width: 16, height: 16, spp: 4, ..Default::default() };
+    let a = rrf::render(&outside, acc.as_ref(), &model, &opts).unwrap();
+    let hits = a.layer(2).len();
+    assert!(hits > 0 && a.layer(2).iter().all(|c| *c == Vec3A::ZERO), "indirect light on the wall's outside");
+    let pt = render(&outside, acc.as_ref(), &opts).unwrap();
+    assert!(pt.beauty().iter().all(|c| c.max_element() < 1e-6), "the path tracer sees light outside the box");
 }

@@ -55,6 +55,10 @@ pub struct RrfTrainArgs {
     pub threads: usize,
     #[arg(long, value_enum)]
     pub backend: Option<Backend>,
+    /// Train through the scene's camera alone, ignoring its `[rrf]` camera region: a model for
+    /// a moving light seen from one viewpoint (more accurate there for the same samples).
+    #[arg(long)]
+    pub fixed_camera: bool,
     /// Output model file.
     #[arg(short = 'o', long = "output", value_name = "scene.rrf")]
     pub output: PathBuf,
@@ -112,7 +116,10 @@ pub fn run(cmd: RrfCommand) -> Result<()> {
 }
 
 fn rrf_train(args: RrfTrainArgs) -> Result<()> {
-    let scene = load_rrf_scene(args.scene.as_deref())?;
+    let mut scene = load_rrf_scene(args.scene.as_deref())?;
+    if args.fixed_camera {
+        scene.camera_region = None;
+    }
     if !(args.target > 0.0 && args.target < 1.0) {
         return Err(InputError(format!("--target {} must lie between 0 and 1", args.target)).into());
     }
@@ -133,12 +140,13 @@ fn rrf_train(args: RrfTrainArgs) -> Result<()> {
     let style =
         ProgressStyle::with_template("{msg:10} {bar:30} {pos}/{len} {elapsed} elapsed, {eta} left").expect("valid");
     eprintln!(
-        "rrf train: {}: {} light positions × {} points × {} paths, target {:.1}%",
+        "rrf train: {}: {} light positions × {} points × {} paths, target {:.1}%, {}",
         scene.source,
         cfg.lights,
         cfg.points,
         cfg.paths,
-        cfg.target * 100.0
+        cfg.target * 100.0,
+        if scene.camera_region.is_some() { "a camera per light position in the region" } else { "the scene's camera" }
     );
     let bar = ProgressBar::with_draw_target(Some(cfg.lights as u64), draw()).with_style(style.clone());
     bar.set_message("sampling");

@@ -74,6 +74,8 @@ impl Default for TrainConfig {
 #[derive(Clone, Debug)]
 pub struct Sample {
     pub prim: u32,
+    /// Seen from the side its geometric normal points to.
+    pub front: bool,
     pub x: [f64; FEATURES],
     pub y: [f64; 3],
     pub noise: [f64; 3],
@@ -145,6 +147,10 @@ pub enum Node {
 pub struct Tree {
     pub object: String,
     pub nodes: Vec<Node>,
+    /// The sides its samples saw (front: where the geometric normal points, back). A side
+    /// never seen has no data at all (a wall's outside, from a camera outside the region): its
+    /// indirect light is zero rather than a network's extrapolation across the surface.
+    pub sides: [bool; 2],
 }
 
 #[derive(Clone, Debug, Serialize, Deserialize, PartialEq)]
@@ -306,10 +312,14 @@ impl Model {
         Ok(())
     }
 
-    /// Indirect radiance toward the viewer for the sample inputs `x` on `prim`.
-    pub fn eval(&self, prim: u32, x: &[f64; FEATURES]) -> Color {
+    /// Indirect radiance toward the viewer for the sample inputs `x` on `prim`, seen from its
+    /// `front` (where the geometric normal points) or its back.
+    pub fn eval(&self, prim: u32, front: bool, x: &[f64; FEATURES]) -> Color {
         let Some(&t) = self.prim_tree.get(prim as usize) else { return Color::ZERO };
         let Some(tree) = self.trees.get(t as usize) else { return Color::ZERO };
+        if !tree.sides[usize::from(!front)] {
+            return Color::ZERO;
+        }
         let mut i = 0usize;
         loop {
             match &tree.nodes[i] {
@@ -463,8 +473,9 @@ pub fn gather(
                 let y = sum.map(|s| s / m);
                 let noise = [0, 1, 2].map(|c| ((sq[c] / m - y[c] * y[c]).max(0.0) * m / (m - 1.0).max(1.0)) / m);
                 let (x, v, ng) = (ray.o + ray.d * hit.t, -ray.d, tracer.prim(hit.prim).normal);
-                let n = if ng.dot(v) > 0.0 { ng } else { -ng };
-                out.push(Sample { prim: hit.prim, x: features(x, v, l, n), y, noise });
+                let front = ng.dot(v) > 0.0;
+                let n = if front { ng } else { -ng };
+                out.push(Sample { prim: hit.prim, front, x: features(x, v, l, n), y, noise });
             }
             progress();
             out
@@ -619,8 +630,9 @@ pub fn train(
         .into_par_iter()
         .map(|(key, (object, group))| {
             let mut nodes = Vec::new();
+            let sides = [group.iter().any(|s| s.front), group.iter().any(|s| !s.front)];
             build_tree(group, cfg, cfg.seed ^ key.wrapping_mul(0x9E37_79B9), 0, &mut nodes);
-            let tree = Tree { object, nodes };
+            let tree = Tree { object, nodes, sides };
             done(&tree);
             tree
         })
@@ -659,7 +671,7 @@ fn shade(
     let origin = offset_origin(x, n, info.scale);
     out[1] = point_light(lights, accel, mat, x, origin, n, wo, 0.0);
     let Some(light) = lights.points().first() else { return out };
-    out[2] = model.eval(hit.prim, &features(x, wo, light.position, n)) * scale;
+    out[2] = model.eval(hit.prim, front, &features(x, wo, light.position, n)) * scale;
     out
 }
 
