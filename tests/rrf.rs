@@ -396,3 +396,51 @@ fn a_side_no_training_camera_saw_gets_no_indirect_light() {
     let pt = render(&outside, acc.as_ref(), &opts).unwrap();
     assert!(pt.beauty().iter().all(|c| c.max_element() < 1e-6), "the path tracer sees light outside the box");
 }
+
+#[test]
+fn a_fixed_camera_model_warns_for_any_other_camera() {
+    let dir = tempfile::tempdir().unwrap();
+    let p = |n: &str| dir.path().join(n).to_str().unwrap().to_string();
+    let (code, err) = radiant(&[
+        "rrf",
+        "train",
+        POINT_SCENE,
+        "--fixed-camera",
+        "--lights",
+        "4",
+        "--points",
+        "100",
+        "--paths",
+        "16",
+        "--max-split-depth",
+        "0",
+        "-o",
+        &p("fixed.rrf"),
+    ]);
+    assert!(code == Some(0) && err.contains("the scene's camera"), "{err}");
+    let head = "eye_x,eye_y,eye_z,target_x,target_y,target_z";
+    // Frame 0 is the scene's own camera; frame 1 is inside the scene's region, but this model
+    // was not trained through it.
+    std::fs::write(p("two.csv"), format!("{head}\n278,273,-800,278,273,0\n200,300,-700,300,200,450\n")).unwrap();
+    let (code, err) = radiant(&[
+        "rrf",
+        "render",
+        POINT_SCENE,
+        "--model",
+        &p("fixed.rrf"),
+        "--frames",
+        &p("two.csv"),
+        "--resolution",
+        "8x8",
+        "-o",
+        &p("f.exr"),
+    ]);
+    let warned: Vec<&str> = err.lines().filter(|l| l.starts_with("warning:")).collect();
+    assert!(
+        code == Some(0)
+            && warned.len() == 1
+            && warned[0].contains("frame 1 of 2")
+            && warned[0].contains("not the one camera"),
+        "{err}"
+    );
+}
