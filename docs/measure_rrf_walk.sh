@@ -4,7 +4,8 @@
 # held-out (camera, light) pairs with `rrf render --frames` and the path tracer's reference
 # (4096 spp) with `render --frames`, and time the path tracer to the same error. Then the
 # failure cases (outside the region) and a 24-frame walkthrough's frame times.
-# Usage: docs/measure_rrf_walk.sh [OUT_DIR]   (default /tmp/radiant-rrf-walk; references are kept)
+# Usage: docs/measure_rrf_walk.sh [OUT_DIR]   (default /tmp/radiant-rrf-walk; references and
+# models are kept between runs: delete them to make them again)
 set -euo pipefail
 cd "$(dirname "$0")/.."
 out="${1:-/tmp/radiant-rrf-walk}"
@@ -60,30 +61,39 @@ PY
 for scene in ${SCENES:-cornell_point cornell_glossy_point}; do
   f=$PWD/scenes/$scene.toml
   echo "== $scene: training with the defaults =="
-  /usr/bin/time -f "train wall %e s" "$r" rrf train "$f" -o "$out/$scene.rrf" 2>&1 | grep -v '^  quad\|^  triangles' | tee "$out/$scene-train.log"
+  # A kept model is reused (delete it to train again); its log says what training took.
+  [ -f "$out/$scene.rrf" ] ||
+    /usr/bin/time -f "train wall %e s" "$r" rrf train "$f" -o "$out/$scene.rrf" 2>&1 | grep -v '^  quad\|^  triangles' > "$out/$scene-train.log"
+  cat "$out/$scene-train.log"
   [ -f "$out/$scene-ref_0014.exr" ] ||
     "$r" render "$f" --frames "$out/pairs.csv" --resolution $res --spp 4096 --seed 99 --checkpoint 0 -o "$out/$scene-ref.exr" 2>&1 | tail -1
-  # Frame times: medians of 5 RRF runs (16 spp) and 3 path-traced runs (64 spp), per frame.
-  for k in 1 2 3 4 5; do "$r" rrf render "$f" --model "$out/$scene.rrf" --frames "$out/pairs.csv" --resolution $res --spp 16 -o "$out/$scene-rrf.exr" 2> "$out/$scene-rrf-$k.log"; done
+  # Frame times: medians of 5 RRF runs (at 4 spp, rrf render's default, and 16) and 3
+  # path-traced runs (64 spp), per frame.
   for k in 1 2 3; do "$r" render "$f" --frames "$out/pairs.csv" --resolution $res --spp 64 --seed 1 --checkpoint 0 -o "$out/$scene-pt64.exr" 2> "$out/$scene-pt-$k.log"; done
+  for spp in ${RRF_SPPS:-4 16}; do
+  for k in 1 2 3 4 5; do "$r" rrf render "$f" --model "$out/$scene.rrf" --frames "$out/pairs.csv" --resolution $res --spp $spp -o "$out/$scene-rrf$spp.exr" 2> "$out/$scene-rrf$spp-$k.log"; done
+  echo "RRF at $spp spp:"
   echo "| case | eye | target | light | image relMSE | indirect relMSE | ref noise | rrf s | pt s | speedup |"
   echo "| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |"
   for i in $(seq 0 14); do
     n=$(printf %04d $i)
     row=$(sed -n "$((i + 2))p" "$out/pairs.csv")
-    t_rrf=$(for k in 1 2 3 4 5; do frame_secs < "$out/$scene-rrf-$k.log" | sed -n "$((i + 1))p"; done | sort -g | sed -n 3p)
+    t_rrf=$(for k in 1 2 3 4 5; do frame_secs < "$out/$scene-rrf$spp-$k.log" | sed -n "$((i + 1))p"; done | sort -g | sed -n 3p)
     t_pt=$(for k in 1 2 3; do frame_secs < "$out/$scene-pt-$k.log" | sed -n "$((i + 1))p"; done | sort -g | sed -n 2p)
-    e_img=$(rel "$out/$scene-rrf_$n.exr" "$out/$scene-ref_$n.exr" beauty)
-    e_ind=$(rel "$out/$scene-rrf_$n.exr" "$out/$scene-ref_$n.exr" indirect)
+    e_img=$(rel "$out/$scene-rrf${spp}_$n.exr" "$out/$scene-ref_$n.exr" beauty)
+    e_ind=$(rel "$out/$scene-rrf${spp}_$n.exr" "$out/$scene-ref_$n.exr" indirect)
     e_pt=$(rel "$out/$scene-pt64_$n.exr" "$out/$scene-ref_$n.exr" beauty)
     python3 -c "
 v = '$row'.split(',')
 e_img, e_ind, e_pt, t_rrf, t_pt = $e_img, $e_ind, $e_pt, $t_rrf, $t_pt
 t_same = t_pt * e_pt / e_img
 print(f'| ${cases[$i]} | {\",\".join(v[0:3])} | {\",\".join(v[3:6])} | {\",\".join(v[6:9])} | {e_img:.2e} | {e_ind:.2e} | {e_pt * 64 / 4096:.1e} | {t_rrf:.3f} | {t_same:.2f} | {t_same / t_rrf:.0f}x |')"
-  done | tee "$out/$scene-table.txt"
-  grep -h "warning" "$out/$scene-rrf-1.log" | sort | uniq -c | sed 's/^/  /' || true
+  done | tee "$out/$scene-table-$spp.txt"
+  done
+  grep -h "warning" "$out/$scene-rrf16-1.log" | sort | uniq -c | sed 's/^/  /' || true
   echo "== $scene: walkthrough of 24 frames at $res =="
-  "$r" rrf render "$f" --model "$out/$scene.rrf" --frames "$out/walk.csv" --resolution $res --spp 16 -o "$out/$scene-walk-rrf.exr" 2>&1 | tail -1
-  "$r" render "$f" --frames "$out/walk.csv" --resolution $res --spp 64 --checkpoint 0 -o "$out/$scene-walk-pt.exr" 2>&1 | tail -1
+  for spp in ${RRF_SPPS:-4 16}; do
+    echo "rrf render, $spp spp: $("$r" rrf render "$f" --model "$out/$scene.rrf" --frames "$out/walk.csv" --resolution $res --spp $spp -o "$out/$scene-walk-rrf.exr" 2>&1 | tail -1)"
+  done
+  echo "render, 64 spp: $("$r" render "$f" --frames "$out/walk.csv" --resolution $res --spp 64 --checkpoint 0 -o "$out/$scene-walk-pt.exr" 2>&1 | tail -1)"
 done
