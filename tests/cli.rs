@@ -368,3 +368,24 @@ fn the_scenes_roulette_depth_applies_and_the_flag_overrides_it() {
     assert_eq!(rr(&["--rr-depth", "7"]), "7");
     assert_eq!(rr(&["--no-roulette", "--max-depth", "3"]), "off");
 }
+
+#[test]
+fn frames_that_move_a_light_the_scene_lacks_are_refused_with_their_line() {
+    let dir = tempfile::tempdir().unwrap();
+    let frames = dir.path().join("walk.csv");
+    std::fs::write(
+        &frames,
+        "eye_x,eye_y,eye_z,target_x,target_y,target_z,light_x,light_y,light_z\n# the light moves\n0,1,5,0,0,0,0,1.5,0\n",
+    )
+    .unwrap();
+    let (code, err, _dir) = render_src(GOOD, &["--frames", frames.to_str().unwrap()]);
+    assert_eq!(code, 2, "{err}");
+    assert!(err.contains("walk.csv: line 3: moves the point light") && err.contains("has 0 point lights"), "{err}");
+    // Without the light columns the same camera path renders, one numbered image per row.
+    std::fs::write(&frames, "eye_x,eye_y,eye_z,target_x,target_y,target_z\n0,1,5,0,0,0\n1,1,5,0,0,0\n").unwrap();
+    let (code, err, dir) = render_src(GOOD, &["--frames", frames.to_str().unwrap()]);
+    assert_eq!(code, 0, "{err}");
+    for n in ["out_0000.exr", "out_0001.exr", "out_0001.png"] {
+        assert!(dir.path().join(n).exists(), "no {n}: {err}");
+    }
+}
