@@ -444,3 +444,48 @@ fn a_fixed_camera_model_warns_for_any_other_camera() {
         "{err}"
     );
 }
+
+#[test]
+fn rrf_shades_smooth_meshes_as_the_path_tracer_does() {
+    // A torus of 1152 quads with vertex normals on a floor, under a point light. The RRF's
+    // direct layer is the path tracer's own point-light estimate: with the same camera rays
+    // (seed, sampler) it must agree on the smooth surface, where geometric normals would shade
+    // facets (with them, before this test, a pixel's direct light differed by up to 0.026).
+    let torus = concat!(env!("CARGO_MANIFEST_DIR"), "/scenes/meshes/torus.ply");
+    let src = format!(
+        r#"
+[camera]
+position = [0, 3, 4]
+look_at = [0, 0.3, 0]
+fov_y = 35
+[materials.white]
+type = "lambert"
+kd = [0.6, 0.6, 0.6]
+[[quads]]
+material = "white"
+vertices = [[-4, 0, -4], [-4, 0, 4], [4, 0, 4], [4, 0, -4]]
+[[meshes]]
+file = "{torus}"
+material = "white"
+translate = [0, 0.6, 0]
+rotate = [30, 0, 0]
+[[point_lights]]
+position = [1, 3, 1]
+intensity = [10, 10, 10]
+[rrf]
+light_min = [0, 2.5, 0]
+light_max = [2, 3.5, 2]
+"#
+    );
+    let scene = Scene::from_toml(&src, "torus").unwrap();
+    assert!(!scene.vertex_normals.is_empty(), "the torus must be smooth");
+    let (acc, _) = build(&scene, &BuildOptions::new(Backend::default_available())).unwrap();
+    let cfg = TrainConfig { lights: 4, points: 100, paths: 8, max_iter: 5, max_depth: 0, ..TrainConfig::default() };
+    let model = rrf::fit(&scene, acc.as_ref(), &cfg, &|| {}, &|_| {}).unwrap();
+    let opts = RenderOptions { width: 48, height: 36, spp: 4, seed: 5, ..Default::default() };
+    let a = rrf::render(&scene, acc.as_ref(), &model, &opts).unwrap();
+    let pt = render(&scene, acc.as_ref(), &opts).unwrap();
+    let (da, dp) = (a.layer(1), pt.layer(1));
+    let worst = da.iter().zip(&dp).map(|(x, y)| (*x - *y).abs().max_element()).fold(0.0f32, f32::max);
+    assert!(worst <= 1e-6 * dp.iter().map(|c| c.max_element()).fold(0.0, f32::max), "direct layers differ by {worst}");
+}

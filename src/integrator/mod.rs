@@ -124,7 +124,7 @@ impl PathTracer {
     /// normal would hide the viewer (docs/stability.md: shading normals).
     #[inline]
     #[allow(clippy::too_many_arguments)]
-    fn shading(
+    pub fn shading(
         &self,
         scene: &Scene,
         prim: u32,

@@ -472,10 +472,12 @@ pub fn gather(
                 let m = cfg.paths as f64;
                 let y = sum.map(|s| s / m);
                 let noise = [0, 1, 2].map(|c| ((sq[c] / m - y[c] * y[c]).max(0.0) * m / (m - 1.0).max(1.0)) / m);
-                let (x, v, ng) = (ray.o + ray.d * hit.t, -ray.d, tracer.prim(hit.prim).normal);
-                let front = ng.dot(v) > 0.0;
-                let n = if front { ng } else { -ng };
-                out.push(Sample { prim: hit.prim, front, x: features(x, v, l, n), y, noise });
+                let (x, v, info) = (ray.o + ray.d * hit.t, -ray.d, tracer.prim(hit.prim));
+                let front = info.normal.dot(v) > 0.0;
+                let n = if front { info.normal } else { -info.normal };
+                // The normal the path tracer shades with (a mesh's interpolated one), as `shade` does.
+                let (ns, _) = tracer.shading(&lit, hit.prim, info, x, n, offset_origin(x, n, info.scale), v);
+                out.push(Sample { prim: hit.prim, front, x: features(x, v, l, ns), y, noise });
             }
             progress();
             out
@@ -668,10 +670,12 @@ fn shade(
         out[0] = mat.emission;
     }
     let n = if front { info.normal } else { -info.normal };
-    let origin = offset_origin(x, n, info.scale);
-    out[1] = point_light(lights, accel, mat, x, origin, n, wo, 0.0);
+    // Shaded as the path tracer shades: a mesh's interpolated normal, shadow rays from the
+    // point lifted onto the smooth surface (flat primitives keep n and the offset point).
+    let (ns, shadow_origin) = tracer.shading(scene, hit.prim, info, x, n, offset_origin(x, n, info.scale), wo);
+    out[1] = point_light(lights, accel, mat, x, shadow_origin, ns, wo, 0.0);
     let Some(light) = lights.points().first() else { return out };
-    out[2] = model.eval(hit.prim, front, &features(x, wo, light.position, n)) * scale;
+    out[2] = model.eval(hit.prim, front, &features(x, wo, light.position, ns)) * scale;
     out
 }
 
