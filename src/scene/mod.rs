@@ -201,12 +201,18 @@ impl Scene {
         mitsuba::parse(src, name, dir)
     }
 
-    /// The scene under an affine map of space (geometry and camera), e.g. to test that
-    /// results do not depend on where or at what size a scene is modelled.
+    /// The scene under a translation or uniform scale of space (geometry, camera, point
+    /// lights), e.g. to test that results do not depend on where or at what size a scene is
+    /// modelled. Vertex normals are kept as they are, which is right for exactly those maps
+    /// (a rotation or a shear would have to turn them: not supported). Point lights keep their
+    /// intensity, so under a scale their irradiance changes as 1/d² does.
     pub fn transformed(&self, f: impl Fn(Vec3A) -> Vec3A) -> Scene {
         let mut s = self.clone();
         s.quads = self.quads.iter().map(|q| Quad::new(q.vertices().map(&f))).collect();
         s.triangles = self.triangles.iter().map(|t| Triangle { v: t.v.map(&f) }).collect();
+        for l in &mut s.point_lights {
+            l.position = f(l.position);
+        }
         let (p, at) = (f(self.camera.position), f(self.camera.look_at));
         s.camera.position = p;
         s.camera.look_at = at;
