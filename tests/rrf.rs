@@ -364,6 +364,9 @@ fn rrf_error_grows_for_cameras_outside_the_region() {
     // eye 270 mm beside the region looking obliquely through the box's open front, at walls
     // and blocks from directions no camera of the region has (docs/rrf.md, "eye-beside").
     let (scene, acc, model) = walkthrough_model();
+    // The region travels with the model: its file reloads to the same model, bit for bit.
+    let back: rrf::Model = serde_json::from_str(&serde_json::to_string(&model).unwrap()).unwrap();
+    assert!(back == model && model.region() == scene.camera_region, "the region model changed on a round trip");
     let opts = RenderOptions { width: 32, height: 32, spp: 16, ..Default::default() };
     let error = |s: &Scene| {
         assert!(model.check(s).is_ok());
