@@ -162,12 +162,9 @@ fn radiant(args: &[&str]) -> (Option<i32>, String) {
     (o.status.code(), String::from_utf8_lossy(&o.stderr).into_owned())
 }
 
-#[test]
-fn rrf_commands_train_render_and_refuse_another_scene() {
-    let dir = tempfile::tempdir().unwrap();
-    let p = |n: &str| dir.path().join(n).to_str().unwrap().to_string();
-    let model = p("box.rrf");
-    let (code, err) = radiant(&[
+/// `radiant rrf train` of the point-lit box with a small budget (about a second) into `model`.
+fn train_small(model: &str) -> (Option<i32>, String) {
+    radiant(&[
         "rrf",
         "train",
         POINT_SCENE,
@@ -180,8 +177,16 @@ fn rrf_commands_train_render_and_refuse_another_scene() {
         "--max-split-depth",
         "0",
         "-o",
-        &model,
-    ]);
+        model,
+    ])
+}
+
+#[test]
+fn rrf_commands_train_render_and_refuse_another_scene() {
+    let dir = tempfile::tempdir().unwrap();
+    let p = |n: &str| dir.path().join(n).to_str().unwrap().to_string();
+    let model = p("box.rrf");
+    let (code, err) = train_small(&model);
     assert_eq!(code, Some(0), "{err}");
     assert!(err.contains("trained") && err.contains("networks"), "{err}");
     let out = p("r.exr");
@@ -270,21 +275,7 @@ fn a_moved_camera_is_accepted_warned_outside_the_region_and_frames_are_checked()
     let dir = tempfile::tempdir().unwrap();
     let p = |n: &str| dir.path().join(n).to_str().unwrap().to_string();
     let model = p("box.rrf");
-    let (code, err) = radiant(&[
-        "rrf",
-        "train",
-        POINT_SCENE,
-        "--lights",
-        "6",
-        "--points",
-        "200",
-        "--paths",
-        "32",
-        "--max-split-depth",
-        "0",
-        "-o",
-        &model,
-    ]);
+    let (code, err) = train_small(&model);
     assert_eq!(code, Some(0), "{err}");
     // Frame 0 inside the scene's camera region, frame 1 with its eye 300 mm behind it.
     let head = "eye_x,eye_y,eye_z,target_x,target_y,target_z,light_x,light_y,light_z";

@@ -240,7 +240,8 @@ fn rrf_render(args: RrfRenderArgs) -> Result<()> {
             eprintln!("warning: {}{w}", f.label());
         }
         let t0 = Instant::now();
-        let film = rrf::render(&scene, accel.as_ref(), &model, &opts)?;
+        // Checked above: a frame moves only the camera and the light, which the check ignores.
+        let film = rrf::render_checked(&scene, accel.as_ref(), &model, &opts)?;
         let secs = t0.elapsed().as_secs_f64();
         let mut meta = image_io::Metadata::new();
         meta.insert("renderer".into(), "rrf".into());

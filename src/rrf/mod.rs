@@ -736,6 +736,18 @@ pub fn render(
     opts: &crate::render::RenderOptions,
 ) -> anyhow::Result<crate::film::Film> {
     model.check(scene).map_err(anyhow::Error::msg)?;
+    render_checked(scene, accel, model, opts)
+}
+
+/// `render` for a model the caller has checked against this scene's shapes and materials
+/// (`Model::check`): a walkthrough checks once, not once a frame (the check hashes the whole
+/// scene, which costs more than a small frame on a large mesh).
+pub fn render_checked(
+    scene: &Scene,
+    accel: &dyn Intersector,
+    model: &Model,
+    opts: &crate::render::RenderOptions,
+) -> anyhow::Result<crate::film::Film> {
     let lights = Lights::new(scene);
     let tracer = PathTracer::new(scene, 1);
     let trained = Color::from(model.intensity);

@@ -222,23 +222,13 @@ impl Scene {
     /// A hash of what the image depends on (camera, materials, geometry; not the file name or
     /// render settings): parts of one render must agree on it. FNV-1a over the exact values.
     pub fn content_hash(&self) -> u64 {
-        fnv(&format!("{}{:?}", self.geometry_text(), self.point_lights))
-    }
-
-    /// The same without the point lights: what a radiance regression model, trained for a
-    /// moving light, depends on.
-    pub fn geometry_hash(&self) -> u64 {
-        fnv(&self.geometry_text())
+        fnv(&format!("{:?}{}{:?}", self.camera, self.world_text(), self.point_lights))
     }
 
     /// A hash of what the scene holds without the camera (shapes, materials, normals): a
     /// radiance regression model serves any camera of the scene it was trained on.
     pub fn world_hash(&self) -> u64 {
         fnv(&self.world_text())
-    }
-
-    fn geometry_text(&self) -> String {
-        format!("{:?}{}", self.camera, self.world_text())
     }
 
     fn world_text(&self) -> String {
@@ -488,10 +478,10 @@ mod tests {
         assert!(!r.contains(&cam([278.0, 273.0, -1250.0], [278.0, 273.0, 400.0])), "eye behind the box");
         assert!(!r.contains(&cam([278.0, 273.0, -800.0], [278.0, 0.0, 100.0])), "looks at the front floor");
         assert!(!r.contains(&cam([278.0, 273.0, -800.0], [278.0, 273.0, -900.0])), "looks away");
-        // The world hash ignores the camera; the geometry hash does not.
+        // The world hash ignores the camera; the content hash does not.
         let moved = Scene { camera: cam([120.0, 380.0, -500.0], [330.0, 200.0, 300.0]), ..scene.clone() };
         assert_eq!(moved.world_hash(), scene.world_hash());
-        assert_ne!(moved.geometry_hash(), scene.geometry_hash());
+        assert_ne!(moved.content_hash(), scene.content_hash());
     }
 
     #[test]
