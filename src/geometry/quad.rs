@@ -49,7 +49,18 @@ struct LanePre {
     eps2: f32,
     alpha_max: f32,
     beta_max: f32,
+    /// The plane as unit normal and offset (n·x = plane_c), and the largest vertex
+    /// |x| + |y| + |z|: the single-ray test's side-of-plane rejection.
+    plane_n: [f32; 3],
+    plane_c: f32,
+    extent: f32,
 }
+
+/// The side-of-plane rejection's margin, in units of ε·(|o|₁ + the quad's largest |v|₁):
+/// above the rounding of the plane distances (≤ 3ε of the same sum), below the offset that
+/// lifts a ray's origin off its surface (≥ 128ε of its coordinates, `offset_origin`), which
+/// this rejection exists to catch cheaply.
+const PLANE_MARGIN: f32 = 8.0 * f32::EPSILON;
 
 #[inline(always)]
 fn sub(a: [f32; 3], b: [f32; 3]) -> [f32; 3] {
@@ -141,6 +152,7 @@ impl Quad {
         let beta11 = e01.cross(w).dot(n) / nn;
         let f = |v: Vec3A| v.to_array();
         let (e01, e03, e23, e21) = (p[1] - p[0], p[3] - p[0], p[3] - p[2], p[1] - p[2]);
+        let plane_n = (p[2] - p[0]).cross(p[3] - p[1]).normalize();
         let pre = LanePre {
             a00: f(p[0]),
             e01: f(e01),
@@ -153,6 +165,9 @@ impl Quad {
             // Loose by 1e-3: only a filter for garbage, the edges themselves are tested exactly.
             alpha_max: (alpha11 as f32).max(1.0) + 1e-3,
             beta_max: (beta11 as f32).max(1.0) + 1e-3,
+            plane_n: f(plane_n),
+            plane_c: plane_n.dot((p[0] + p[1] + p[2] + p[3]) * 0.25),
+            extent: p.iter().map(|v| v.abs().element_sum()).fold(0.0, f32::max),
         };
         Quad { v00: p[0], v10: p[1], v11: p[2], v01: p[3], alpha11: alpha11 as f32, beta11: beta11 as f32, pre }
     }
@@ -201,8 +216,8 @@ impl Quad {
     /// The Lagae–Dutré test for one ray lane. With `EARLY = false` it has no branches on the
     /// ray: both triangles are evaluated and the answer is a mask, so a loop of it over
     /// structure-of-arrays lanes (Embree's packet callbacks) vectorises. With `EARLY = true`
-    /// (single rays) it returns as soon as the first triangle rejects or holds the hit; the
-    /// arithmetic is the same, so both give the same bits. Returns (hit, t, α, β): the
+    /// (single rays) it returns as soon as a test rejects or the first triangle holds the
+    /// hit; the arithmetic is the same, so both give the same bits where they hit. Returns (hit, t, α, β): the
     /// barycentrics of the first triangle, which `bilinear` turns into (u, v) for the lanes
     /// that hit (most tests miss, so the square root is left out of the common path).
     /// Meaningless where hit is false.
@@ -214,6 +229,9 @@ impl Quad {
         tmin: f32,
         tmax: f32,
     ) -> (bool, f32, f32, f32) {
+        if EARLY {
+            return self.intersect_early(o, d, tmin, tmax);
+        }
         let q = &self.pre;
         // Step 1: the triangle V00 V10 V01 (Möller–Trumbore). A zero determinant makes the
         // quotients NaN or infinite, and every comparison below false.
@@ -233,10 +251,19 @@ impl Quad {
             & (beta >= -EDGE_EPS)
             & (alpha <= q.alpha_max)
             & (beta <= q.beta_max);
-        if EARLY && !(first_ok && second) {
-            return (first_ok & (t1 > tmin) & (t1 < tmax), t1, alpha, beta);
-        }
-        // Step 2: past the diagonal the hit must lie in the triangle V11 V01 V10.
+        let (second_ok, t2) = self.past_diagonal(o, d);
+        // t from the triangle that holds the hit: the published test takes it from the first,
+        // which is badly conditioned when V00 V10 V01 is a sliver (DESIGN §7).
+        let t = if second { t2 } else { t1 };
+        let hit = first_ok & (!second | second_ok) & (t > tmin) & (t < tmax);
+        (hit, t, alpha, beta)
+    }
+
+    /// Step 2: past the diagonal the hit must lie in the triangle V11 V01 V10; whether it
+    /// does, and its t.
+    #[inline(always)]
+    fn past_diagonal(&self, o: [f32; 3], d: [f32; 3]) -> (bool, f32) {
+        let q = &self.pre;
         let p2 = cross(d, q.e21);
         let det2 = dot(q.e23, p2);
         let inv2 = 1.0 / det2;
@@ -245,12 +272,67 @@ impl Quad {
         let q2 = cross(t2v, q.e23);
         let b2 = dot(d, q2) * inv2;
         let t2 = dot(q.e21, q2) * inv2;
-        let second_ok = (det2.abs() > q.eps2) & (a2 >= -EDGE_EPS) & (b2 >= -EDGE_EPS);
-        // t from the triangle that holds the hit: the published test takes it from the first,
-        // which is badly conditioned when V00 V10 V01 is a sliver (DESIGN §7).
-        let t = if second { t2 } else { t1 };
-        let hit = first_ok & (!second | second_ok) & (t > tmin) & (t < tmax);
-        (hit, t, alpha, beta)
+        ((det2.abs() > q.eps2) & (a2 >= -EDGE_EPS) & (b2 >= -EDGE_EPS), t2)
+    }
+
+    /// `intersect_lane` for single rays: the same arithmetic and comparisons, so the same
+    /// bits, but each rejection returns at once (most calls are rays through the quad's box
+    /// that miss it). Written with the second triangle out of line: inlined, LLVM turned the
+    /// early return into a select and ran both triangles on every call (~250 instructions a
+    /// call under callgrind, against ~90 now).
+    #[inline(always)]
+    fn intersect_early(&self, o: [f32; 3], d: [f32; 3], tmin: f32, tmax: f32) -> (bool, f32, f32, f32) {
+        const MISS: (bool, f32, f32, f32) = (false, 0.0, 0.0, 0.0);
+        let q = &self.pre;
+        // Most single rays that reach this test start on a surface (a bounce leaving its own
+        // quad) or end just short of one (a shadow ray to a point lifted off the light): the
+        // whole segment lies on one side of the plane, which two dot products show.
+        let s0 = dot(q.plane_n, o) - q.plane_c;
+        let ds = dot(q.plane_n, d);
+        let side = if s0 < 0.0 { -1.0 } else { 1.0 };
+        let m = PLANE_MARGIN * (o[0].abs() + o[1].abs() + o[2].abs() + q.extent);
+        let starts_off = side * (s0 + tmin * ds) > m + PLANE_MARGIN * tmin;
+        let stays_off = if tmax == f32::INFINITY {
+            side * ds > PLANE_MARGIN
+        } else {
+            side * (s0 + tmax * ds) > m + PLANE_MARGIN * tmax
+        };
+        if starts_off && stays_off {
+            return MISS;
+        }
+        self.lagae_dutre_early(o, d, tmin, tmax)
+    }
+
+    /// The rest of `intersect_early`, out of line so the cheap rejection above runs first
+    /// (inlined, LLVM computed this part before it).
+    #[inline(never)]
+    fn lagae_dutre_early(&self, o: [f32; 3], d: [f32; 3], tmin: f32, tmax: f32) -> (bool, f32, f32, f32) {
+        const MISS: (bool, f32, f32, f32) = (false, 0.0, 0.0, 0.0);
+        let q = &self.pre;
+        let p = cross(d, q.e03);
+        let det = dot(q.e01, p);
+        let inv = 1.0 / det;
+        let tv = sub(o, q.a00);
+        let alpha = dot(tv, p) * inv;
+        if !((det.abs() > q.eps1) & (alpha >= -EDGE_EPS) & (alpha <= q.alpha_max)) {
+            return MISS;
+        }
+        let qv = cross(tv, q.e01);
+        let beta = dot(d, qv) * inv;
+        if !((beta >= -EDGE_EPS) & (beta <= q.beta_max)) {
+            return MISS;
+        }
+        let t1 = dot(q.e03, qv) * inv;
+        if alpha + beta <= 1.0 {
+            return ((t1 > tmin) & (t1 < tmax), t1, alpha, beta);
+        }
+        let (second_ok, t2) = self.past_diagonal_outlined(o, d);
+        (second_ok & (t2 > tmin) & (t2 < tmax), t2, alpha, beta)
+    }
+
+    #[inline(never)]
+    fn past_diagonal_outlined(&self, o: [f32; 3], d: [f32; 3]) -> (bool, f32) {
+        self.past_diagonal(o, d)
     }
 
     /// Bilinear coordinates from the barycentrics (α, β) of the first triangle (paper, §3.3).
@@ -366,6 +448,102 @@ mod tests {
                 checked += 1;
             }
             assert!(checked > 90_000 && hits > 10_000, "{name}: {checked} checked, {hits} hits");
+        }
+    }
+
+    /// The single-ray form (early exits) and the packet form (branch-free) must agree on
+    /// every ray, including near edges, near the diagonal and with a limited t range:
+    /// Embree gives either form the same ray depending on how it is traced.
+    #[test]
+    fn early_exit_and_branch_free_forms_agree_bit_for_bit() {
+        let mut rng = Rng::for_stream(13, 0, 0);
+        for (name, p) in shapes() {
+            let quad = Quad::new(p);
+            let b = quad.bounds();
+            let (centre, size) = (b.centroid(), b.extent().length());
+            let mut hits = 0;
+            for i in 0..200_000 {
+                let o = centre + (Vec3A::new(rng.next_f32(), rng.next_f32(), rng.next_f32()) - 0.5) * 4.0 * size;
+                let target = b.min + (b.max - b.min) * Vec3A::new(rng.next_f32(), rng.next_f32(), rng.next_f32());
+                // A quarter of the rays aim at the diagonal V10–V01, where the forms switch triangles.
+                let target =
+                    if i % 4 == 0 { quad.v10.lerp(quad.v01, rng.next_f32()) } else { target * 1.2 - centre * 0.2 };
+                let d = (target - o).normalize();
+                let tmax = if i % 3 == 0 { (target - o).length() * rng.next_f32() * 2.0 } else { f32::INFINITY };
+                let (o, d) = (o.to_array(), d.to_array());
+                let early = quad.intersect_lane::<true>(o, d, 0.0, tmax);
+                let free = quad.intersect_lane::<false>(o, d, 0.0, tmax);
+                assert_eq!(early.0, free.0, "{name}: ray {i} hit/miss differs");
+                if early.0 {
+                    let bits = |r: (bool, f32, f32, f32)| (r.1.to_bits(), r.2.to_bits(), r.3.to_bits());
+                    assert_eq!(bits(early), bits(free), "{name}: ray {i}");
+                    hits += 1;
+                }
+            }
+            assert!(hits > 20_000, "{name}: only {hits} hits");
+        }
+    }
+
+    /// Rays on the plane's doorstep, where the single-ray form's side-of-plane rejection
+    /// acts: bounces leaving the quad from offset origins and shadow rays ending at points
+    /// lifted off it (both must miss), and rays starting 1e-5..1e-3 of the quad's size in
+    /// front of it aimed at it (which must hit): the early form agrees with the branch-free
+    /// one on each, in both directions of approach and at grazing angles.
+    #[test]
+    fn side_of_plane_rejection_never_changes_an_answer() {
+        let mut rng = Rng::for_stream(14, 0, 0);
+        for (name, p) in shapes() {
+            for scale in [1e-3f32, 1.0, 600.0, 1e5] {
+                let quad = Quad::new(p.map(|v| v * scale));
+                let n = quad.normal_raw().normalize();
+                let prim_scale = quad.vertices().iter().map(|v| v.abs().max_element()).fold(0.0, f32::max);
+                let (mut leaving, mut arriving, mut near_hits) = (0, 0, 0);
+                for i in 0..30_000 {
+                    let (a, b) = (rng.next_f32(), rng.next_f32());
+                    let x = quad.point(a, b);
+                    let side = if i % 2 == 0 { 1.0 } else { -1.0 };
+                    let frame = crate::sampling::Frame::new(n * side);
+                    // Every fourth direction within ~0.1° of the plane.
+                    let (u, v) =
+                        (rng.next_f32(), if i % 4 == 0 { rng.next_f32() * 1e-6 + 0.999_999 } else { rng.next_f32() });
+                    let w = frame.to_world(crate::sampling::cosine_hemisphere(u, 1.0 - v));
+                    let agree = |o: Vec3A, d: Vec3A, tmax: f32| {
+                        let (o, d) = (o.to_array(), d.to_array());
+                        let (e, f) = (
+                            quad.intersect_lane::<true>(o, d, 0.0, tmax),
+                            quad.intersect_lane::<false>(o, d, 0.0, tmax),
+                        );
+                        assert_eq!(e.0, f.0, "{name} at {scale}: ray {i} from {o:?} along {d:?} to {tmax}");
+                        e.0
+                    };
+                    // Leaving: must miss its own quad.
+                    let o = crate::geometry::offset_origin(x, n * side, prim_scale);
+                    leaving += !agree(o, w, f32::INFINITY) as u32;
+                    // Arriving: a shadow ray from far off to the lifted point stops short.
+                    let from = x + w * scale * (0.5 + rng.next_f32());
+                    let to = o - from;
+                    arriving += !agree(from, to / to.length(), to.length()) as u32;
+                    // On the plane itself, unlifted: rounding alone decides, and both forms
+                    // must decide alike (the margin keeps the rejection out of it).
+                    agree(x, w, f32::INFINITY);
+                    agree(x, -w, f32::INFINITY);
+                    // Just in front, aimed in: hits (away from the edges), also when the ray
+                    // ends just past the plane.
+                    if (0.01..0.99).contains(&a) && (0.01..0.99).contains(&b) {
+                        let gap = scale * 10f32.powf(-3.0 - 2.0 * rng.next_f32());
+                        let o = x + n * side * gap;
+                        let hit = agree(o, -w, f32::INFINITY);
+                        let short = agree(o, -w, 2.0 * gap / n.dot(w).abs());
+                        assert_eq!(short, hit, "{name} at {scale}: ray {i} ending just past the plane");
+                        near_hits += hit as u32;
+                    }
+                }
+                assert!(
+                    leaving > 29_900 && arriving > 29_900,
+                    "{name} at {scale}: {leaving} and {arriving} of 30000 missed"
+                );
+                assert!(near_hits > 20_000, "{name} at {scale}: {near_hits} near hits");
+            }
         }
     }
 

@@ -158,10 +158,37 @@ fn lanes<T: UserPrim, const N: usize>(q: &T, valid: &[i32], words: &mut [u32], i
     }
 }
 
+/// One ray (rtcIntersect1, rtcOccluded1: nearly every call of a path tracer), apart from the
+/// packet widths: inlined into the dispatch it shared a 1 KB stack frame with the 16-lane
+/// loop, and its fields are read through fixed-size arrays, one bounds check a call.
+#[inline(never)]
+fn single<T: UserPrim>(q: &T, valid: i32, words: &mut [u32], ids: [u32; 3], occlusion: bool) {
+    let Some(ray) = words.get(..RAY_WORDS).and_then(|w| <&[u32; RAY_WORDS]>::try_from(w).ok()) else { return };
+    let f = |k: usize| f32::from_bits(ray[k]);
+    let (o, d) = ([f(ORG), f(ORG + 1), f(ORG + 2)], [f(DIR), f(DIR + 1), f(DIR + 2)]);
+    let (hit, t, alpha, beta) = q.lane::<true>(o, d, f(TNEAR), f(TFAR));
+    if !hit || valid != -1 {
+        return;
+    }
+    if occlusion {
+        words[TFAR] = f32::NEG_INFINITY.to_bits();
+        return;
+    }
+    let Some(w) = words.get_mut(..RAYHIT_WORDS).and_then(|w| <&mut [u32; RAYHIT_WORDS]>::try_from(w).ok()) else {
+        return;
+    };
+    let (u, v) = q.uv(alpha, beta);
+    let ng = q.normal_raw();
+    w[TFAR] = t.to_bits();
+    (w[NG], w[NG + 1], w[NG + 2]) = (ng.x.to_bits(), ng.y.to_bits(), ng.z.to_bits());
+    (w[U], w[V]) = (u.to_bits(), v.to_bits());
+    (w[PRIM], w[GEOM], w[INST]) = (ids[0], ids[1], ids[2]);
+}
+
 /// Dispatches on the lane count Embree uses (1, 4, 8, 16); any other N runs a generic loop.
 fn run<T: UserPrim>(q: &T, valid: &[i32], words: &mut [u32], ids: [u32; 3], occlusion: bool) {
     match valid.len() {
-        1 => lanes::<T, 1>(q, valid, words, ids, occlusion),
+        1 => single::<T>(q, valid[0], words, ids, occlusion),
         4 => lanes::<T, 4>(q, valid, words, ids, occlusion),
         8 => lanes::<T, 8>(q, valid, words, ids, occlusion),
         16 => lanes::<T, 16>(q, valid, words, ids, occlusion),
