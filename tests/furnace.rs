@@ -104,3 +104,51 @@ vertices = [[{x0}, {h}, {z0}], [{x1}, {h}, {z0}], [{x1}, {h}, {z1}], [{x0}, {h},
         }
     }
 }
+
+/// A one-sided BSDF (`two_sided = false`, Mitsuba's `diffuse`) reflects on its front only: the
+/// floor under the rectangle light, lit and seen on the side its normal points to, gives ρ/π·E
+/// either way; turned over (lit and seen from behind) it gives ρ/π·E two-sided and exactly
+/// nothing one-sided.
+#[test]
+fn one_sided_bsdf_is_black_from_behind() {
+    let floor_up = "[[-5, 0, -5], [-5, 0, 5], [5, 0, 5], [5, 0, -5]]";
+    let floor_down = "[[-5, 0, -5], [5, 0, -5], [5, 0, 5], [-5, 0, 5]]";
+    let e = 4.0 * corner_irradiance(3.0, 1.0, 0.5, 1.5);
+    let expected = 0.5 / std::f64::consts::PI * e;
+    for (floor, two_sided, lit) in [(floor_up, false, true), (floor_down, true, true), (floor_down, false, false)] {
+        let src = format!(
+            r#"
+[camera]
+position = [3, 0.8, 0]
+look_at = [0, 0, 0]
+fov_y = 0.01
+[materials.floor]
+type = "lambert"
+kd = [0.5, 0.5, 0.5]
+two_sided = {two_sided}
+[materials.lamp]
+type = "lambert"
+kd = [0, 0, 0]
+emission = [3, 3, 3]
+[[quads]]
+material = "floor"
+vertices = {floor}
+[[quads]]
+material = "lamp"
+vertices = [[-1, 1.5, -0.5], [1, 1.5, -0.5], [1, 1.5, 0.5], [-1, 1.5, 0.5]]
+"#
+        );
+        let scene = Scene::from_toml(&src, "one-sided floor").unwrap();
+        for backend in backends() {
+            let film = render_with(&scene, backend, 1, 1, 40_000, 1, 0, 0);
+            let got = film.layer(1)[0].x as f64;
+            let what = format!("{backend:?}, floor {floor} two_sided = {two_sided}");
+            if lit {
+                // 4e4 Sobol samples of a smooth integrand: well under 0.5% error; 2% bounds it.
+                assert!((got - expected).abs() < 0.02 * expected, "{what}: direct {got}, analytic {expected}");
+            } else {
+                assert!((0..3).all(|l| film.layer(l)[0] == glam::Vec3A::ZERO), "{what}: not black");
+            }
+        }
+    }
+}

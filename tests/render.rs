@@ -172,6 +172,8 @@ fn mitsuba_cornell_box_export_keeps_mitsubas_geometry() {
     assert!((lb.min.y - 0.99).abs() < 1e-4 && (lb.max.y - 0.99).abs() < 1e-4, "light at {lb:?}");
     let b = scene.bounds();
     assert!(b.min.x == -1.0 && b.max.x == 1.0 && b.max.y == 1.0 && b.max.z == 1.0, "{b:?}");
+    // Mitsuba's `diffuse` is black from behind; so is every material of the export.
+    assert!(scene.materials.iter().all(|m| !m.two_sided), "{:?}", scene.materials);
     assert_eq!(scene.camera.position, glam::Vec3A::new(0.0, 0.0, 3.9));
     assert_eq!(scene.camera.fov_y, 39.3077);
     assert_eq!((scene.settings.width, scene.settings.height), (256, 256));

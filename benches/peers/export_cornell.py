@@ -4,7 +4,9 @@ Every number comes out of Mitsuba (its float32 vertices, the camera's transform 
 view, the reflectances and the light's radiance) and is written as the f64 value of that
 float32, so radiant parses the very same float32. Mitsuba's rectangles and cube faces are
 triangle pairs whose corners are planar quads: each pair becomes one radiant quad with the
-pair's orientation (so the one-sided light still faces down).
+pair's orientation (so the one-sided light still faces down). Mitsuba's `diffuse` reflects on
+its front only (black from behind, which matters on the back of the light, 0.01 below the
+ceiling): such materials are written with `two_sided = false`.
 
     python export_cornell.py OUT.toml
 """
@@ -87,14 +89,18 @@ def main(out):
         if sh.emitter() is not None:
             emission = np.array(p["emitter.radiance.value"]).ravel()
             name = sh.id() or "light"
-        materials[name] = (kd, emission)
+        # Mitsuba's diffuse reflects on its front only; `twosided` marks both sides.
+        two_sided = bool(mi.has_flag(sh.bsdf().flags(), mi.BSDFFlags.BackSide))
+        materials[name] = (kd, emission, two_sided)
         v = np.array(sh.vertex_positions_buffer(), dtype=np.float32).reshape(-1, 3)
         f = np.array(sh.faces_buffer()).reshape(-1, 3)
         shapes.append((sh.id() or name, name, v, f))
-    for name, (kd, emission) in sorted(materials.items()):
+    for name, (kd, emission, two_sided) in sorted(materials.items()):
         lines += ["[materials.%s]" % name, 'type = "lambert"', "kd = " + vec(kd)]
         if emission is not None:
             lines.append("emission = " + vec(emission))
+        if not two_sided:
+            lines.append("two_sided = false")
         lines.append("")
     for sid, mat, v, f in shapes:
         quads, tris = quads_of(f.tolist())

@@ -215,6 +215,10 @@ impl PathTracer {
             if self.max_depth != 0 && scatters >= self.max_depth {
                 break;
             }
+            // A one-sided BSDF seen from behind is black: the path ends, absorbed.
+            if !front && !mat.two_sided {
+                break;
+            }
 
             // Shading is two-sided: the normal faces the viewer, and every ray leaving x
             // leaves on that side, from a point offset off the surface.

@@ -668,6 +668,9 @@ fn shade(
     let front = info.normal.dot(wo) > 0.0;
     if front {
         out[0] = mat.emission;
+    } else if !mat.two_sided {
+        // Black from behind, as the path tracer sees it.
+        return out;
     }
     let n = if front { info.normal } else { -info.normal };
     // Shaded as the path tracer shades: a mesh's interpolated normal, shadow rays from the

@@ -121,6 +121,7 @@ struct MaterialFile {
     ks: Option<[f32; 3]>,
     exponent: Option<f32>,
     emission: Option<[f32; 3]>,
+    two_sided: Option<bool>,
 }
 
 #[derive(Deserialize)]
@@ -346,16 +347,16 @@ pub(crate) fn make_material(
             Bsdf::Phong(Phong::new(kd, ks, exponent))
         }
     };
-    Ok(Material { name: name.to_string(), bsdf, emission })
+    Ok(Material { name: name.to_string(), bsdf, emission, two_sided: true })
 }
 
 fn material(name: &str, m: &MaterialFile) -> Result<Material, String> {
     let kd = finite3(m.kd.unwrap_or([0.0; 3]))?;
     let emission = finite3(m.emission.unwrap_or([0.0; 3]))?;
-    match m.kind {
+    let made = match m.kind {
         MaterialKind::Lambert => {
             if m.ks.is_some() || m.exponent.is_some() {
-                return Err("a lambert material takes only kd and emission".into());
+                return Err("a lambert material takes only kd, emission and two_sided".into());
             }
             make_material(name, kd, None, None, emission)
         }
@@ -364,7 +365,8 @@ fn material(name: &str, m: &MaterialFile) -> Result<Material, String> {
             let exponent = finite(m.exponent.ok_or("a phong material needs an exponent")?)?;
             make_material(name, kd, Some(ks), Some(exponent), emission)
         }
-    }
+    };
+    made.map(|made| Material { two_sided: m.two_sided.unwrap_or(true), ..made })
 }
 
 fn transform(m: &MeshFile) -> Result<Affine3A, String> {

@@ -97,7 +97,8 @@ struct Ctx<'a> {
     dir: &'a Path,
     defaults: HashMap<String, String>,
     /// Top-level BSDFs by id: a diffuse reflectance.
-    bsdfs: HashMap<String, Color>,
+    /// Each `id`'s diffuse reflectance, and whether it is two-sided.
+    bsdfs: HashMap<String, (Color, bool)>,
 }
 
 impl Ctx<'_> {
@@ -309,8 +310,9 @@ impl Ctx<'_> {
         Ok(())
     }
 
-    /// A BSDF's diffuse reflectance: `diffuse`, `twosided` around one, or a `ref`.
-    fn bsdf(&self, node: Node) -> Result<Color, SceneError> {
+    /// A BSDF's diffuse reflectance and whether it reflects on both sides: `diffuse` (front
+    /// only, as Mitsuba renders it), `twosided` around one, or a `ref`.
+    fn bsdf(&self, node: Node) -> Result<(Color, bool), SceneError> {
         match (node.tag_name().name(), node.attribute("type")) {
             ("ref", _) => {
                 let id = self.value(node, "id")?;
@@ -321,12 +323,12 @@ impl Ctx<'_> {
                 for (_, c) in self.props(node, &["reflectance"])? {
                     kd = self.rgb(c)?;
                 }
-                Ok(kd)
+                Ok((kd, false))
             }
             ("bsdf", Some("twosided")) => {
                 let inner: Vec<Node> = node.children().filter(Node::is_element).collect();
                 match inner.as_slice() {
-                    [b] => self.bsdf(*b),
+                    [b] => self.bsdf(*b).map(|(kd, _)| (kd, true)),
                     _ => Err(self.at.err(node, "needs exactly one BSDF inside")),
                 }
             }
@@ -340,14 +342,15 @@ impl Ctx<'_> {
         &self,
         scene: &mut Scene,
         name: String,
-        kd: Color,
+        (kd, two_sided): (Color, bool),
         emission: Color,
         node: Node,
     ) -> Result<u32, SceneError> {
-        let m: Material = make_material(&name, kd, None, None, emission).map_err(|msg| self.at.err(node, msg))?;
-        if let Some(i) =
-            scene.materials.iter().position(|x| x.name == m.name && x.bsdf == m.bsdf && x.emission == m.emission)
-        {
+        let m = make_material(&name, kd, None, None, emission).map_err(|msg| self.at.err(node, msg))?;
+        let m = Material { two_sided, ..m };
+        if let Some(i) = scene.materials.iter().position(|x| {
+            x.name == m.name && x.bsdf == m.bsdf && x.emission == m.emission && x.two_sided == m.two_sided
+        }) {
             return Ok(i as u32);
         }
         scene.materials.push(m);
@@ -384,8 +387,8 @@ impl Ctx<'_> {
                 }
             }
         }
-        // Mitsuba's default BSDF is a diffuse of reflectance 0.5.
-        let kd = kd.unwrap_or(Color::splat(0.5));
+        // Mitsuba's default BSDF is a (one-sided) diffuse of reflectance 0.5.
+        let kd = kd.unwrap_or((Color::splat(0.5), false));
         let id = node.attribute("id").map(str::to_string).unwrap_or_else(|| format!("{ty} shape"));
         let name = if emission.max_element() > 0.0 { format!("{bsdf_name}+emitter of {id}") } else { bsdf_name };
         let m = self.material(scene, name, kd, emission, node)?;
@@ -584,7 +587,7 @@ mod tests {
             let found = xml.quads.iter().enumerate().find(|(_, x)| same_loop(x.vertices(), q.vertices(), tol));
             let (j, _) = found.unwrap_or_else(|| panic!("quad {i} {:?} has no match in the XML", q.vertices()));
             let mx = &xml.materials[xml.quad_materials[j] as usize];
-            assert_eq!((mx.bsdf, mx.emission), (m.bsdf, m.emission), "quad {i}");
+            assert_eq!((mx.bsdf, mx.emission, mx.two_sided), (m.bsdf, m.emission, m.two_sided), "quad {i}");
         }
         let c = (xml.camera, toml.camera);
         assert!((c.0.position - c.1.position).length() < 1e-6 && (c.0.up - c.1.up).length() < 1e-6, "{c:?}");
@@ -634,6 +637,20 @@ mod tests {
         let rr = MINIMAL
             .replace("<sensor", r#"<integrator type="path"><integer name="rr_depth" value="3"/></integrator><sensor"#);
         assert_eq!(load(&rr).unwrap().settings.rr_depth, 3);
+    }
+
+    /// Mitsuba's `diffuse` is black from behind unless wrapped in `twosided`; a shape with no
+    /// BSDF gets Mitsuba's default, a one-sided diffuse.
+    #[test]
+    fn diffuse_is_one_sided_and_twosided_reflects_on_both_sides() {
+        let sided = |src: &str| load(src).unwrap().materials.iter().map(|m| m.two_sided).collect::<Vec<_>>();
+        assert_eq!(sided(MINIMAL), [true]);
+        let one = MINIMAL.replace(
+            r#"<bsdf type="twosided" id="white"><bsdf type="diffuse"><rgb name="reflectance" value="0.5, 0.5, 0.5"/></bsdf></bsdf>"#,
+            r#"<bsdf type="diffuse" id="white"><rgb name="reflectance" value="0.5, 0.5, 0.5"/></bsdf>"#,
+        );
+        assert_eq!(sided(&one), [false]);
+        assert_eq!(sided(&MINIMAL.replace(r#"<ref id="white"/>"#, "")), [false]);
     }
 
     #[test]

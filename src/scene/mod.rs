@@ -40,6 +40,10 @@ pub struct Material {
     pub bsdf: Bsdf,
     /// Radiance emitted on the front side; zero for non-emitters.
     pub emission: Color,
+    /// Whether the BSDF reflects on both sides (radiant's default) or only on the front,
+    /// where the geometric normal points, absorbing everything from behind (Mitsuba's
+    /// `diffuse` without `twosided`).
+    pub two_sided: bool,
 }
 
 /// Defaults for a render; command-line flags override them.
