@@ -14,26 +14,30 @@
 //! | set | dims 0, 1 | dims 2, 3 |
 //! | --- | --- | --- |
 //! | 0 | pixel jitter x, y | point on the area light at vertex 0 |
-//! | k (1 ≤ k < `STRATIFIED_SETS`) | BRDF direction at vertex k − 1 | point on the area light at vertex k |
+//! | k (1 ≤ k < `STRATIFIED_SETS` = 4) | BRDF direction at vertex k − 1 | point on the area light at vertex k |
+//! | roulette r (r < `ROULETTE_VERTICES` / 4 = 2) | roulette at vertices 4r, 4r + 1 | roulette at vertices 4r + 2, 4r + 3 |
 //!
-//! (vertex 0 is the camera ray's hit). So the direct layer's integrand (pixel × point on the
-//! light, for one light) is one 4-D Sobol sequence and jointly stratified, and so is the first
-//! bounce with the light sample at its end. Dims 0 and 1 are a (0,2)-sequence: every aligned
-//! power-of-two block of a pixel's samples is stratified in the pixel jitter and the bounce
-//! direction; dims 2 and 3 (the light point) and the pairs across (pixel x against light u)
-//! are (2,2)-nets in every such block (tested).
+//! (vertex 0 is the camera ray's hit; the roulette sets' four dims are four 1-D numbers). So
+//! the direct layer's integrand (pixel × point on the light, for one light) is one 4-D Sobol
+//! sequence and jointly stratified, and so is each bounce with the light sample at its end.
+//! Dims 0 and 1 are a (0,2)-sequence: every aligned power-of-two block of a pixel's samples is
+//! stratified in the pixel jitter and the bounce direction; dims 2 and 3 (the light point) and
+//! the pairs across (pixel x against light u) are (2,2)-nets in every such block, and each
+//! roulette number is stratified alone (tested).
 //! Measured on the Cornell box (tests/converge.rs, 16…1024 spp): the direct layer's error falls
 //! as spp^-1.41 with the pixel and the light in one set, spp^-1.09 with each in its own 2-D set.
 //!
 //! Everything else is independent: the 1-D choices at every vertex (which area light, which
-//! point light, which BRDF lobe, roulette) and the numbers of vertices past the stratified
-//! sets, drawn in call order from a SplitMix64 stream seeded from (pixel, index), so still
-//! sample-indexed and deterministic. `STRATIFIED_SETS` = 2 covers the numbers of the emitted
-//! and direct layers and of the first indirect bounce: a set costs more than a whole vertex's
-//! independent numbers, the error left deeper is a high-dimensional part where stratification
-//! gains little, and the 1-D choices are discrete decisions that a one-light Lambertian scene
-//! never makes (measured: docs/performance.md). A pixel past 2^16 samples (the sequence length
-//! of `sobol_burley`) continues with a fresh scramble per 2^16 samples.
+//! point light, which BRDF lobe), the numbers of vertices past the stratified sets and the
+//! roulette past `ROULETTE_VERTICES`, drawn in call order from a SplitMix64 stream seeded from
+//! (pixel, index), so still sample-indexed and deterministic. Why these sizes (measured on
+//! Mitsuba's Cornell box at 1024 spp, 3 seeds, docs/performance.md): the chain through vertex 3
+//! lowers the relMSE by 2.0% against 2 sets, the stratified roulette a further 2.2% (roulette
+//! starts at vertex 4 by default, so vertices 4–7 are its first four decisions), 6 sets add
+//! nothing more; together they cost 2.7% more instructions than independent numbers. The 1-D
+//! choices are discrete decisions that a one-light Lambertian scene never makes. A pixel past
+//! 2^16 samples (the sequence length of `sobol_burley`) continues with a fresh scramble per
+//! 2^16 samples.
 
 use crate::rng::{splitmix64, Rng};
 
@@ -60,8 +64,13 @@ impl SamplerKind {
 /// The length of one scrambled Sobol sequence in `sobol_burley`.
 pub const SEQUENCE: u64 = 1 << 16;
 
-/// Stratified 4-D sets per sample (see the layout).
-pub const STRATIFIED_SETS: u32 = 2;
+/// Stratified 4-D sets per sample (see the layout): the pixel, then three bounces.
+pub const STRATIFIED_SETS: u32 = 4;
+
+/// Vertices whose roulette number is stratified: vertex v takes dim v % 4 of roulette set
+/// v / 4, a 1-D (0,1)-sequence in every aligned power-of-two block of the pixel's samples.
+pub const ROULETTE_VERTICES: u32 = 8;
+const ROULETTE_SETS: usize = ROULETTE_VERTICES.div_ceil(4) as usize;
 
 /// Dims 0–3 of the Sobol sequence for each byte of a 16-bit index in reversed-bit form
 /// (`sobol_burley`'s), top byte first: the points are linear in the index bits over GF(2),
@@ -109,6 +118,16 @@ impl SetSeeds {
         let dim = |k: usize| u32_to_f32_norm(owen_scramble_rev(a[k] ^ b[k], self.dims[k]).reverse_bits());
         (dim(2 * h), dim(2 * h + 1))
     }
+
+    /// Dim `k` (< 4) of point `index` (bit-reversed): `sobol_burley::sample(index, k, seed)`.
+    #[inline]
+    fn one(&self, index_rev: u32, k: usize) -> f32 {
+        use sobol_burley::parts::{owen_scramble_rev, u32_to_f32_norm};
+        let t = tables();
+        let i = owen_scramble_rev(index_rev, self.shuffle);
+        let (a, b) = (&t.top[(i >> 24) as usize], &t.next[(i >> 16 & 255) as usize]);
+        u32_to_f32_norm(owen_scramble_rev(a[k & 3] ^ b[k & 3], self.dims[k & 3]).reverse_bits())
+    }
 }
 
 /// What the samples of one pixel share (within a run of 2^16 samples): the scrambles of its
@@ -117,6 +136,7 @@ impl SetSeeds {
 #[derive(Clone, Copy, Debug)]
 pub struct PixelSeeds {
     sets: [SetSeeds; STRATIFIED_SETS as usize],
+    roulette: [SetSeeds; ROULETTE_SETS],
     tail: u64,
 }
 
@@ -126,10 +146,11 @@ impl PixelSeeds {
     pub fn new(image_seed: u64, x: u32, y: u32, chunk: u64) -> PixelSeeds {
         let h = splitmix64(image_seed ^ ((y as u64) << 32 | x as u64).wrapping_mul(GOLDEN) ^ chunk.rotate_left(40));
         let seed = h as u32 ^ (h >> 32) as u32;
-        let sets = std::array::from_fn(|k| {
-            SetSeeds::new(sobol_burley::parts::hash(seed ^ (k as u32).wrapping_mul(0x2545_f491)))
-        });
-        PixelSeeds { sets, tail: h }
+        let set = |k: u32| SetSeeds::new(sobol_burley::parts::hash(seed ^ k.wrapping_mul(0x2545_f491)));
+        let sets = std::array::from_fn(|k| set(k as u32));
+        // Numbered after every set the chain could have, so the chain's seeds never move.
+        let roulette = std::array::from_fn(|k| set(64 + k as u32));
+        PixelSeeds { sets, roulette, tail: h }
     }
 }
 
@@ -244,10 +265,13 @@ impl<'a> Sampler<'a> {
 
     /// Russian roulette after the bounce at `vertex`.
     #[inline]
-    pub fn roulette(&mut self, _vertex: u32) -> f32 {
+    pub fn roulette(&mut self, vertex: u32) -> f32 {
         match self {
             Sampler::Independent(r) => r.next_f32(),
-            Sampler::Sobol(s) => s.next(),
+            Sampler::Sobol(s) => match s.seeds.roulette.get((vertex / 4) as usize) {
+                Some(set) => set.one(s.index_rev, (vertex % 4) as usize),
+                None => s.next(),
+            },
         }
     }
 }
@@ -288,38 +312,70 @@ mod tests {
             .collect()
     }
 
+    /// Are `values` (n of them) one in each of n equal intervals of [0, 1)?
+    fn is_stratified_1d(values: &[f32]) -> bool {
+        let n = values.len();
+        let mut seen = vec![false; n];
+        values.iter().all(|&v| !std::mem::replace(&mut seen[((v * n as f32) as usize).min(n - 1)], true))
+    }
+
     #[test]
     fn sobol_numbers_are_stratified_in_every_aligned_power_of_two_block() {
-        // What `STRATIFIED_SETS` = 2 covers: the pixel jitter and the bounce at vertex 0
-        // (dims 0 and 1 of their sets: (0,2)-nets), the points on the light at vertices 0 and
-        // 1 (dims 2 and 3: (2,2)-nets), and the pixel against the light at vertex 0 (dims 0
-        // and 2 of one set: joint strata). Blocks of 2..1024 samples at aligned offsets, also
-        // across the 2^16 seam.
-        assert_eq!(STRATIFIED_SETS, 2);
+        // What the `STRATIFIED_SETS` sets cover: the pixel jitter and the bounces at vertices
+        // below STRATIFIED_SETS − 1 (dims 0 and 1 of their sets: (0,2)-nets), the points on
+        // the light at vertices below STRATIFIED_SETS (dims 2 and 3: (2,2)-nets), and the
+        // pixel against the light at vertex 0 (dims 0 and 2 of one set: joint strata); and
+        // the roulette numbers of vertices below ROULETTE_VERTICES (one per stratum). Blocks
+        // of 2..1024 samples at aligned offsets, also across the 2^16 seam.
+        const LAST: u32 = STRATIFIED_SETS - 1;
         type Use = fn(&mut Sampler) -> (f32, f32);
-        let uses: [(&str, Use, u32); 5] = [
+        let uses: [(&str, Use, u32); 7] = [
             ("pixel", |s| s.pixel(), 0),
             ("bounce 0", |s| (s.bounce(0).1, s.bounce(0).2), 0),
+            ("last stratified bounce", |s| (s.bounce(LAST - 1).1, s.bounce(LAST - 1).2), 0),
             ("light 0", |s| (s.light(0).1, s.light(0).2), 2),
             ("light 1", |s| (s.light(1).1, s.light(1).2), 2),
+            ("last stratified light", |s| (s.light(LAST).1, s.light(LAST).2), 2),
             ("pixel x, light 0 u", |s| (s.pixel().0, s.light(0).1), 2),
         ];
+        let starts = |n: u64| [0, n, 7 * n, SEQUENCE - n, SEQUENCE, 3 * SEQUENCE + 5 * n];
         for (what, f, t) in uses {
             for m in 1..=10u32 {
                 let n = 1u64 << m;
-                for start in [0, n, 7 * n, SEQUENCE - n, SEQUENCE, 3 * SEQUENCE + 5 * n] {
+                for start in starts(n) {
                     let p = sobol_points(3, 17, 250, start..start + n, f);
                     assert!(is_net(&p, t), "{what}: samples {start}..{} are not a ({t},{m},2)-net", start + n);
                 }
             }
         }
-        // The check rejects what is not stratified: independent numbers fail it, and so do
-        // vertex 2's light points, past the stratified sets.
+        for v in 0..ROULETTE_VERTICES {
+            for n in (1..=10).map(|m| 1u64 << m) {
+                for start in starts(n) {
+                    let p = sobol_points(3, 17, 250, start..start + n, |s| (s.roulette(v), 0.0));
+                    let r: Vec<f32> = p.iter().map(|q| q.0).collect();
+                    assert!(is_stratified_1d(&r), "roulette at vertex {v}: samples {start}..{}", start + n);
+                }
+            }
+        }
+        // The checks reject what is not stratified: independent numbers fail them, and so do
+        // the light points past the stratified sets and the roulette past ROULETTE_VERTICES.
         let mut rng = Rng::for_stream(1, 2, 3);
         let p: Vec<_> = (0..64).map(|_| rng.next_2d()).collect();
         assert!(!is_net(&p, 2));
-        let p = sobol_points(3, 17, 250, 0..64, |s| (s.light(2).1, s.light(2).2));
+        assert!(!is_stratified_1d(&p.iter().map(|q| q.0).collect::<Vec<_>>()));
+        let p = sobol_points(3, 17, 250, 0..64, |s| (s.light(STRATIFIED_SETS).1, s.light(STRATIFIED_SETS).2));
         assert!(!is_net(&p, 2));
+        let p = sobol_points(3, 17, 250, 0..64, |s| (s.roulette(ROULETTE_VERTICES), 0.0));
+        assert!(!is_stratified_1d(&p.iter().map(|q| q.0).collect::<Vec<_>>()));
+    }
+
+    #[test]
+    fn roulette_dims_are_sobol_burleys_sequence() {
+        for i in (0..SEQUENCE as u32).step_by(13) {
+            let s = SetSeeds::new(0x1234_5678);
+            let want = sobol_burley::sample_4d(i, 0, 0x1234_5678);
+            assert_eq!([0, 1, 2, 3].map(|k| s.one(i.reverse_bits(), k)), want, "index {i}");
+        }
     }
 
     #[test]
