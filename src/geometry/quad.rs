@@ -188,12 +188,18 @@ impl Quad {
 
     /// Bounds that hold every hit the test accepts: the corners, widened by the EDGE_EPS
     /// overhang (relative to the longest edge) so no accelerator culls a hit on the hair of
-    /// overlap at an edge.
+    /// overlap at an edge. The overhang lies in the quad's plane, so an axis gets only its
+    /// projection: none along the normal of an axis-aligned quad, whose box stays as thin as
+    /// a triangle's. A thick box there held every ray leaving the quad (its origin lifted
+    /// off by less than the padding), and each cost a callback to reject.
     pub fn bounds(&self) -> Aabb {
         let b = Aabb::from_points(&self.vertices());
         let v = self.vertices();
         let longest = (0..4).map(|i| (v[(i + 1) % 4] - v[i]).length()).fold(0.0, f32::max);
-        let pad = Vec3A::splat(2.0 * EDGE_EPS * longest);
+        let n = self.normal_raw().normalize_or_zero();
+        // The largest component along axis i of an in-plane unit vector is √(1 − n_i²).
+        let reach = (Vec3A::ONE - n * n).max(Vec3A::ZERO).powf(0.5);
+        let pad = reach * (2.0 * EDGE_EPS * longest);
         Aabb { min: b.min - pad, max: b.max + pad }
     }
 
@@ -545,6 +551,52 @@ mod tests {
                 assert!(near_hits > 20_000, "{name} at {scale}: {near_hits} near hits");
             }
         }
+    }
+
+    /// The box holds every hit the test accepts, the overhang past the edges included, and
+    /// is no thicker than the quad along an axis-aligned quad's normal (so the box of a wall
+    /// does not hold the lifted origins of rays leaving it).
+    #[test]
+    fn bounds_hold_every_accepted_hit_and_stay_thin_across_the_plane() {
+        let mut rng = Rng::for_stream(15, 0, 0);
+        let tilted = Quad::new(shapes()[1].1).bounds();
+        for (name, p) in shapes() {
+            let quad = Quad::new(p);
+            let b = quad.bounds();
+            let n = quad.normal_raw().normalize();
+            let mut hits = 0;
+            for i in 0..100_000 {
+                // Every other ray aims within 2e-5 outside an edge, where only the overhang
+                // accepts.
+                let (mut u, v) = (rng.next_f32(), rng.next_f32());
+                if i % 4 < 2 {
+                    u = if i % 4 == 0 { -2e-5 * rng.next_f32() } else { 1.0 + 2e-5 * rng.next_f32() };
+                }
+                let target = quad.point(u, v);
+                let side = if i % 2 == 0 { 1.0 } else { -1.0 };
+                let w = crate::sampling::Frame::new(n * side)
+                    .to_world(crate::sampling::cosine_hemisphere(rng.next_f32(), rng.next_f32()));
+                let o = target + w * 3.0;
+                let d = (target - o).normalize();
+                if quad.intersect(o, d, 0.0, f32::INFINITY).is_some() {
+                    // Where the ray meets the plane, exactly (in f64): an accelerator tests the
+                    // ray against the box, so that point must lie in it.
+                    let q = p.map(dv);
+                    let nn = (q[2] - q[0]).cross(q[3] - q[1]);
+                    let (o, d) = (dv(o), dv(d));
+                    let x = o + d * ((q[0] - o).dot(nn) / d.dot(nn));
+                    let (lo, hi) = (dv(b.min) - 1e-12, dv(b.max) + 1e-12);
+                    assert!(x.cmpge(lo).all() && x.cmple(hi).all(), "{name}: hit {x} outside {b:?}");
+                    hits += 1;
+                }
+            }
+            assert!(hits > 60_000, "{name}: {hits} hits");
+            if name != "parallelogram" {
+                // The others lie in z = const.
+                assert_eq!(b.min.z, b.max.z, "{name}: {b:?} is thick across its plane");
+            }
+        }
+        assert!(tilted.max.z - tilted.min.z > 1.0, "a tilted quad's box spans its extent");
     }
 
     #[test]
