@@ -4,9 +4,9 @@ equal error, in one run on one machine. See docs/performance.md; run through ben
 Mitsuba renders `mi.cornell_box()` with a box pixel filter and unbounded depth; radiant
 renders scenes/mitsuba_cornell_box.toml (written from the same loaded scene). The reference
 is Mitsuba (independent sampler) at --ref-spp, in two halves whose difference estimates its
-own error. Then rounds alternate every configuration; Mitsuba is timed from `mi.render`
-(after one warm-up render of each configuration: its JIT compiles once), radiant as the
-whole process. Writes race.csv, race.png and prints medians and time-to-relMSE-1e-4.
+own error. Then rounds alternate every configuration (each round starting one later);
+Mitsuba is timed from `mi.render` (after one warm-up render of each configuration: its JIT
+compiles once), radiant as the whole process. Writes race.csv, race.png and prints medians and time-to-relMSE-1e-4.
 
 With --xml SCENE.xml both renderers read that Mitsuba scene file instead (radiant reads the
 subset it renders exactly, README "Mitsuba 3 scene files"); each configuration's sampler and
@@ -155,7 +155,10 @@ def main():
     rows = []
     tmp = args.out
     for rnd in range(args.rounds):
-        for c in configs:
+        # Each round starts one configuration later, so no configuration always runs right
+        # after the same other one (a shared, noisy host; the medians are over rounds).
+        k = rnd % len(configs)
+        for c in configs[k:] + configs[:k]:
             for spp in c[3]:
                 seed = 1 + rnd
                 if c[0] == "mitsuba":
