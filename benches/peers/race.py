@@ -6,7 +6,8 @@ renders scenes/mitsuba_cornell_box.toml (written from the same loaded scene). Th
 is Mitsuba (independent sampler) at --ref-spp, in two halves whose difference estimates its
 own error. Then rounds alternate every configuration (each round starting one later);
 Mitsuba is timed from `mi.render` (after one warm-up render of each configuration: its JIT
-compiles once), radiant as the whole process. Writes race.csv, race.png and prints medians and time-to-relMSE-1e-4.
+compiles once), radiant as the whole process. Writes race.csv, race.png and prints medians
+and time-to-relMSE-1e-4.
 
 With --xml SCENE.xml both renderers read that Mitsuba scene file instead (radiant reads the
 subset it renders exactly, README "Mitsuba 3 scene files"); each configuration's sampler and
