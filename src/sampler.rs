@@ -107,26 +107,34 @@ impl SetSeeds {
         SetSeeds { shuffle: hash(seed ^ 0x79c68e4a), dims: c.map(|c| hash(s ^ c)) }
     }
 
-    /// Dims `2h` and `2h + 1` of point `index` (< 2^16, given bit-reversed): exactly
+    /// The unscrambled dims 0–3 of point `index` (< 2^16, given bit-reversed) after the
+    /// index shuffle, as the two table rows whose XOR they are.
+    #[inline]
+    fn rows(&self, index_rev: u32) -> (&'static [u32; 4], &'static [u32; 4]) {
+        let t = tables();
+        let i = sobol_burley::parts::owen_scramble_rev(index_rev, self.shuffle);
+        (&t.top[(i >> 24) as usize], &t.next[(i >> 16 & 255) as usize])
+    }
+
+    /// Dim `k` (< 4) from `rows`, Owen-scrambled.
+    #[inline]
+    fn dim(&self, (a, b): (&[u32; 4], &[u32; 4]), k: usize) -> f32 {
+        use sobol_burley::parts::{owen_scramble_rev, u32_to_f32_norm};
+        u32_to_f32_norm(owen_scramble_rev(a[k] ^ b[k], self.dims[k]).reverse_bits())
+    }
+
+    /// Dims `2h` and `2h + 1` of point `index` (bit-reversed): exactly
     /// `sobol_burley::sample(index, d, seed)` for those d.
     #[inline]
     fn pair(&self, index_rev: u32, h: usize) -> (f32, f32) {
-        use sobol_burley::parts::{owen_scramble_rev, u32_to_f32_norm};
-        let t = tables();
-        let i = owen_scramble_rev(index_rev, self.shuffle);
-        let (a, b) = (&t.top[(i >> 24) as usize], &t.next[(i >> 16 & 255) as usize]);
-        let dim = |k: usize| u32_to_f32_norm(owen_scramble_rev(a[k] ^ b[k], self.dims[k]).reverse_bits());
-        (dim(2 * h), dim(2 * h + 1))
+        let rows = self.rows(index_rev);
+        (self.dim(rows, 2 * h), self.dim(rows, 2 * h + 1))
     }
 
     /// Dim `k` (< 4) of point `index` (bit-reversed): `sobol_burley::sample(index, k, seed)`.
     #[inline]
     fn one(&self, index_rev: u32, k: usize) -> f32 {
-        use sobol_burley::parts::{owen_scramble_rev, u32_to_f32_norm};
-        let t = tables();
-        let i = owen_scramble_rev(index_rev, self.shuffle);
-        let (a, b) = (&t.top[(i >> 24) as usize], &t.next[(i >> 16 & 255) as usize]);
-        u32_to_f32_norm(owen_scramble_rev(a[k & 3] ^ b[k & 3], self.dims[k & 3]).reverse_bits())
+        self.dim(self.rows(index_rev), k & 3)
     }
 }
 

@@ -50,17 +50,20 @@ fn corner_irradiance(le: f64, a: f64, b: f64, h: f64) -> f64 {
     le * std::f64::consts::PI * f
 }
 
-/// The direct layer of a diffuse floor under a rectangle light equals ρ/π·E at the point the
-/// one-pixel camera sees (a 0.01° field of view), and nothing else lights it. At every scale:
-/// with the floor's corners at 5e3 and the seen point at the world origin, a self-intersection
-/// margin that ignores the primitive's size shadows the floor (acne: 10-40% too dark).
-#[test]
-fn direct_layer_matches_rectangle_irradiance_at_every_scale() {
-    for scale in [1e-3f32, 1.0, 1e3] {
-        let (w, d, h) = (2.0 * scale, 1.0 * scale, 1.5 * scale);
-        let f = 5.0 * scale;
-        let src = format!(
-            r#"
+/// A diffuse floor (ρ = 0.5, half-width 5·scale, facing up or turned over) under a 2×1
+/// rectangle light (Le = 3) at height 1.5, all times `scale`, seen at the world origin by a
+/// one-pixel camera (a 0.01° field of view).
+fn floor_under_lamp(scale: f32, floor_up: bool, two_sided: bool) -> Scene {
+    let (w, d, h, f) = (2.0 * scale, 1.0 * scale, 1.5 * scale, 5.0 * scale);
+    let (x0, x1, z0, z1) = (-w / 2.0, w / 2.0, -d / 2.0, d / 2.0);
+    // The first winding's normal points up, toward the light.
+    let floor = if floor_up {
+        format!("[[-{f}, 0, -{f}], [-{f}, 0, {f}], [{f}, 0, {f}], [{f}, 0, -{f}]]")
+    } else {
+        format!("[[-{f}, 0, -{f}], [{f}, 0, -{f}], [{f}, 0, {f}], [-{f}, 0, {f}]]")
+    };
+    let src = format!(
+        r#"
 [camera]
 position = [{cx}, {cy}, 0]
 look_at = [0, 0, 0]
@@ -68,32 +71,43 @@ fov_y = 0.01
 [materials.floor]
 type = "lambert"
 kd = [0.5, 0.5, 0.5]
+two_sided = {two_sided}
 [materials.lamp]
 type = "lambert"
 kd = [0, 0, 0]
 emission = [3, 3, 3]
 [[quads]]
 material = "floor"
-vertices = [[-{f}, 0, -{f}], [-{f}, 0, {f}], [{f}, 0, {f}], [{f}, 0, -{f}]]
+vertices = {floor}
 [[quads]]
 material = "lamp"
 vertices = [[{x0}, {h}, {z0}], [{x1}, {h}, {z0}], [{x1}, {h}, {z1}], [{x0}, {h}, {z1}]]
 "#,
-            cx = 3.0 * scale,
-            cy = 0.8 * scale,
-            x0 = -w / 2.0,
-            x1 = w / 2.0,
-            z0 = -d / 2.0,
-            z1 = d / 2.0,
-        );
-        let scene = Scene::from_toml(&src, "rectangle light").unwrap();
+        cx = 3.0 * scale,
+        cy = 0.8 * scale,
+    );
+    Scene::from_toml(&src, "rectangle light").unwrap()
+}
+
+/// `floor_under_lamp`'s direct layer, analytic: ρ/π·E, where the point below the centre sees
+/// four corner rectangles of (w/2)×(d/2).
+fn floor_under_lamp_direct(scale: f32) -> f64 {
+    let s = scale as f64;
+    0.5 / std::f64::consts::PI * 4.0 * corner_irradiance(3.0, s, 0.5 * s, 1.5 * s)
+}
+
+/// The direct layer of a diffuse floor under a rectangle light equals ρ/π·E at the point the
+/// one-pixel camera sees (a 0.01° field of view), and nothing else lights it. At every scale:
+/// with the floor's corners at 5e3 and the seen point at the world origin, a self-intersection
+/// margin that ignores the primitive's size shadows the floor (acne: 10-40% too dark).
+#[test]
+fn direct_layer_matches_rectangle_irradiance_at_every_scale() {
+    for scale in [1e-3f32, 1.0, 1e3] {
+        let scene = floor_under_lamp(scale, true, true);
         // 4e5 samples: past the 2^16 samples of one Sobol sequence, so its later runs count too.
         for (backend, sampler) in backends().into_iter().flat_map(|b| SAMPLERS.map(|s| (b, s))) {
             let film = render_sampled(&scene, backend, sampler, 1, 1, 400_000, 3, 0, 0);
-            // The point below the centre sees four corner rectangles of (w/2)×(d/2).
-            let (w, d, h) = (w as f64, d as f64, h as f64);
-            let e = 4.0 * corner_irradiance(3.0, w / 2.0, d / 2.0, h);
-            let expected = 0.5 / std::f64::consts::PI * e;
+            let expected = floor_under_lamp_direct(scale);
             let got = film.layer(1)[0].x as f64;
             // 4e5 samples of a smooth integrand: the standard error is below 0.1%; 0.5% bounds it.
             assert!(
@@ -111,38 +125,13 @@ vertices = [[{x0}, {h}, {z0}], [{x1}, {h}, {z0}], [{x1}, {h}, {z1}], [{x0}, {h},
 /// nothing one-sided.
 #[test]
 fn one_sided_bsdf_is_black_from_behind() {
-    let floor_up = "[[-5, 0, -5], [-5, 0, 5], [5, 0, 5], [5, 0, -5]]";
-    let floor_down = "[[-5, 0, -5], [5, 0, -5], [5, 0, 5], [-5, 0, 5]]";
-    let e = 4.0 * corner_irradiance(3.0, 1.0, 0.5, 1.5);
-    let expected = 0.5 / std::f64::consts::PI * e;
-    for (floor, two_sided, lit) in [(floor_up, false, true), (floor_down, true, true), (floor_down, false, false)] {
-        let src = format!(
-            r#"
-[camera]
-position = [3, 0.8, 0]
-look_at = [0, 0, 0]
-fov_y = 0.01
-[materials.floor]
-type = "lambert"
-kd = [0.5, 0.5, 0.5]
-two_sided = {two_sided}
-[materials.lamp]
-type = "lambert"
-kd = [0, 0, 0]
-emission = [3, 3, 3]
-[[quads]]
-material = "floor"
-vertices = {floor}
-[[quads]]
-material = "lamp"
-vertices = [[-1, 1.5, -0.5], [1, 1.5, -0.5], [1, 1.5, 0.5], [-1, 1.5, 0.5]]
-"#
-        );
-        let scene = Scene::from_toml(&src, "one-sided floor").unwrap();
+    let expected = floor_under_lamp_direct(1.0);
+    for (floor_up, two_sided, lit) in [(true, false, true), (false, true, true), (false, false, false)] {
+        let scene = floor_under_lamp(1.0, floor_up, two_sided);
         for backend in backends() {
             let film = render_with(&scene, backend, 1, 1, 40_000, 1, 0, 0);
             let got = film.layer(1)[0].x as f64;
-            let what = format!("{backend:?}, floor {floor} two_sided = {two_sided}");
+            let what = format!("{backend:?}, floor facing up: {floor_up}, two_sided = {two_sided}");
             if lit {
                 // 4e4 Sobol samples of a smooth integrand: well under 0.5% error; 2% bounds it.
                 assert!((got - expected).abs() < 0.02 * expected, "{what}: direct {got}, analytic {expected}");

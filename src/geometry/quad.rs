@@ -239,16 +239,7 @@ impl Quad {
             return self.intersect_early(o, d, tmin, tmax);
         }
         let q = &self.pre;
-        // Step 1: the triangle V00 V10 V01 (Möller–Trumbore). A zero determinant makes the
-        // quotients NaN or infinite, and every comparison below false.
-        let p = cross(d, q.e03);
-        let det = dot(q.e01, p);
-        let inv = 1.0 / det;
-        let tv = sub(o, q.a00);
-        let alpha = dot(tv, p) * inv;
-        let qv = cross(tv, q.e01);
-        let beta = dot(d, qv) * inv;
-        let t1 = dot(q.e03, qv) * inv;
+        let (det, alpha, beta, t1) = self.first_triangle(o, d);
         let second = alpha + beta > 1.0;
         // A convex quad lies inside α ≤ max(1, α11), β ≤ max(1, β11): this rejects the garbage
         // that nearly parallel rays produce in the second triangle's rounding.
@@ -263,6 +254,20 @@ impl Quad {
         let t = if second { t2 } else { t1 };
         let hit = first_ok & (!second | second_ok) & (t > tmin) & (t < tmax);
         (hit, t, alpha, beta)
+    }
+
+    /// Step 1: the triangle V00 V10 V01 (Möller–Trumbore): its determinant, the hit's
+    /// barycentrics (α, β) and t. A zero determinant makes the quotients NaN or infinite, and
+    /// every comparison on them false.
+    #[inline(always)]
+    fn first_triangle(&self, o: [f32; 3], d: [f32; 3]) -> (f32, f32, f32, f32) {
+        let q = &self.pre;
+        let p = cross(d, q.e03);
+        let det = dot(q.e01, p);
+        let inv = 1.0 / det;
+        let tv = sub(o, q.a00);
+        let qv = cross(tv, q.e01);
+        (det, dot(tv, p) * inv, dot(d, qv) * inv, dot(q.e03, qv) * inv)
     }
 
     /// Step 2: past the diagonal the hit must lie in the triangle V11 V01 V10; whether it
@@ -315,20 +320,15 @@ impl Quad {
     fn lagae_dutre_early(&self, o: [f32; 3], d: [f32; 3], tmin: f32, tmax: f32) -> (bool, f32, f32, f32) {
         const MISS: (bool, f32, f32, f32) = (false, 0.0, 0.0, 0.0);
         let q = &self.pre;
-        let p = cross(d, q.e03);
-        let det = dot(q.e01, p);
-        let inv = 1.0 / det;
-        let tv = sub(o, q.a00);
-        let alpha = dot(tv, p) * inv;
-        if !((det.abs() > q.eps1) & (alpha >= -EDGE_EPS) & (alpha <= q.alpha_max)) {
+        let (det, alpha, beta, t1) = self.first_triangle(o, d);
+        let inside = (det.abs() > q.eps1)
+            & (alpha >= -EDGE_EPS)
+            & (alpha <= q.alpha_max)
+            & (beta >= -EDGE_EPS)
+            & (beta <= q.beta_max);
+        if !inside {
             return MISS;
         }
-        let qv = cross(tv, q.e01);
-        let beta = dot(d, qv) * inv;
-        if !((beta >= -EDGE_EPS) & (beta <= q.beta_max)) {
-            return MISS;
-        }
-        let t1 = dot(q.e03, qv) * inv;
         if alpha + beta <= 1.0 {
             return ((t1 > tmin) & (t1 < tmax), t1, alpha, beta);
         }

@@ -216,7 +216,7 @@ impl PathTracer {
                 break;
             }
             // A one-sided BSDF seen from behind is black: the path ends, absorbed.
-            if !front && !mat.two_sided {
+            if !mat.reflects(front) {
                 break;
             }
 

@@ -668,7 +668,7 @@ fn shade(
     let front = info.normal.dot(wo) > 0.0;
     if front {
         out[0] = mat.emission;
-    } else if !mat.two_sided {
+    } else if !mat.reflects(front) {
         // Black from behind, as the path tracer sees it.
         return out;
     }

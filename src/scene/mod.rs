@@ -46,6 +46,15 @@ pub struct Material {
     pub two_sided: bool,
 }
 
+impl Material {
+    /// Whether light reaching the surface from the side `front` says (where the geometric
+    /// normal points, or behind it) is reflected at all: a one-sided BSDF is black from behind.
+    #[inline]
+    pub fn reflects(&self, front: bool) -> bool {
+        front || self.two_sided
+    }
+}
+
 /// Defaults for a render; command-line flags override them.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct RenderSettings {
