@@ -192,6 +192,14 @@ impl<'a> Sobol<'a> {
         }
     }
 
+    /// `Sampler::choice_and_pair` of this point.
+    #[inline(always)]
+    fn choice_and_pair(&mut self, set: u32, h: usize) -> (f32, f32, f32) {
+        let c = self.next();
+        let (u, v) = self.pair(set, h);
+        (c, u, v)
+    }
+
     /// The next independent number.
     #[inline]
     fn next(&mut self) -> f32 {
@@ -258,16 +266,8 @@ impl<'a> Sampler<'a> {
     #[inline]
     fn choice_and_pair(&mut self, set: u32, h: usize) -> (f32, f32, f32) {
         match self {
-            Sampler::Independent(r) => {
-                let c = r.next_f32();
-                let (u, v) = r.next_2d();
-                (c, u, v)
-            }
-            Sampler::Sobol(s) => {
-                let c = s.next();
-                let (u, v) = s.pair(set, h);
-                (c, u, v)
-            }
+            Sampler::Independent(r) => independent_triple(r),
+            Sampler::Sobol(s) => s.choice_and_pair(set, h),
         }
     }
 
@@ -280,6 +280,59 @@ impl<'a> Sampler<'a> {
                 Some(set) => set.one(s.index_rev, (vertex % 4) as usize),
                 None => s.next(),
             },
+        }
+    }
+}
+
+/// Three numbers from the stream: a 1-D choice, then a 2-D point.
+#[inline(always)]
+fn independent_triple(r: &mut Rng) -> (f32, f32, f32) {
+    let c = r.next_f32();
+    let (u, v) = r.next_2d();
+    (c, u, v)
+}
+
+/// The numbers of a batch of camera samples traced together (one sample index over a tile's
+/// pixels): each lane's own Sobol point, or the tile's stream, which every lane draws from in
+/// the order the stages ask.
+pub enum Lanes<'a> {
+    Independent(&'a mut Rng),
+    Sobol(Vec<Sobol<'a>>),
+}
+
+impl<'a> Lanes<'a> {
+    /// Runs `f` with lane `lane`'s sampler; a Sobol lane keeps what it drew for its next call.
+    #[inline(always)]
+    pub fn with<R>(&mut self, lane: usize, f: impl FnOnce(&mut Sampler) -> R) -> R {
+        match self {
+            Lanes::Independent(r) => f(&mut Sampler::Independent(r)),
+            Lanes::Sobol(v) => {
+                let mut s = Sampler::Sobol(v[lane]);
+                let out = f(&mut s);
+                if let Sampler::Sobol(t) = s {
+                    v[lane] = t;
+                }
+                out
+            }
+        }
+    }
+
+    /// `Sampler::light(vertex)` of each of `lanes`, in order: one pass over the batch, so
+    /// the lanes' hashes overlap instead of waiting on each other.
+    pub fn light_all(&mut self, lanes: &[u32], vertex: u32, out: &mut Vec<(f32, f32, f32)>) {
+        self.triples(lanes, vertex, 1, out)
+    }
+
+    /// `Sampler::bounce(vertex)` of each of `lanes`, in order.
+    pub fn bounce_all(&mut self, lanes: &[u32], vertex: u32, out: &mut Vec<(f32, f32, f32)>) {
+        self.triples(lanes, vertex.saturating_add(1), 0, out)
+    }
+
+    fn triples(&mut self, lanes: &[u32], set: u32, h: usize, out: &mut Vec<(f32, f32, f32)>) {
+        out.clear();
+        match self {
+            Lanes::Independent(r) => out.extend(lanes.iter().map(|_| independent_triple(r))),
+            Lanes::Sobol(v) => out.extend(lanes.iter().map(|&l| v[l as usize].choice_and_pair(set, h))),
         }
     }
 }

@@ -22,6 +22,18 @@ pub trait Intersector: Send + Sync {
             *h = self.intersect(r, 0.0, f32::INFINITY);
         }
     }
+    /// Closest hits (t in (0, ∞)) of a batch of incoherent rays (the bounces of a wavefront).
+    fn intersect_batch(&self, rays: &[Ray], hits: &mut [Option<Hit>]) {
+        for (r, h) in rays.iter().zip(hits.iter_mut()) {
+            *h = self.intersect(r, 0.0, f32::INFINITY);
+        }
+    }
+    /// Whether each ray of a batch is blocked with t in (0, `tmax`) (a wavefront's shadow rays).
+    fn occluded_batch(&self, rays: &[Ray], tmax: &[f32], blocked: &mut [bool]) {
+        for ((r, &t), b) in rays.iter().zip(tmax).zip(blocked.iter_mut()) {
+            *b = self.occluded(r, 0.0, t);
+        }
+    }
     /// The backend's name as `--backend` spells it.
     fn name(&self) -> &'static str;
 }

@@ -10,7 +10,7 @@ use glam::Vec3A;
 use radiant::accel::embree::{self, QuadMode, TriangleMode};
 use radiant::accel::{self, Backend, BuildOptions};
 use radiant::film::Window;
-use radiant::integrator::Estimator;
+use radiant::integrator::{Estimator, Integrator};
 use radiant::render::job::{self, Job};
 use radiant::render::{self, RenderOptions};
 use radiant::sampler::SamplerKind;
@@ -60,6 +60,10 @@ pub struct RenderArgs {
     /// Ray intersection backend [default: embree where this build has it, else bvh].
     #[arg(long, value_enum)]
     pub backend: Option<Backend>,
+    /// How paths are scheduled: a tile's paths stage by stage (wavefront) or one at a time
+    /// (scalar, the reference). With the sobol sampler both give the same bits.
+    #[arg(long, value_enum, default_value_t = Integrator::Wavefront)]
+    pub integrator: Integrator,
     /// Direct-light estimator: light sampling, BRDF sampling, or both with MIS.
     #[arg(long, value_enum, default_value_t = Estimator::Mis)]
     pub estimator: Estimator,
@@ -121,6 +125,7 @@ pub fn run(args: RenderArgs) -> Result<()> {
         mirror_sampling: !args.no_mirror_sampling,
         time_limit: args.time_limit,
         crop: args.crop,
+        integrator: args.integrator,
     };
     if let Some(c) = args.crop {
         if c.x1 > width || c.y1 > height {

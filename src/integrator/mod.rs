@@ -9,12 +9,15 @@ use crate::accel::Intersector;
 use crate::bsdf::BsdfSample;
 use crate::geometry::shading::SmoothFace;
 use crate::geometry::{offset_origin, Hit, Ray};
-use crate::light::{mirror, Lights};
+use crate::light::mirror::{self, Active};
+use crate::light::Lights;
 use crate::sampler::Sampler;
 use crate::sampling::power_heuristic;
 use crate::scene::{Scene, Shape, FLAT};
 use crate::Color;
 use glam::Vec3A;
+
+mod wavefront;
 
 /// The largest f32 below 1.
 const ONE_BELOW: f32 = 1.0 - f32::EPSILON / 2.0;
@@ -42,6 +45,18 @@ pub enum Estimator {
     /// Both, combined by the power heuristic.
     #[default]
     Mis,
+}
+
+/// How the paths of a tile are scheduled; both run the same stages and draw the same numbers
+/// per path, so with the Sobol sampler their images are bit-identical.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, clap::ValueEnum)]
+pub enum Integrator {
+    /// A tile's paths advanced stage by stage, each stage's rays traced as one batch
+    /// (`wavefront.rs`).
+    #[default]
+    Wavefront,
+    /// One path at a time from camera to its end: the readable reference.
+    Scalar,
 }
 
 /// What the inner loop needs of a primitive, computed once per render rather than per hit.
@@ -167,169 +182,296 @@ impl PathTracer {
         rng: &mut Sampler,
     ) -> Layers {
         // Two instances of one loop: scenes without mirror images run none of their code.
-        if self.mirror_sampling && !lights.mirrors().is_empty() {
+        if self.mirrors(lights) {
             self.trace::<true>(scene, lights, accel, ray, first, rng)
         } else {
             self.trace::<false>(scene, lights, accel, ray, first, rng)
         }
     }
 
-    /// `li`'s loop; `MIRRORS`: bounces also aim at point lights' mirror images.
+    /// Whether bounces also aim at point lights' mirror images in this scene.
+    fn mirrors(&self, lights: &Lights) -> bool {
+        self.mirror_sampling && !lights.mirrors().is_empty()
+    }
+
+    /// `li`'s loop, one path from vertex to vertex: the stages below in order, each ray traced
+    /// as soon as it is made. `wavefront` runs the same stages over a batch of paths.
     #[inline(always)]
     fn trace<const MIRRORS: bool>(
         &self,
         scene: &Scene,
         lights: &Lights,
         accel: &dyn Intersector,
-        mut ray: Ray,
+        ray: Ray,
         first: Option<Hit>,
         rng: &mut Sampler,
     ) -> Layers {
-        let mut out = [Color::ZERO; 3];
-        let mut beta = Color::ONE;
-        let mut scatters = 0u32;
-        // BRDF-sampling density of the direction that reached the current vertex, and where
-        // it left from: the MIS weight of an emitter hit needs both.
-        let mut prev_pdf = 0.0f32;
-        let mut prev_x = ray.o;
+        let mut path = Path::new(ray);
         let Some(mut hit) = first else {
-            return out;
+            return path.out;
         };
-        loop {
-            let x = ray.o + ray.d * hit.t;
-            let info = self.prims[hit.prim as usize];
-            let ng = info.normal;
-            let wo = -ray.d;
-            let mat = scene.material(hit.prim);
-            let front = ng.dot(wo) > 0.0;
-
-            // Emission, one-sided. A BRDF-sampled hit is weighted against light sampling.
-            if front && mat.emission.max_element() > 0.0 {
-                let w = match (scatters, self.estimator) {
-                    (0, _) | (_, Estimator::Bsdf) => 1.0,
-                    (_, Estimator::Light) => 0.0,
-                    (_, Estimator::Mis) => power_heuristic(prev_pdf, lights.pdf(hit.prim, prev_x, x)),
-                };
-                out[layer(scatters)] += beta * mat.emission * w;
-            }
-            if self.max_depth != 0 && scatters >= self.max_depth {
-                break;
-            }
-            // A one-sided BSDF seen from behind is black: the path ends, absorbed.
-            if !mat.reflects(front) {
-                break;
-            }
-
-            // Shading is two-sided: the normal faces the viewer, and every ray leaving x
-            // leaves on that side, from a point offset off the surface.
-            let n = if front { ng } else { -ng };
-            let origin = offset_origin(x, n, info.scale);
-            // The BRDF sees the shading normal `ns`; `n` still decides which directions
-            // leave the surface (a direction below it would enter the surface).
-            let smooth = info.smooth != FLAT;
-            let (ns, shadow_origin) = self.shading(scene, hit.prim, info, x, n, origin, wo);
-
-            // The bounce density: the BRDF's, or its mixture with the lobes toward point
-            // lights' images in glossy quads; the MIS weights use the same density.
-            let lobes = match MIRRORS {
-                true => Some(lights.mirrors().active(x, n)).filter(|a| !a.is_empty()),
-                false => None,
-            };
-            let share = lobes.map_or(0.0, |_| mirror::SHARE * mat.bsdf.diffuse_share());
-            let mixture = |bsdf_pdf: f32, wi: Vec3A| match lobes {
-                Some(a) if share > 0.0 => (1.0 - share) * bsdf_pdf + share * a.pdf(wi),
-                _ => bsdf_pdf,
-            };
-            let bounce_pdf = |wi: Vec3A| mixture(mat.bsdf.pdf(ns, wo, wi), wi);
-
-            // Next-event estimation: a path with one more scattering event.
-            let (u_sel, u, v) = rng.light(scatters);
-            let nee = if self.estimator == Estimator::Bsdf { None } else { lights.sample(x, u_sel, u, v) };
-            if let Some(ls) = nee {
-                let cos = ns.dot(ls.wi);
-                let f = mat.bsdf.eval(ns, wo, ls.wi);
-                if cos > 0.0 && f.max_element() > 0.0 {
-                    // Aim at a point just off the light, on the side facing x.
-                    let target = offset_origin(ls.p, ls.n, self.prims[ls.prim as usize].scale);
-                    let to = target - shadow_origin;
-                    let dist = to.length();
-                    let shadow = Ray { o: shadow_origin, d: to / dist };
-                    if !accel.occluded(&shadow, 0.0, dist) {
-                        // Bounces never leave below the surface: there light sampling is alone.
-                        let reachable = !smooth || n.dot(ls.wi) > 0.0;
-                        let w = match self.estimator {
-                            Estimator::Mis if reachable => power_heuristic(ls.pdf, bounce_pdf(ls.wi)),
-                            _ => 1.0,
-                        };
-                        out[layer(scatters + 1)] += beta * f * ls.le * (cos * w / ls.pdf);
-                    }
+        while let Some(v) = self.arrive(scene, lights, &mut path, hit) {
+            let lobes = lobes::<MIRRORS>(lights, &v);
+            let nums = rng.light(path.scatters);
+            if let Some(s) = self.light_sample(scene, lights, &v, lobes.as_ref(), &path, nums) {
+                if !accel.occluded(&s.ray, 0.0, s.dist) {
+                    path.out[s.layer] += s.value;
                 }
             }
-
-            // Point lights: light sampling is the only way to reach them, whatever the estimator.
-            if !lights.points().is_empty() {
-                let u_sel = if lights.point_dims() > 0 { rng.point_light(scatters) } else { 0.0 };
-                out[layer(scatters + 1)] += beta * point_light(lights, accel, mat, x, shadow_origin, ns, wo, u_sel);
-            }
-
-            // BRDF sampling continues the path.
-            let (u_lobe, u, v) = rng.bounce(scatters);
-            let from_lobes = MIRRORS && u_lobe < share;
-            let s = match lobes {
-                Some(a) if share > 0.0 => {
-                    // One-sample mixture: `u_lobe` picks the lobes or the BRDF, rescaled for the pick.
-                    // A BRDF sample brings its own density (the same bits `pdf` gives).
-                    let (wi, bsdf_pdf) = if from_lobes {
-                        let wi = a.sample(u_lobe / share, u, v);
-                        (wi, mat.bsdf.pdf(ns, wo, wi))
-                    } else {
-                        let s = mat.bsdf.sample(ns, wo, ((u_lobe - share) / (1.0 - share)).min(ONE_BELOW), u, v);
-                        (s.wi, s.pdf)
-                    };
-                    let pdf = mixture(bsdf_pdf, wi);
-                    let cos = ns.dot(wi);
-                    let ok = cos > 0.0 && pdf > 0.0;
-                    BsdfSample {
-                        wi,
-                        weight: if ok { mat.bsdf.eval(ns, wo, wi) * (cos / pdf) } else { Color::ZERO },
-                        pdf,
-                    }
-                }
-                _ => mat.bsdf.sample(ns, wo, u_lobe, u, v),
-            };
-            // Around a shading normal a sample can point into the surface: it ends the path
-            // (the energy it carried is lost, docs/stability.md).
-            if s.weight.max_element() <= 0.0 || (smooth && n.dot(s.wi) <= 0.0) {
+            self.point_lights(scene, lights, accel, &v, &mut path, rng);
+            let nums = rng.bounce(path.scatters);
+            if !self.bounce::<MIRRORS>(scene, &v, lobes.as_ref(), &mut path, nums, |k| rng.roulette(k)) {
                 break;
             }
-            beta *= s.weight;
-            let vertex = scatters;
-            scatters += 1;
-            // A bounce drawn toward a mirror image carries light its throughput does not show:
-            // the density that made it small is the one that aims it at a caustic, so roulette
-            // on it would kill most such paths and multiply the rest into fireflies.
-            if !from_lobes && self.rr_depth.is_some_and(|d| scatters >= d) {
-                let q = beta.max_element().min(1.0);
-                if rng.roulette(vertex) >= q {
-                    break;
-                }
-                beta /= q;
-            }
-            // Without roulette only the depth bound ends a path: stop once its throughput has
-            // underflowed to zero (exact: it adds nothing more), so a bound of 1e9 terminates.
-            if self.rr_depth.is_none() && beta == Color::ZERO {
-                break;
-            }
-            prev_pdf = s.pdf;
-            prev_x = x;
-            // Bounce and shadow rays go one at a time: random rays gain nothing from packets
-            // (DESIGN §7: only ~1.5 of 8 lanes stay active; see benches/rays.rs).
-            ray = Ray { o: origin, d: s.wi };
-            match accel.intersect(&ray, 0.0, f32::INFINITY) {
+            match accel.intersect(&path.ray, 0.0, f32::INFINITY) {
                 Some(h) => hit = h,
                 None => break,
             }
         }
-        out
+        path.out
+    }
+
+    /// Stage 1, at the hit `hit` of `path.ray`: adds what the surface emits toward the ray,
+    /// then says where and how the path scatters, or `None` where it ends (the depth bound,
+    /// the back of a one-sided BSDF).
+    #[inline(always)]
+    pub fn arrive(&self, scene: &Scene, lights: &Lights, path: &mut Path, hit: Hit) -> Option<Vertex> {
+        let ray = path.ray;
+        let x = ray.o + ray.d * hit.t;
+        let info = self.prims[hit.prim as usize];
+        let ng = info.normal;
+        let wo = -ray.d;
+        let mat = scene.material(hit.prim);
+        let front = ng.dot(wo) > 0.0;
+
+        // Emission, one-sided. A BRDF-sampled hit is weighted against light sampling.
+        if front && mat.emission.max_element() > 0.0 {
+            let w = match (path.scatters, self.estimator) {
+                (0, _) | (_, Estimator::Bsdf) => 1.0,
+                (_, Estimator::Light) => 0.0,
+                (_, Estimator::Mis) => power_heuristic(path.prev_pdf, lights.pdf(hit.prim, path.prev_x, x)),
+            };
+            path.out[layer(path.scatters)] += path.beta * mat.emission * w;
+        }
+        if self.max_depth != 0 && path.scatters >= self.max_depth {
+            return None;
+        }
+        // A one-sided BSDF seen from behind is black: the path ends, absorbed.
+        if !mat.reflects(front) {
+            return None;
+        }
+
+        // Shading is two-sided: the normal faces the viewer, and every ray leaving x
+        // leaves on that side, from a point offset off the surface.
+        let n = if front { ng } else { -ng };
+        let origin = offset_origin(x, n, info.scale);
+        // The BRDF sees the shading normal `ns`; `n` still decides which directions
+        // leave the surface (a direction below it would enter the surface).
+        let (ns, shadow_origin) = self.shading(scene, hit.prim, info, x, n, origin, wo);
+        Some(Vertex { x, wo, n, ns, origin, shadow_origin, prim: hit.prim, smooth: info.smooth != FLAT })
+    }
+
+    /// Stage 2, next-event estimation with the numbers `Sampler::light` drew: a point on an
+    /// area light and the shadow ray toward it, carrying what the path gains if nothing
+    /// blocks it (a path with one more scattering event).
+    #[inline(always)]
+    pub fn light_sample(
+        &self,
+        scene: &Scene,
+        lights: &Lights,
+        v: &Vertex,
+        lobes: Option<&Active>,
+        path: &Path,
+        (u_sel, u, w): (f32, f32, f32),
+    ) -> Option<ShadowRay> {
+        if self.estimator == Estimator::Bsdf {
+            return None;
+        }
+        let ls = lights.sample(v.x, u_sel, u, w)?;
+        let mat = scene.material(v.prim);
+        let cos = v.ns.dot(ls.wi);
+        let f = mat.bsdf.eval(v.ns, v.wo, ls.wi);
+        if cos <= 0.0 || f.max_element() <= 0.0 {
+            return None;
+        }
+        // Aim at a point just off the light, on the side facing x.
+        let target = offset_origin(ls.p, ls.n, self.prims[ls.prim as usize].scale);
+        let to = target - v.shadow_origin;
+        let dist = to.length();
+        // Bounces never leave below the surface: there light sampling is alone.
+        let reachable = !v.smooth || v.n.dot(ls.wi) > 0.0;
+        let w = match self.estimator {
+            Estimator::Mis if reachable => {
+                let share = share(mat, lobes);
+                power_heuristic(ls.pdf, mixture(share, lobes, mat.bsdf.pdf(v.ns, v.wo, ls.wi), ls.wi))
+            }
+            _ => 1.0,
+        };
+        Some(ShadowRay {
+            ray: Ray { o: v.shadow_origin, d: to / dist },
+            dist,
+            value: path.beta * f * ls.le * (cos * w / ls.pdf),
+            layer: layer(path.scatters + 1),
+        })
+    }
+
+    /// Stage 2b, point lights: light sampling is the only way to reach them, whatever the
+    /// estimator (each traces its own shadow ray: scenes with point lights are few).
+    #[inline(always)]
+    pub fn point_lights(
+        &self,
+        scene: &Scene,
+        lights: &Lights,
+        accel: &dyn Intersector,
+        v: &Vertex,
+        path: &mut Path,
+        rng: &mut Sampler,
+    ) {
+        if lights.points().is_empty() {
+            return;
+        }
+        let u_sel = if lights.point_dims() > 0 { rng.point_light(path.scatters) } else { 0.0 };
+        let mat = scene.material(v.prim);
+        path.out[layer(path.scatters + 1)] +=
+            path.beta * point_light(lights, accel, mat, v.x, v.shadow_origin, v.ns, v.wo, u_sel);
+    }
+
+    /// Stage 3, BRDF sampling with the numbers `Sampler::bounce` drew continues the path: the
+    /// next ray in `path.ray`, its throughput, roulette (`roulette(vertex)` draws its number
+    /// when it is played); false where the path ends here.
+    #[inline(always)]
+    pub fn bounce<const MIRRORS: bool>(
+        &self,
+        scene: &Scene,
+        v: &Vertex,
+        lobes: Option<&Active>,
+        path: &mut Path,
+        (u_lobe, u, w): (f32, f32, f32),
+        roulette: impl FnOnce(u32) -> f32,
+    ) -> bool {
+        let mat = scene.material(v.prim);
+        let (ns, wo) = (v.ns, v.wo);
+        // The bounce density: the BRDF's, or its mixture with the lobes toward point
+        // lights' images in glossy quads; the MIS weights use the same density.
+        let share = share(mat, lobes);
+        let from_lobes = MIRRORS && u_lobe < share;
+        let s = match lobes {
+            Some(a) if share > 0.0 => {
+                // One-sample mixture: `u_lobe` picks the lobes or the BRDF, rescaled for the pick.
+                // A BRDF sample brings its own density (the same bits `pdf` gives).
+                let (wi, bsdf_pdf) = if from_lobes {
+                    let wi = a.sample(u_lobe / share, u, w);
+                    (wi, mat.bsdf.pdf(ns, wo, wi))
+                } else {
+                    let s = mat.bsdf.sample(ns, wo, ((u_lobe - share) / (1.0 - share)).min(ONE_BELOW), u, w);
+                    (s.wi, s.pdf)
+                };
+                let pdf = mixture(share, lobes, bsdf_pdf, wi);
+                let cos = ns.dot(wi);
+                let ok = cos > 0.0 && pdf > 0.0;
+                BsdfSample { wi, weight: if ok { mat.bsdf.eval(ns, wo, wi) * (cos / pdf) } else { Color::ZERO }, pdf }
+            }
+            _ => mat.bsdf.sample(ns, wo, u_lobe, u, w),
+        };
+        // Around a shading normal a sample can point into the surface: it ends the path
+        // (the energy it carried is lost, docs/stability.md).
+        if s.weight.max_element() <= 0.0 || (v.smooth && v.n.dot(s.wi) <= 0.0) {
+            return false;
+        }
+        path.beta *= s.weight;
+        let vertex = path.scatters;
+        path.scatters += 1;
+        // A bounce drawn toward a mirror image carries light its throughput does not show:
+        // the density that made it small is the one that aims it at a caustic, so roulette
+        // on it would kill most such paths and multiply the rest into fireflies.
+        if !from_lobes && self.rr_depth.is_some_and(|d| path.scatters >= d) {
+            let q = path.beta.max_element().min(1.0);
+            if roulette(vertex) >= q {
+                return false;
+            }
+            path.beta /= q;
+        }
+        // Without roulette only the depth bound ends a path: stop once its throughput has
+        // underflowed to zero (exact: it adds nothing more), so a bound of 1e9 terminates.
+        if self.rr_depth.is_none() && path.beta == Color::ZERO {
+            return false;
+        }
+        path.prev_pdf = s.pdf;
+        path.prev_x = v.x;
+        path.ray = Ray { o: v.origin, d: s.wi };
+        true
+    }
+}
+
+/// One path between vertices: the ray that reaches the next one, what it carries, and the
+/// layers it has filled.
+#[derive(Clone, Copy, Debug)]
+pub struct Path {
+    pub ray: Ray,
+    /// Throughput: the product of BSDF weights (and roulette's 1/q) so far.
+    pub beta: Color,
+    /// Scattering events so far; the layer of each contribution follows from it.
+    pub scatters: u32,
+    /// BRDF-sampling density of the direction that reached the current vertex, and where
+    /// it left from: the MIS weight of an emitter hit needs both.
+    pub prev_pdf: f32,
+    pub prev_x: Vec3A,
+    pub out: Layers,
+}
+
+impl Path {
+    /// A camera path about to reach its first vertex along `ray`.
+    pub fn new(ray: Ray) -> Path {
+        Path { ray, beta: Color::ONE, scatters: 0, prev_pdf: 0.0, prev_x: ray.o, out: [Color::ZERO; 3] }
+    }
+}
+
+/// A path's scattering vertex: what light sampling and the bounce share.
+#[derive(Clone, Copy, Debug)]
+pub struct Vertex {
+    pub x: Vec3A,
+    /// Toward where the path came from.
+    pub wo: Vec3A,
+    /// The geometric normal on the viewer's side: bounces leave above it.
+    pub n: Vec3A,
+    /// The normal the BSDF sees (interpolated where the mesh has vertex normals).
+    pub ns: Vec3A,
+    /// Where the bounce leaves from, and where shadow rays do.
+    pub origin: Vec3A,
+    pub shadow_origin: Vec3A,
+    pub prim: u32,
+    pub smooth: bool,
+}
+
+/// A shadow ray of next-event estimation and what it adds, to `layer`, if unblocked.
+#[derive(Clone, Copy, Debug)]
+pub struct ShadowRay {
+    pub ray: Ray,
+    pub dist: f32,
+    pub value: Color,
+    pub layer: usize,
+}
+
+/// The lobes toward point lights' mirror images seen from `v` (none unless `MIRRORS`).
+#[inline(always)]
+fn lobes<const MIRRORS: bool>(lights: &Lights, v: &Vertex) -> Option<Active> {
+    match MIRRORS {
+        true => Some(lights.mirrors().active(v.x, v.n)).filter(|a| !a.is_empty()),
+        false => None,
+    }
+}
+
+/// The probability that a bounce aims at the mirror lobes rather than the BSDF.
+#[inline(always)]
+fn share(mat: &crate::scene::Material, lobes: Option<&Active>) -> f32 {
+    lobes.map_or(0.0, |_| mirror::SHARE * mat.bsdf.diffuse_share())
+}
+
+/// The bounce density of `wi`: the BSDF's, or its mixture with the mirror lobes.
+#[inline(always)]
+fn mixture(share: f32, lobes: Option<&Active>, bsdf_pdf: f32, wi: Vec3A) -> f32 {
+    match lobes {
+        Some(a) if share > 0.0 => (1.0 - share) * bsdf_pdf + share * a.pdf(wi),
+        _ => bsdf_pdf,
     }
 }

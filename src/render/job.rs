@@ -59,6 +59,7 @@ pub fn metadata(scene: &Scene, opts: &RenderOptions, backend: &str) -> Metadata 
     meta.insert("max_depth".into(), opts.max_depth.to_string());
     meta.insert("estimator".into(), format!("{:?}", opts.estimator).to_lowercase());
     meta.insert("sampler".into(), opts.sampler.name().into());
+    meta.insert("integrator".into(), format!("{:?}", opts.integrator).to_lowercase());
     meta.insert("rr_depth".into(), opts.rr_depth.map_or("off".into(), |d| d.to_string()));
     meta.insert("mirror_sampling".into(), if opts.mirror_sampling { "on" } else { "off" }.into());
     meta.insert("scene".into(), scene.source.clone());

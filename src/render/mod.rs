@@ -7,10 +7,10 @@ use crate::camera::{Camera, CameraDesc};
 use crate::film::{Film, TileSums, Window};
 use crate::geometry::{Hit, Ray};
 use crate::integrator::Layers;
-use crate::integrator::{Estimator, PathTracer};
+use crate::integrator::{Estimator, Integrator, PathTracer};
 use crate::light::Lights;
 use crate::rng::Rng;
-use crate::sampler::{self, PixelSeeds, Sampler, SamplerKind};
+use crate::sampler::{self, Lanes, PixelSeeds, Sampler, SamplerKind, Sobol};
 use crate::scene::Scene;
 use indicatif::{ProgressBar, ProgressDrawTarget, ProgressStyle};
 use rayon::prelude::*;
@@ -49,6 +49,8 @@ pub struct RenderOptions {
     pub time_limit: Option<f64>,
     /// Render only this window of the image (a crop, or a part of a render split by region).
     pub crop: Option<Window>,
+    /// How paths are scheduled: one at a time, or a tile's paths stage by stage.
+    pub integrator: Integrator,
 }
 
 impl RenderOptions {
@@ -97,6 +99,7 @@ impl Default for RenderOptions {
             mirror_sampling: true,
             time_limit: None,
             crop: None,
+            integrator: Integrator::default(),
         }
     }
 }
@@ -130,8 +133,18 @@ pub fn render_from(
     tracer.estimator = opts.estimator;
     tracer.rr_depth = opts.rr_depth;
     tracer.mirror_sampling = opts.mirror_sampling;
-    let shade = |ray: Ray, hit: Option<Hit>, rng: &mut Sampler| tracer.li(scene, &lights, accel, ray, hit, rng);
-    render_shaded(&scene.camera, accel, opts, film, after_block, &shade)
+    match opts.integrator {
+        Integrator::Scalar => {
+            let shade = per_sample(|ray, hit, rng: &mut Sampler| tracer.li(scene, &lights, accel, ray, hit, rng));
+            render_shaded(&scene.camera, accel, opts, film, after_block, &shade)
+        }
+        Integrator::Wavefront => {
+            let shade = |rays: &[Ray], hits: &[Option<Hit>], rng: &mut Lanes, out: &mut [Layers]| {
+                tracer.li_batch(scene, &lights, accel, rays, hits, rng, out)
+            };
+            render_shaded(&scene.camera, accel, opts, film, after_block, &shade)
+        }
+    }
 }
 
 /// Samples per second as a person reads them: "3.18 M samples/s".
@@ -145,9 +158,21 @@ pub fn rate_text(per_sec: f64) -> String {
     }
 }
 
-/// What a sample of a pixel is worth: the layers of radiance along a camera ray, given its
-/// closest hit (the path tracer, or the radiance regression renderer).
-pub type Shader<'a> = dyn Fn(Ray, Option<Hit>, &mut Sampler) -> Layers + Sync + 'a;
+/// What the samples of a batch are worth (one sample index over a tile's pixels): the layers
+/// of radiance along each camera ray, given its closest hit, drawing each lane's numbers from
+/// `rng` (the path tracer, scalar or wavefront, or the radiance regression renderer).
+pub type Shader<'a> = dyn Fn(&[Ray], &[Option<Hit>], &mut Lanes, &mut [Layers]) + Sync + 'a;
+
+/// A batch shader from one that shades a sample at a time, lane after lane.
+pub fn per_sample<'a>(
+    f: impl Fn(Ray, Option<Hit>, &mut Sampler) -> Layers + Sync + 'a,
+) -> impl Fn(&[Ray], &[Option<Hit>], &mut Lanes, &mut [Layers]) + Sync + 'a {
+    move |rays, hits, rng, out| {
+        for (i, (r, h)) in rays.iter().zip(hits).enumerate() {
+            out[i] = rng.with(i, |s| f(*r, *h, s));
+        }
+    }
+}
 
 /// The scheduler itself: tiles × sample blocks, camera rays traced row by row, `shade` per
 /// sample. Everything in `render_from` but what a sample computes.
@@ -232,26 +257,31 @@ pub fn render_shaded(
                             .collect(),
                         SamplerKind::Independent => Vec::new(),
                     };
-                    let mut rays = Vec::with_capacity(w as usize);
-                    let mut hits = vec![None; w as usize];
-                    // Camera rays of one tile row go to the backend together (Embree traces
-                    // them as coherent packets); the paths continue one by one.
+                    let n = (w * h) as usize;
+                    let mut rays = Vec::with_capacity(n);
+                    let mut hits = vec![None; n];
+                    let mut layers = vec![[crate::Color::ZERO; 3]; n];
+                    // One batch per sample index: the tile's camera rays, traced row by row
+                    // (Embree traces a row as coherent packets), then shaded together.
                     for s in if replay { 0 } else { lo }..hi {
                         let index = b0 + s as u64;
-                        for y in 0..h {
-                            rays.clear();
-                            for x in 0..w {
-                                let (jx, jy) =
-                                    Sampler::new(&mut stream, seeds.get((y * w + x) as usize), index).pixel();
-                                rays.push(camera.ray((x0 + x) as f32 + jx, (y0 + y) as f32 + jy));
-                            }
-                            accel.intersect_coherent(&rays, &mut hits);
-                            for x in 0..w as usize {
-                                let mut rng = Sampler::new(&mut stream, seeds.get(y as usize * w as usize + x), index);
-                                let l = shade(rays[x], hits[x], &mut rng);
-                                if s >= lo {
-                                    sums.add(y as usize * w as usize + x, &l);
-                                }
+                        let mut lanes = match opts.sampler {
+                            SamplerKind::Sobol => Lanes::Sobol(seeds.iter().map(|p| Sobol::new(p, index)).collect()),
+                            SamplerKind::Independent => Lanes::Independent(&mut stream),
+                        };
+                        rays.clear();
+                        for i in 0..n {
+                            let (jx, jy) = lanes.with(i, |r| r.pixel());
+                            let (x, y) = (i as u32 % w, i as u32 / w);
+                            rays.push(camera.ray((x0 + x) as f32 + jx, (y0 + y) as f32 + jy));
+                        }
+                        for (r, h) in rays.chunks(w as usize).zip(hits.chunks_mut(w as usize)) {
+                            accel.intersect_coherent(r, h);
+                        }
+                        shade(&rays, &hits, &mut lanes, &mut layers);
+                        if s >= lo {
+                            for (i, l) in layers.iter().enumerate() {
+                                sums.add(i, l);
                             }
                         }
                     }

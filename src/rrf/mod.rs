@@ -758,7 +758,9 @@ pub fn render_checked(
         Some(l) => Color::select(trained.cmpgt(Color::ZERO), l.intensity / trained, Color::ZERO),
         None => Color::ZERO,
     };
-    let shade = |ray, hit, _: &mut Sampler| shade(scene, &tracer, &lights, accel, model, scale, ray, hit);
+    let shade = crate::render::per_sample(|ray, hit, _: &mut Sampler| {
+        shade(scene, &tracer, &lights, accel, model, scale, ray, hit)
+    });
     let film = crate::film::Film::cropped(opts.width, opts.height, opts.window(), crate::integrator::LAYERS);
     crate::render::render_shaded(&scene.camera, accel, opts, film, |_| true, &shade)
 }
