@@ -34,6 +34,11 @@ pub trait Intersector: Send + Sync {
             *b = self.occluded(r, 0.0, t);
         }
     }
+    /// `occluded_batch` for shadow rays that leave neighbouring pixels' first hits toward the
+    /// same light, in pixel order: a backend with packet traversal overrides this.
+    fn occluded_coherent(&self, rays: &[Ray], tmax: &[f32], blocked: &mut [bool]) {
+        self.occluded_batch(rays, tmax, blocked)
+    }
     /// The backend's name as `--backend` spells it.
     fn name(&self) -> &'static str;
 }

@@ -17,6 +17,7 @@ use crate::scene::{Scene, Shape, FLAT};
 use crate::Color;
 use glam::Vec3A;
 
+mod simd;
 mod wavefront;
 
 /// The largest f32 below 1.

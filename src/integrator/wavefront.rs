@@ -7,13 +7,18 @@
 //! bounce, roulette, vertex after vertex), so with the Sobol sampler a path gets the same bits
 //! either way; the independent sampler's shared stream is drawn stage by stage instead.
 
-use super::{lobes, Layers, Path, PathTracer, ShadowRay, Vertex};
+use super::simd::{self, V3, W};
+use super::{layer, lobes, Estimator, Layers, Path, PathTracer, ShadowRay, Vertex};
 use crate::accel::Intersector;
+use crate::bsdf::Bsdf;
 use crate::geometry::{Hit, Ray};
 use crate::light::mirror::Active;
-use crate::light::Lights;
+use crate::light::{Emitter, Lights};
 use crate::sampler::Lanes;
 use crate::scene::Scene;
+use glam::Vec3A;
+use std::f32::consts::FRAC_1_PI;
+use wide::f32x8;
 
 /// What a batch's stages hand each other, kept between batches so its buffers are allocated
 /// once per thread.
@@ -29,6 +34,8 @@ struct Stages {
     /// Shadow rays of next-event estimation, with their lanes.
     shadow_lanes: Vec<u32>,
     shadows: Vec<ShadowRay>,
+    /// The lanes a stage runs eight at a time (place in the batch, and a stage's choice).
+    simple: Vec<(u32, u32)>,
     /// The numbers of the current stage, one triple a live path.
     nums: Vec<(f32, f32, f32)>,
     shadow_rays: Vec<Ray>,
@@ -90,6 +97,7 @@ impl PathTracer {
                 st.hits.push(*h);
             }
         }
+        let mut first = true;
         while !st.live.is_empty() {
             self.arrive_all(scene, lights, st);
             st.lobes.clear();
@@ -97,7 +105,8 @@ impl PathTracer {
                 st.lobes.extend(st.verts.iter().map(|v| lobes::<true>(lights, v)));
             }
             self.light_samples(scene, lights, rng, st);
-            trace_shadows(accel, st);
+            trace_shadows(accel, st, first);
+            first = false;
             self.point_lights_all(scene, lights, accel, rng, st);
             self.bounces::<MIRRORS>(scene, rng, st);
             trace_bounces(accel, st);
@@ -126,7 +135,7 @@ impl PathTracer {
 
     /// Stage 2 for every live path: a light sample and its shadow ray.
     fn light_samples(&self, scene: &Scene, lights: &Lights, rng: &mut Lanes, st: &mut Stages) {
-        let Stages { paths, live, verts, lobes, shadow_lanes, shadows, nums, .. } = st;
+        let Stages { paths, live, verts, lobes, shadow_lanes, shadows, nums, simple, .. } = st;
         shadow_lanes.clear();
         shadows.clear();
         // Every live path is at the same vertex: each turn of the loop bounces them all once.
@@ -134,12 +143,113 @@ impl PathTracer {
         let vertex = paths[first as usize].scatters;
         debug_assert!(live.iter().all(|&l| paths[l as usize].scatters == vertex));
         rng.light_all(live, vertex, nums);
+        // Lanes whose sample is arithmetic alone go eight at a time; the rest one by one.
+        let simd = self.estimator != Estimator::Bsdf && !lights.emitters().is_empty();
+        simple.clear();
         for (k, &lane) in live.iter().enumerate() {
             let path = &paths[lane as usize];
             let lobe = lobes.get(k).and_then(Option::as_ref);
+            if simd && lobe.is_none() {
+                let e = lights.choose(nums[k].0);
+                let lambert = matches!(scene.material(verts[k].prim).bsdf, Bsdf::Lambert(_));
+                if lambert && lights.emitters()[e].parallelogram().is_some() {
+                    simple.push((k as u32, e as u32));
+                    continue;
+                }
+            }
             if let Some(s) = self.light_sample(scene, lights, &verts[k], lobe, path, nums[k]) {
                 shadow_lanes.push(lane);
                 shadows.push(s);
+            }
+        }
+        for chunk in simple.chunks(W) {
+            self.light_samples8(scene, lights, chunk, paths, live, verts, nums, shadow_lanes, shadows);
+        }
+    }
+
+    /// `light_sample` for up to eight lanes (`chunk`: each lane's place in the batch and its
+    /// chosen light) on Lambertian surfaces, lit by parallelograms, without mirror lobes: the
+    /// same operations on eight lanes at once (`simd`), so the same bits.
+    #[allow(clippy::too_many_arguments)]
+    fn light_samples8(
+        &self,
+        scene: &Scene,
+        lights: &Lights,
+        chunk: &[(u32, u32)],
+        paths: &[Path],
+        live: &[u32],
+        verts: &[Vertex],
+        nums: &[(f32, f32, f32)],
+        shadow_lanes: &mut Vec<u32>,
+        shadows: &mut Vec<ShadowRay>,
+    ) {
+        // A short chunk repeats its last lane; the copies are dropped at the end.
+        let at: [(u32, u32); W] = std::array::from_fn(|j| chunk[j.min(chunk.len() - 1)]);
+        // Each lane's records, looked up once (the gathers below index these arrays).
+        let vs: [&Vertex; W] = at.map(|(k, _)| &verts[k as usize]);
+        let ps: [&Path; W] = at.map(|(k, _)| &paths[live[k as usize] as usize]);
+        let es: [&Emitter; W] = at.map(|(_, e)| &lights.emitters()[e as usize]);
+        let corners: [[Vec3A; 3]; W] = es.map(|e| e.parallelogram().expect("a parallelogram light"));
+        let ns_: [(f32, f32, f32); W] = at.map(|(k, _)| nums[k as usize]);
+        let vert = |j: usize| vs[j];
+        let path = |j: usize| ps[j];
+        let emitter = |j: usize| es[j];
+        let corner = |j: usize, c: usize| corners[j][c];
+        let kd = |j: usize| match scene.material(vert(j).prim).bsdf {
+            Bsdf::Lambert(l) => l.kd,
+            _ => unreachable!("light_samples8 takes Lambertian lanes"),
+        };
+
+        let x = V3::gather(|j| vert(j).x);
+        let ns = V3::gather(|j| vert(j).ns);
+        let (u, v) = (simd::gather(|j| ns_[j].1), simd::gather(|j| ns_[j].2));
+        // Lights::sample.
+        let p = V3::gather(|j| corner(j, 0))
+            .add(V3::gather(|j| corner(j, 1)).scale(u))
+            .add(V3::gather(|j| corner(j, 2)).scale(v));
+        let to = p.sub(x);
+        let d2 = to.dot(to);
+        let dist = d2.sqrt();
+        let wi = to.div(dist);
+        let ne = V3::gather(|j| emitter(j).normal);
+        let cos_l = -ne.dot(wi);
+        let pmf_area = simd::gather(|j| lights.pmf(at[j].1 as usize) / emitter(j).area);
+        let pdf = pmf_area * d2 / cos_l;
+        let mut ok = simd::not_le_zero(cos_l) & simd::nonzero(dist) & pdf.is_finite();
+        // light_sample: the Lambertian BRDF toward the light.
+        let cos = ns.dot(wi);
+        let wo_up = simd::gather(|j| if ns.lane(j).dot(vert(j).wo) > 0.0 { 1.0 } else { 0.0 });
+        let f = V3::gather(|j| kd(j) * FRAC_1_PI);
+        let f = V3::select(simd::positive(cos) & simd::positive(wo_up), f, V3::splat(Vec3A::ZERO));
+        ok = ok & simd::not_le_zero(cos) & simd::positive(f.max_element());
+        let scale = simd::gather(|j| self.prims[emitter(j).prim as usize].scale);
+        let target = simd::offset_origin(p, ne, scale);
+        let so = V3::gather(|j| vert(j).shadow_origin);
+        let to = target.sub(so);
+        let sdist = to.dot(to).sqrt();
+        let w = match self.estimator {
+            Estimator::Mis => {
+                let n = V3::gather(|j| vert(j).n);
+                let flat = simd::gather(|j| if vert(j).smooth { 0.0 } else { 1.0 });
+                let reachable = simd::positive(flat) | simd::positive(n.dot(wi));
+                let bsdf_pdf = cos.max(f32x8::ZERO) * FRAC_1_PI;
+                reachable.blend(simd::power_heuristic(pdf, bsdf_pdf), f32x8::ONE)
+            }
+            _ => f32x8::ONE,
+        };
+        let beta = V3::gather(|j| path(j).beta);
+        let le = V3::gather(|j| emitter(j).le);
+        let value = beta.mul(f).mul(le).scale(cos * w / pdf);
+        let d = to.div(sdist);
+        for (j, &(k, _)) in chunk.iter().enumerate() {
+            if simd::lane_set(ok, j) {
+                shadow_lanes.push(live[k as usize]);
+                shadows.push(ShadowRay {
+                    ray: Ray { o: so.lane(j), d: d.lane(j) },
+                    dist: sdist.as_array_ref()[j],
+                    value: value.lane(j),
+                    layer: layer(path(j).scatters + 1),
+                });
             }
         }
     }
@@ -183,8 +293,10 @@ impl PathTracer {
     }
 }
 
-/// The batch's shadow rays, traced together; each unblocked one adds its value.
-fn trace_shadows(accel: &dyn Intersector, st: &mut Stages) {
+/// The batch's shadow rays, traced together; each unblocked one adds its value. At the first
+/// vertex they leave neighbouring pixels for the same light, in pixel order: coherent enough
+/// for packets (1.7× single rays, docs/performance.md), unlike every later batch.
+fn trace_shadows(accel: &dyn Intersector, st: &mut Stages, first: bool) {
     let Stages { paths, shadow_lanes, shadows, shadow_rays, shadow_dist, blocked, .. } = st;
     shadow_rays.clear();
     shadow_rays.extend(shadows.iter().map(|s| s.ray));
@@ -192,7 +304,11 @@ fn trace_shadows(accel: &dyn Intersector, st: &mut Stages) {
     shadow_dist.extend(shadows.iter().map(|s| s.dist));
     blocked.clear();
     blocked.resize(shadows.len(), false);
-    accel.occluded_batch(shadow_rays, shadow_dist, blocked);
+    if first {
+        accel.occluded_coherent(shadow_rays, shadow_dist, blocked);
+    } else {
+        accel.occluded_batch(shadow_rays, shadow_dist, blocked);
+    }
     for ((&lane, s), &b) in shadow_lanes.iter().zip(shadows.iter()).zip(blocked.iter()) {
         if !b {
             paths[lane as usize].out[s.layer] += s.value;

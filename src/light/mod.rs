@@ -162,6 +162,18 @@ impl Lights {
         &self.emitters
     }
 
+    /// The area light `sample` chooses with `u_sel` (there must be one).
+    #[inline]
+    pub fn choose(&self, u_sel: f32) -> usize {
+        self.cdf.partition_point(|&c| c <= u_sel).min(self.emitters.len() - 1)
+    }
+
+    /// The probability that `choose` picks area light `i`.
+    #[inline]
+    pub fn pmf(&self, i: usize) -> f32 {
+        self.pmf[i]
+    }
+
     /// Chooses a light by power with `u_sel` and a point on it with (u, v). `None` when the
     /// point faces away from `x` (the light is one-sided).
     #[inline]
@@ -170,7 +182,7 @@ impl Lights {
         if self.emitters.is_empty() {
             return None;
         }
-        let i = self.cdf.partition_point(|&c| c <= u_sel).min(self.emitters.len() - 1);
+        let i = self.choose(u_sel);
         let e = &self.emitters[i];
         let p = e.sample_point(u, v);
         let to = p - x;
@@ -207,6 +219,12 @@ impl Lights {
 }
 
 impl Emitter {
+    /// The corner and edges (V00, E1, E2) of a parallelogram light, which `sample` places
+    /// points on as V00 + u·E1 + v·E2.
+    pub fn parallelogram(&self) -> Option<[Vec3A; 3]> {
+        self.parallelogram
+    }
+
     /// A point uniformly distributed by area: on a parallelogram V00 + u·E1 + v·E2, else a
     /// triangle by its share of the area (reusing `u`), then a point in it.
     #[inline]

@@ -547,6 +547,14 @@ mod imp {
             }
         }
 
+        fn occluded_coherent(&self, rays: &[Ray], tmax: &[f32], blocked: &mut [bool]) {
+            if self.packet == 1 {
+                self.occluded_batch(rays, tmax, blocked)
+            } else {
+                self.occluded_packets(self.packet, rays, 0.0, tmax, blocked);
+            }
+        }
+
         fn name(&self) -> &'static str {
             "embree"
         }

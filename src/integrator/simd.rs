@@ -1,0 +1,199 @@
+//! Eight-lane forms of the arithmetic the wavefront's stages run on many paths at once
+//! (`wide`'s f32x8: two SSE halves on the baseline x86-64 target, AVX where the build enables
+//! it). Each does, lane by lane, the same IEEE operations in the same order as its scalar form
+//! (glam's `Vec3A` and the functions named), so a lane gets the scalar form's bits: the
+//! wavefront is tested bit for bit against the scalar path tracer.
+
+use glam::Vec3A;
+use wide::{f32x8, i32x8, CmpEq, CmpGt, CmpLe, CmpLt};
+
+/// Lanes a SIMD stage processes at once.
+pub const W: usize = 8;
+
+/// Eight 3-vectors, one per lane, as three f32x8.
+#[derive(Clone, Copy, Debug)]
+pub struct V3 {
+    pub x: f32x8,
+    pub y: f32x8,
+    pub z: f32x8,
+}
+
+/// Eight scalars from `f` of each lane.
+#[inline(always)]
+pub fn gather(f: impl Fn(usize) -> f32) -> f32x8 {
+    f32x8::new(std::array::from_fn(f))
+}
+
+impl V3 {
+    /// Eight vectors from `f` of each lane.
+    #[inline(always)]
+    pub fn gather(f: impl Fn(usize) -> Vec3A) -> V3 {
+        let v: [Vec3A; W] = std::array::from_fn(f);
+        V3 {
+            x: f32x8::new(std::array::from_fn(|j| v[j].x)),
+            y: f32x8::new(std::array::from_fn(|j| v[j].y)),
+            z: f32x8::new(std::array::from_fn(|j| v[j].z)),
+        }
+    }
+
+    #[inline(always)]
+    pub fn splat(v: Vec3A) -> V3 {
+        V3 { x: f32x8::splat(v.x), y: f32x8::splat(v.y), z: f32x8::splat(v.z) }
+    }
+
+    /// Lane `j` as a `Vec3A`.
+    #[inline(always)]
+    pub fn lane(&self, j: usize) -> Vec3A {
+        Vec3A::new(self.x.as_array_ref()[j], self.y.as_array_ref()[j], self.z.as_array_ref()[j])
+    }
+
+    /// `Vec3A::dot`: (x·x' + y·y') + z·z', as glam's SSE form adds them.
+    #[inline(always)]
+    pub fn dot(self, o: V3) -> f32x8 {
+        self.x * o.x + self.y * o.y + self.z * o.z
+    }
+
+    #[inline(always)]
+    pub fn add(self, o: V3) -> V3 {
+        V3 { x: self.x + o.x, y: self.y + o.y, z: self.z + o.z }
+    }
+
+    #[inline(always)]
+    pub fn sub(self, o: V3) -> V3 {
+        V3 { x: self.x - o.x, y: self.y - o.y, z: self.z - o.z }
+    }
+
+    /// Component by component (`Vec3A * Vec3A`).
+    #[inline(always)]
+    pub fn mul(self, o: V3) -> V3 {
+        V3 { x: self.x * o.x, y: self.y * o.y, z: self.z * o.z }
+    }
+
+    /// `Vec3A * f32`.
+    #[inline(always)]
+    pub fn scale(self, s: f32x8) -> V3 {
+        V3 { x: self.x * s, y: self.y * s, z: self.z * s }
+    }
+
+    /// `Vec3A / f32`.
+    #[inline(always)]
+    pub fn div(self, s: f32x8) -> V3 {
+        V3 { x: self.x / s, y: self.y / s, z: self.z / s }
+    }
+
+    /// `mask ? self : o`, lane by lane.
+    #[inline(always)]
+    pub fn select(mask: f32x8, t: V3, f: V3) -> V3 {
+        V3 { x: mask.blend(t.x, f.x), y: mask.blend(t.y, f.y), z: mask.blend(t.z, f.z) }
+    }
+
+    /// `Vec3A::max_element`.
+    #[inline(always)]
+    pub fn max_element(self) -> f32x8 {
+        self.x.max(self.z).max(self.y.max(self.z))
+    }
+}
+
+/// `geometry::offset_origin` of eight points.
+#[inline(always)]
+pub fn offset_origin(p: V3, n: V3, scale: f32x8) -> V3 {
+    const ORIGIN: f32 = 1.0 / 32.0;
+    const FLOAT_SCALE: f32 = 1.0 / 65536.0;
+    const INT_SCALE: f32 = 256.0;
+    let (near, step) = (scale * ORIGIN, scale * FLOAT_SCALE);
+    let off = |p: f32x8, n: f32x8| -> f32x8 {
+        let close = p.abs().cmp_lt(near);
+        let nudged = p + step * n;
+        // |256·n| ≤ 256: the truncation is in range, as `as i32` is in the scalar form.
+        let of_i = (n * INT_SCALE).trunc_int();
+        let bits: i32x8 = bytemuck::cast(p);
+        let moved: i32x8 = bytemuck::cast::<f32x8, i32x8>(p.cmp_lt(0.0)).blend(bits - of_i, bits + of_i);
+        close.blend(nudged, bytemuck::cast(moved))
+    };
+    V3 { x: off(p.x, n.x), y: off(p.y, n.y), z: off(p.z, n.z) }
+}
+
+/// `sampling::power_heuristic` of eight pairs of densities.
+#[inline(always)]
+pub fn power_heuristic(a: f32x8, b: f32x8) -> f32x8 {
+    let r = b / a;
+    let w = r.is_nan().blend(f32x8::splat(0.5), f32x8::ONE / (f32x8::ONE + r * r));
+    a.cmp_le(0.0).blend(f32x8::ZERO, w)
+}
+
+/// `x > 0` as a lane mask (false for NaN, as the scalar comparison is).
+#[inline(always)]
+pub fn positive(x: f32x8) -> f32x8 {
+    x.cmp_gt(0.0)
+}
+
+/// `!(x <= 0)` as a lane mask (true for NaN, as the scalar `if x <= 0.0 { reject }` lets it
+/// through).
+#[inline(always)]
+pub fn not_le_zero(x: f32x8) -> f32x8 {
+    !x.cmp_le(0.0)
+}
+
+/// `x != 0` as a lane mask.
+#[inline(always)]
+pub fn nonzero(x: f32x8) -> f32x8 {
+    !x.cmp_eq(0.0)
+}
+
+/// Whether lane `j` of a mask is set.
+#[inline(always)]
+pub fn lane_set(mask: f32x8, j: usize) -> bool {
+    mask.move_mask() & (1 << j) != 0
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::rng::Rng;
+
+    /// Random vectors over many scales, with exact zeros and values at the offset's switch.
+    fn samples(rng: &mut Rng, n: usize) -> Vec<(Vec3A, Vec3A, f32)> {
+        (0..n)
+            .map(|i| {
+                let mut c = || {
+                    let e = (rng.next_f32() * 16.0 - 8.0).exp2();
+                    let s = if rng.next_f32() < 0.5 { -1.0 } else { 1.0 };
+                    match i % 7 {
+                        0 => 0.0,
+                        1 => s / 32.0,
+                        _ => s * e * rng.next_f32(),
+                    }
+                };
+                let p = Vec3A::new(c(), c(), c());
+                let n = Vec3A::new(c(), c(), c()).try_normalize().unwrap_or(Vec3A::Z);
+                (p, n, 1.0 + rng.next_f32() * 4.0)
+            })
+            .collect()
+    }
+
+    #[test]
+    fn eight_lane_forms_give_the_scalar_bits() {
+        let mut rng = Rng::for_stream(1, 2, 3);
+        let s = samples(&mut rng, 8 * 4000);
+        for c in s.chunks(W) {
+            let p = V3::gather(|j| c[j].0);
+            let n = V3::gather(|j| c[j].1);
+            let scale = gather(|j| c[j].2);
+            let off = offset_origin(p, n, scale);
+            let dot = p.dot(n);
+            let len = p.dot(p).sqrt();
+            let unit = p.div(len);
+            let (a, b) = (gather(|j| c[j].0.x), gather(|j| c[j].1.y));
+            let ph = power_heuristic(a, b);
+            for (j, &(pj, nj, sj)) in c.iter().enumerate() {
+                assert_eq!(off.lane(j), crate::geometry::offset_origin(pj, nj, sj), "offset of {pj} along {nj}");
+                assert_eq!(dot.as_array_ref()[j].to_bits(), pj.dot(nj).to_bits());
+                assert_eq!(len.as_array_ref()[j].to_bits(), pj.length().to_bits());
+                let u = pj / pj.length();
+                assert!(unit.lane(j).to_array().iter().zip(u.to_array()).all(|(a, b)| a.to_bits() == b.to_bits()));
+                let want = crate::sampling::power_heuristic(pj.x, nj.y);
+                assert_eq!(ph.as_array_ref()[j].to_bits(), want.to_bits(), "power heuristic of {} {}", pj.x, nj.y);
+            }
+        }
+    }
+}
