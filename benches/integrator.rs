@@ -1,5 +1,6 @@
 //! The integrator's hot pieces, so a regression shows in `cargo bench`: BRDF sample and eval,
-//! light sampling, and one full camera path in the default scene.
+//! light sampling, one full camera path in the default scene, and the wavefront's stages on a
+//! fixed batch (a tile of camera rays in Mitsuba's Cornell box).
 
 use criterion::{criterion_group, criterion_main, Criterion, Throughput};
 use glam::Vec3A;
@@ -88,6 +89,89 @@ fn lights_and_paths(c: &mut Criterion) {
     g.finish();
 }
 
+/// The wavefront's stages, each on the same batch: 256 camera rays of the tile at the centre
+/// of Mitsuba's Cornell box (256×256), Sobol sample 0, advanced to the stage by the stages
+/// before it; and the whole batch, wavefront against one path at a time.
+fn wavefront(c: &mut Criterion) {
+    use radiant::integrator::wavefront::Batch;
+    use radiant::sampler::{Lanes, PixelSeeds, Sobol};
+    let scene = Scene::load(std::path::Path::new(concat!(env!("CARGO_MANIFEST_DIR"), "/scenes/mitsuba_cornell_box.toml")))
+        .expect("scenes/mitsuba_cornell_box.toml");
+    let lights = Lights::new(&scene);
+    let tracer = PathTracer::new(&scene, 0);
+    let backend = if radiant::accel::embree::AVAILABLE { Backend::Embree } else { Backend::Bvh };
+    let (acc, _) = build(&scene, &BuildOptions::new(backend)).unwrap();
+    let acc = acc.as_ref();
+    let cam = Camera::new(&scene.camera, 256, 256);
+    let (x0, y0) = (128, 128);
+    let seeds: Vec<PixelSeeds> = (0..256).map(|i| PixelSeeds::new(0, x0 + i % 16, y0 + i / 16, 0)).collect();
+    let lanes = || Lanes::Sobol(seeds.iter().map(|p| Sobol::new(p, 0)).collect());
+    let mut rng = lanes();
+    let rays: Vec<_> = (0..256)
+        .map(|i| {
+            let (jx, jy) = rng.with(i, |r| r.pixel());
+            cam.ray((x0 + i as u32 % 16) as f32 + jx, (y0 + i as u32 / 16) as f32 + jy)
+        })
+        .collect();
+    let mut hits = vec![None; 256];
+    for (r, h) in rays.chunks(16).zip(hits.chunks_mut(16)) {
+        acc.intersect_coherent(r, h);
+    }
+    // The batch before each stage of the first vertex, and the numbers as they stand there.
+    let mut b = Batch::default();
+    b.begin(&rays, &hits);
+    let before_arrive = b.clone();
+    tracer.stage_arrive(&scene, &lights, &mut b);
+    let before_light = b.clone();
+    let mut rng = lanes();
+    tracer.stage_light(&scene, &lights, &mut rng, &mut b);
+    let before_shadows = b.clone();
+    tracer.stage_shadows(acc, &mut b);
+    tracer.stage_points(&scene, &lights, acc, &mut rng, &mut b);
+    let before_bounce = b.clone();
+    tracer.stage_bounce(&scene, &lights, &mut rng, &mut b);
+    let before_trace = b.clone();
+
+    let mut g = c.benchmark_group("wavefront");
+    g.throughput(Throughput::Elements(before_arrive.live() as u64));
+    // Each run restores the batch into buffers that earlier runs grew, as the renderer's
+    // per-thread batch is; only the stage is timed.
+    let stage = |name: &str, g: &mut criterion::BenchmarkGroup<_>, from: &Batch, run: &dyn Fn(&mut Batch)| {
+        let mut work = from.clone();
+        g.bench_function(name, |bench| {
+            bench.iter_custom(|iters| {
+                let mut t = Duration::ZERO;
+                for _ in 0..iters {
+                    work.copy_from(from);
+                    let start = std::time::Instant::now();
+                    run(&mut work);
+                    t += start.elapsed();
+                }
+                t
+            })
+        });
+    };
+    stage("arrive", &mut g, &before_arrive, &|b| tracer.stage_arrive(&scene, &lights, b));
+    stage("light", &mut g, &before_light, &|b| tracer.stage_light(&scene, &lights, &mut lanes(), b));
+    stage("shadows", &mut g, &before_shadows, &|b| tracer.stage_shadows(acc, b));
+    stage("bounce", &mut g, &before_bounce, &|b| tracer.stage_bounce(&scene, &lights, &mut lanes(), b));
+    stage("trace", &mut g, &before_trace, &|b| tracer.stage_trace(acc, b));
+    let mut out = vec![[Color::ZERO; 3]; 256];
+    g.bench_function("batch/wavefront", |bench| {
+        bench.iter(|| tracer.li_batch(&scene, &lights, acc, &rays, &hits, &mut lanes(), black_box(&mut out)))
+    });
+    g.bench_function("batch/scalar", |bench| {
+        bench.iter(|| {
+            let mut rng = lanes();
+            for (i, (r, h)) in rays.iter().zip(&hits).enumerate() {
+                out[i] = rng.with(i, |s| tracer.li(&scene, &lights, acc, *r, *h, s));
+            }
+            black_box(&out);
+        })
+    });
+    g.finish();
+}
+
 fn config() -> Criterion {
     Criterion::default()
         .sample_size(15)
@@ -95,5 +179,5 @@ fn config() -> Criterion {
         .measurement_time(Duration::from_secs(1))
 }
 
-criterion_group! { name = benches; config = config(); targets = bsdfs, lights_and_paths }
+criterion_group! { name = benches; config = config(); targets = bsdfs, lights_and_paths, wavefront }
 criterion_main!(benches);

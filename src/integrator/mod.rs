@@ -18,7 +18,7 @@ use crate::Color;
 use glam::Vec3A;
 
 mod simd;
-mod wavefront;
+pub mod wavefront;
 
 /// The largest f32 below 1.
 const ONE_BELOW: f32 = 1.0 - f32::EPSILON / 2.0;

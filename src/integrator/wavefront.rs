@@ -8,7 +8,7 @@
 //! either way; the independent sampler's shared stream is drawn stage by stage instead.
 
 use super::simd::{self, V3, W};
-use super::{layer, lobes, Estimator, Layers, Path, PathTracer, ShadowRay, Vertex};
+use super::{layer, Estimator, Layers, Path, PathTracer, ShadowRay, Vertex};
 use crate::accel::Intersector;
 use crate::bsdf::Bsdf;
 use crate::geometry::{Hit, Ray};
@@ -20,11 +20,14 @@ use glam::Vec3A;
 use std::f32::consts::FRAC_1_PI;
 use wide::f32x8;
 
-/// What a batch's stages hand each other, kept between batches so its buffers are allocated
-/// once per thread.
-#[derive(Default)]
-struct Stages {
+/// A batch of paths between stages: what the stages hand each other. Its buffers are kept
+/// from batch to batch (one per thread), so they are allocated once. Public so that a bench
+/// can run one stage on a fixed batch (benches/integrator.rs).
+#[derive(Clone, Default)]
+pub struct Batch {
     paths: Vec<Path>,
+    /// Whether the live paths are at their first vertex (their shadow rays are coherent).
+    first: bool,
     /// The live paths (their lanes) and the hits their rays reached.
     live: Vec<u32>,
     hits: Vec<Hit>,
@@ -48,7 +51,7 @@ struct Stages {
 }
 
 thread_local! {
-    static STAGES: std::cell::RefCell<Stages> = std::cell::RefCell::default();
+    static BATCH: std::cell::RefCell<Batch> = std::cell::RefCell::default();
 }
 
 impl PathTracer {
@@ -65,7 +68,7 @@ impl PathTracer {
         rng: &mut Lanes,
         out: &mut [Layers],
     ) {
-        STAGES.with_borrow_mut(|st| {
+        BATCH.with_borrow_mut(|st| {
             if self.mirrors(lights) {
                 self.wavefront::<true>(scene, lights, accel, rays, hits, rng, out, st)
             } else {
@@ -85,41 +88,24 @@ impl PathTracer {
         hits: &[Option<Hit>],
         rng: &mut Lanes,
         out: &mut [Layers],
-        st: &mut Stages,
+        st: &mut Batch,
     ) {
-        st.paths.clear();
-        st.paths.extend(rays.iter().map(|&r| Path::new(r)));
-        st.live.clear();
-        st.hits.clear();
-        for (lane, h) in hits.iter().enumerate() {
-            if let Some(h) = h {
-                st.live.push(lane as u32);
-                st.hits.push(*h);
-            }
-        }
-        let mut first = true;
+        st.begin(rays, hits);
         while !st.live.is_empty() {
-            self.arrive_all(scene, lights, st);
-            st.lobes.clear();
-            if MIRRORS {
-                st.lobes.extend(st.verts.iter().map(|v| lobes::<true>(lights, v)));
-            }
+            self.arrive_all::<MIRRORS>(scene, lights, st);
             self.light_samples(scene, lights, rng, st);
-            trace_shadows(accel, st, first);
-            first = false;
+            trace_shadows(accel, st);
             self.point_lights_all(scene, lights, accel, rng, st);
             self.bounces::<MIRRORS>(scene, rng, st);
             trace_bounces(accel, st);
         }
-        for (o, p) in out.iter_mut().zip(&st.paths) {
-            *o = p.out;
-        }
+        st.end(out);
     }
 
-    /// Stage 1 for every live path: emission, then the vertex; paths that end here leave the
-    /// batch.
-    fn arrive_all(&self, scene: &Scene, lights: &Lights, st: &mut Stages) {
-        let Stages { paths, live, hits, verts, .. } = st;
+    /// Stage 1 for every live path: emission, then the vertex and its mirror lobes; paths
+    /// that end here leave the batch.
+    fn arrive_all<const MIRRORS: bool>(&self, scene: &Scene, lights: &Lights, st: &mut Batch) {
+        let Batch { paths, live, hits, verts, lobes, .. } = st;
         verts.clear();
         let mut k = 0;
         for i in 0..live.len() {
@@ -131,11 +117,15 @@ impl PathTracer {
             }
         }
         live.truncate(k);
+        lobes.clear();
+        if MIRRORS {
+            lobes.extend(verts.iter().map(|v| super::lobes::<true>(lights, v)));
+        }
     }
 
     /// Stage 2 for every live path: a light sample and its shadow ray.
-    fn light_samples(&self, scene: &Scene, lights: &Lights, rng: &mut Lanes, st: &mut Stages) {
-        let Stages { paths, live, verts, lobes, shadow_lanes, shadows, nums, simple, .. } = st;
+    fn light_samples(&self, scene: &Scene, lights: &Lights, rng: &mut Lanes, st: &mut Batch) {
+        let Batch { paths, live, verts, lobes, shadow_lanes, shadows, nums, simple, .. } = st;
         shadow_lanes.clear();
         shadows.clear();
         // Every live path is at the same vertex: each turn of the loop bounces them all once.
@@ -261,12 +251,12 @@ impl PathTracer {
         lights: &Lights,
         accel: &dyn Intersector,
         rng: &mut Lanes,
-        st: &mut Stages,
+        st: &mut Batch,
     ) {
         if lights.points().is_empty() {
             return;
         }
-        let Stages { paths, live, verts, .. } = st;
+        let Batch { paths, live, verts, .. } = st;
         for (k, &lane) in live.iter().enumerate() {
             let path = &mut paths[lane as usize];
             rng.with(lane as usize, |r| self.point_lights(scene, lights, accel, &verts[k], path, r));
@@ -275,8 +265,8 @@ impl PathTracer {
 
     /// Stage 3 for every live path: the bounce; the paths that go on make the next batch of
     /// rays.
-    fn bounces<const MIRRORS: bool>(&self, scene: &Scene, rng: &mut Lanes, st: &mut Stages) {
-        let Stages { paths, live, verts, lobes, next, next_rays, nums, .. } = st;
+    fn bounces<const MIRRORS: bool>(&self, scene: &Scene, rng: &mut Lanes, st: &mut Batch) {
+        let Batch { paths, live, verts, lobes, next, next_rays, nums, .. } = st;
         next.clear();
         next_rays.clear();
         let Some(&first) = live.first() else { return };
@@ -296,15 +286,15 @@ impl PathTracer {
 /// The batch's shadow rays, traced together; each unblocked one adds its value. At the first
 /// vertex they leave neighbouring pixels for the same light, in pixel order: coherent enough
 /// for packets (1.7× single rays, docs/performance.md), unlike every later batch.
-fn trace_shadows(accel: &dyn Intersector, st: &mut Stages, first: bool) {
-    let Stages { paths, shadow_lanes, shadows, shadow_rays, shadow_dist, blocked, .. } = st;
+fn trace_shadows(accel: &dyn Intersector, st: &mut Batch) {
+    let Batch { paths, first, shadow_lanes, shadows, shadow_rays, shadow_dist, blocked, .. } = st;
     shadow_rays.clear();
     shadow_rays.extend(shadows.iter().map(|s| s.ray));
     shadow_dist.clear();
     shadow_dist.extend(shadows.iter().map(|s| s.dist));
     blocked.clear();
     blocked.resize(shadows.len(), false);
-    if first {
+    if *first {
         accel.occluded_coherent(shadow_rays, shadow_dist, blocked);
     } else {
         accel.occluded_batch(shadow_rays, shadow_dist, blocked);
@@ -317,8 +307,9 @@ fn trace_shadows(accel: &dyn Intersector, st: &mut Stages, first: bool) {
 }
 
 /// The batch's bounce rays, traced together; paths whose ray leaves the scene end.
-fn trace_bounces(accel: &dyn Intersector, st: &mut Stages) {
-    let Stages { live, hits, next, next_rays, next_hits, .. } = st;
+fn trace_bounces(accel: &dyn Intersector, st: &mut Batch) {
+    let Batch { live, hits, next, next_rays, next_hits, first, .. } = st;
+    *first = false;
     next_hits.clear();
     next_hits.resize(next_rays.len(), None);
     accel.intersect_batch(next_rays, next_hits);
@@ -329,5 +320,90 @@ fn trace_bounces(accel: &dyn Intersector, st: &mut Stages) {
             live.push(lane);
             hits.push(*h);
         }
+    }
+}
+
+impl Batch {
+    /// Camera paths along `rays`; those with a hit (`hits`) are live.
+    pub fn begin(&mut self, rays: &[Ray], hits: &[Option<Hit>]) {
+        self.paths.clear();
+        self.paths.extend(rays.iter().map(|&r| Path::new(r)));
+        self.live.clear();
+        self.hits.clear();
+        for (lane, h) in hits.iter().enumerate() {
+            if let Some(h) = h {
+                self.live.push(lane as u32);
+                self.hits.push(*h);
+            }
+        }
+        self.first = true;
+    }
+
+    /// Becomes a copy of `other`, in the buffers it has (a bench's fixed batch, restored
+    /// before each run of a stage without allocating).
+    pub fn copy_from(&mut self, other: &Batch) {
+        self.paths.clone_from(&other.paths);
+        self.first = other.first;
+        self.live.clone_from(&other.live);
+        self.hits.clone_from(&other.hits);
+        self.verts.clone_from(&other.verts);
+        self.lobes.clone_from(&other.lobes);
+        self.shadow_lanes.clone_from(&other.shadow_lanes);
+        self.shadows.clone_from(&other.shadows);
+        self.simple.clone_from(&other.simple);
+        self.nums.clone_from(&other.nums);
+        self.shadow_rays.clone_from(&other.shadow_rays);
+        self.shadow_dist.clone_from(&other.shadow_dist);
+        self.blocked.clone_from(&other.blocked);
+        self.next.clone_from(&other.next);
+        self.next_rays.clone_from(&other.next_rays);
+        self.next_hits.clone_from(&other.next_hits);
+    }
+
+    /// How many paths are still being traced.
+    pub fn live(&self) -> usize {
+        self.live.len()
+    }
+
+    /// What each path has gathered, by lane.
+    pub fn end(&self, out: &mut [Layers]) {
+        for (o, p) in out.iter_mut().zip(&self.paths) {
+            *o = p.out;
+        }
+    }
+}
+
+/// The stages one at a time, for benches: `li_batch` is `Batch::begin`, then while paths are
+/// live `stage_arrive`, `stage_light`, `stage_shadows`, `stage_points`, `stage_bounce`,
+/// `stage_trace`, then `Batch::end`.
+impl PathTracer {
+    pub fn stage_arrive(&self, scene: &Scene, lights: &Lights, b: &mut Batch) {
+        match self.mirrors(lights) {
+            true => self.arrive_all::<true>(scene, lights, b),
+            false => self.arrive_all::<false>(scene, lights, b),
+        }
+    }
+
+    pub fn stage_light(&self, scene: &Scene, lights: &Lights, rng: &mut Lanes, b: &mut Batch) {
+        self.light_samples(scene, lights, rng, b)
+    }
+
+    pub fn stage_shadows(&self, accel: &dyn Intersector, b: &mut Batch) {
+        trace_shadows(accel, b)
+    }
+
+    pub fn stage_points(&self, scene: &Scene, lights: &Lights, accel: &dyn Intersector, rng: &mut Lanes, b: &mut Batch) {
+        self.point_lights_all(scene, lights, accel, rng, b)
+    }
+
+    pub fn stage_bounce(&self, scene: &Scene, lights: &Lights, rng: &mut Lanes, b: &mut Batch) {
+        match self.mirrors(lights) {
+            true => self.bounces::<true>(scene, rng, b),
+            false => self.bounces::<false>(scene, rng, b),
+        }
+    }
+
+    pub fn stage_trace(&self, accel: &dyn Intersector, b: &mut Batch) {
+        trace_bounces(accel, b)
     }
 }
