@@ -95,8 +95,9 @@ fn lights_and_paths(c: &mut Criterion) {
 fn wavefront(c: &mut Criterion) {
     use radiant::integrator::wavefront::Batch;
     use radiant::sampler::{Lanes, PixelSeeds, Sobol};
-    let scene = Scene::load(std::path::Path::new(concat!(env!("CARGO_MANIFEST_DIR"), "/scenes/mitsuba_cornell_box.toml")))
-        .expect("scenes/mitsuba_cornell_box.toml");
+    let scene =
+        Scene::load(std::path::Path::new(concat!(env!("CARGO_MANIFEST_DIR"), "/scenes/mitsuba_cornell_box.toml")))
+            .expect("scenes/mitsuba_cornell_box.toml");
     let lights = Lights::new(&scene);
     let tracer = PathTracer::new(&scene, 0);
     let backend = if radiant::accel::embree::AVAILABLE { Backend::Embree } else { Backend::Bvh };

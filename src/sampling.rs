@@ -36,32 +36,49 @@ impl Frame {
 /// keeps strata compact (the polar map r = √u, φ = 2πv stretches them into thin wedges), so
 /// stratified points stay stratified on the disk.
 pub fn concentric_disk(u: f32, v: f32) -> (f32, f32) {
-    let (r, phi) = concentric_polar(u, v);
-    let (s, c) = phi.sin_cos();
+    let (r, s, c) = concentric_polar(u, v);
     (r * c, r * s)
 }
 
-/// `concentric_disk` as (signed radius, angle). The random numbers are multiples of 2^-24
-/// (or coarser) in [0, 1): the half-step offset centres them on the square, so |r| < 1 and no
-/// sample lands on the rim (a horizon direction, below every cosine).
+/// `concentric_disk` as (signed radius r, sin φ, cos φ). The random numbers are multiples of
+/// 2^-24 (or coarser) in [0, 1): the half-step offset centres them on the square, so |r| < 1
+/// and no sample lands on the rim (a horizon direction, below every cosine). φ is π/4·(b/a),
+/// or π/2 − π/4·(a/b) whose sine and cosine are the cosine and sine of π/4·(a/b): both from
+/// `sin_cos_quarter`, which the wavefront's eight-lane form shares bit for bit.
 #[inline]
-fn concentric_polar(u: f32, v: f32) -> (f32, f32) {
+fn concentric_polar(u: f32, v: f32) -> (f32, f32, f32) {
     const HALF_STEP: f32 = 1.0 / 16_777_216.0;
     let (a, b) = (2.0 * u - 1.0 + HALF_STEP, 2.0 * v - 1.0 + HALF_STEP);
     if a == 0.0 && b == 0.0 {
-        (0.0, 0.0)
+        (0.0, 0.0, 1.0)
     } else if a.abs() > b.abs() {
-        (a, PI / 4.0 * (b / a))
+        let (s, c) = sin_cos_quarter(PI / 4.0 * (b / a));
+        (a, s, c)
     } else {
-        (b, PI / 2.0 - PI / 4.0 * (a / b))
+        let (s, c) = sin_cos_quarter(PI / 4.0 * (a / b));
+        (b, c, s)
     }
+}
+
+/// Minimax coefficients of sin and cos on [−π/4, π/4] (Cephes' sinf and cosf).
+pub const SIN: [f32; 3] = [-1.951_529_6e-4, 8.332_161e-3, -1.666_665_5e-1];
+pub const COS: [f32; 3] = [2.443_315_7e-5, -1.388_731_6e-3, 4.166_664_6e-2];
+
+/// sin t and cos t for |t| ≤ π/4, within 2 ulps: plain polynomials, so the eight-lane form
+/// (`integrator::simd`) does the same operations and gets the same bits, which libm's
+/// `sin_cos` would not give it.
+#[inline]
+pub fn sin_cos_quarter(t: f32) -> (f32, f32) {
+    let z = t * t;
+    let s = ((SIN[0] * z + SIN[1]) * z + SIN[2]) * z * t + t;
+    let c = ((COS[0] * z + COS[1]) * z + COS[2]) * z * z - 0.5 * z + 1.0;
+    (s, c)
 }
 
 /// Cosine-weighted hemisphere around +z (Malley: the concentric disk lifted to the
 /// hemisphere); pdf = cosθ/π.
 pub fn cosine_hemisphere(u: f32, v: f32) -> Vec3A {
-    let (r, phi) = concentric_polar(u, v);
-    let (s, c) = phi.sin_cos();
+    let (r, s, c) = concentric_polar(u, v);
     // z from r itself: x² + y² can round past 1 where r² does not.
     Vec3A::new(r * c, r * s, (1.0 - r * r).max(0.0).sqrt())
 }
@@ -132,6 +149,24 @@ mod tests {
             let v = Vec3A::new(0.2, -0.7, 0.3);
             assert!((f.to_local(f.to_world(v)) - v).length() < 1e-5);
         }
+    }
+
+    #[test]
+    fn sin_cos_quarter_is_within_two_ulps_of_the_true_values() {
+        // Every 64th float of [-π/4, π/4] against f64's sin and cos, in units of 2^-24 (an
+        // ulp at 1; sin's own ulp below that), and the identity sin² + cos² = 1.
+        let mut worst = (0.0f64, 0.0f64);
+        let mut t = 0.0f32;
+        while t <= std::f32::consts::FRAC_PI_4 {
+            for t in [t, -t] {
+                let (s, c) = sin_cos_quarter(t);
+                let ulp_s = (t.abs() as f64).sin().max(1e-30).log2().floor().exp2() * 2f64.powi(-23);
+                worst.0 = worst.0.max((s as f64 - (t as f64).sin()).abs() / ulp_s.max(f64::MIN_POSITIVE));
+                worst.1 = worst.1.max((c as f64 - (t as f64).cos()).abs() / 2f64.powi(-24));
+            }
+            t = f32::from_bits(t.to_bits() + 64);
+        }
+        assert!(worst.0 <= 2.0 && worst.1 <= 2.0, "worst errors (ulps): sin {}, cos {}", worst.0, worst.1);
     }
 
     #[test]

@@ -350,6 +350,20 @@ impl PathTracer {
         (u_lobe, u, w): (f32, f32, f32),
         roulette: impl FnOnce(u32) -> f32,
     ) -> bool {
+        let (s, from_lobes) = self.sample_bounce::<MIRRORS>(scene, v, lobes, (u_lobe, u, w));
+        self.continue_path(v, path, s, from_lobes, roulette)
+    }
+
+    /// The bounce direction, its weight f·cos/pdf and density, and whether it was drawn
+    /// toward the mirror lobes.
+    #[inline(always)]
+    pub fn sample_bounce<const MIRRORS: bool>(
+        &self,
+        scene: &Scene,
+        v: &Vertex,
+        lobes: Option<&Active>,
+        (u_lobe, u, w): (f32, f32, f32),
+    ) -> (BsdfSample, bool) {
         let mat = scene.material(v.prim);
         let (ns, wo) = (v.ns, v.wo);
         // The bounce density: the BRDF's, or its mixture with the lobes toward point
@@ -374,6 +388,21 @@ impl PathTracer {
             }
             _ => mat.bsdf.sample(ns, wo, u_lobe, u, w),
         };
+        (s, from_lobes)
+    }
+
+    /// The path after the bounce `s` (from the mirror lobes if `from_lobes`): its throughput,
+    /// roulette (`roulette(vertex)` draws the number when it is played), and the next ray in
+    /// `path.ray`; false where the path ends here.
+    #[inline(always)]
+    pub fn continue_path(
+        &self,
+        v: &Vertex,
+        path: &mut Path,
+        s: BsdfSample,
+        from_lobes: bool,
+        roulette: impl FnOnce(u32) -> f32,
+    ) -> bool {
         // Around a shading normal a sample can point into the surface: it ends the path
         // (the energy it carried is lost, docs/stability.md).
         if s.weight.max_element() <= 0.0 || (v.smooth && v.n.dot(s.wi) <= 0.0) {

@@ -121,6 +121,41 @@ pub fn power_heuristic(a: f32x8, b: f32x8) -> f32x8 {
     a.cmp_le(0.0).blend(f32x8::ZERO, w)
 }
 
+/// `sampling::sin_cos_quarter` of eight angles.
+#[inline(always)]
+pub fn sin_cos_quarter(t: f32x8) -> (f32x8, f32x8) {
+    use crate::sampling::{COS, SIN};
+    let z = t * t;
+    let s = ((z * SIN[0] + SIN[1]) * z + SIN[2]) * z * t + t;
+    let c = ((z * COS[0] + COS[1]) * z + COS[2]) * z * z - z * 0.5 + 1.0;
+    (s, c)
+}
+
+/// `sampling::cosine_hemisphere` of eight pairs of numbers.
+#[inline(always)]
+pub fn cosine_hemisphere(u: f32x8, v: f32x8) -> V3 {
+    const HALF_STEP: f32 = 1.0 / 16_777_216.0;
+    let (a, b) = (u * 2.0 - 1.0 + HALF_STEP, v * 2.0 - 1.0 + HALF_STEP);
+    let first = a.abs().cmp_gt(b.abs());
+    let (r, num, den) = (first.blend(a, b), first.blend(b, a), first.blend(a, b));
+    let (s, c) = sin_cos_quarter((num / den) * std::f32::consts::FRAC_PI_4);
+    let (sin, cos) = (first.blend(s, c), first.blend(c, s));
+    let centre = a.cmp_eq(0.0) & b.cmp_eq(0.0);
+    let (r, sin, cos) = (centre.blend(f32x8::ZERO, r), centre.blend(f32x8::ZERO, sin), centre.blend(f32x8::ONE, cos));
+    V3 { x: r * cos, y: r * sin, z: (f32x8::ONE - r * r).max(f32x8::ZERO).sqrt() }
+}
+
+/// `sampling::Frame::new(n).to_world(v)` for eight normals and local vectors.
+#[inline(always)]
+pub fn to_world(n: V3, v: V3) -> V3 {
+    let sign = f32x8::ONE.copysign(n.z);
+    let a = -f32x8::ONE / (sign + n.z);
+    let b = n.x * n.y * a;
+    let s = V3 { x: f32x8::ONE + sign * n.x * n.x * a, y: sign * b, z: -sign * n.x };
+    let t = V3 { x: b, y: sign + n.y * n.y * a, z: -n.y };
+    s.scale(v.x).add(t.scale(v.y)).add(n.scale(v.z))
+}
+
 /// `x > 0` as a lane mask (false for NaN, as the scalar comparison is).
 #[inline(always)]
 pub fn positive(x: f32x8) -> f32x8 {
@@ -169,6 +204,42 @@ mod tests {
                 (p, n, 1.0 + rng.next_f32() * 4.0)
             })
             .collect()
+    }
+
+    #[test]
+    fn eight_lane_sampling_gives_the_scalar_bits() {
+        // Numbers on the 2^-24 grid the samplers draw, with the extremes and the centre.
+        let mut rng = Rng::for_stream(4, 5, 6);
+        let mut us: Vec<(f32, f32)> = (0..8 * 20_000).map(|_| (rng.next_f32(), rng.next_f32())).collect();
+        let c = 0.5 - f32::EPSILON / 4.0;
+        us[..8].copy_from_slice(&[
+            (0.0, 0.0),
+            (0.0, 0.5),
+            (c, c),
+            (0.5, 0.0),
+            (c, 0.9),
+            (0.9, c),
+            (0.25, 0.25),
+            (0.75, 0.25),
+        ]);
+        for (k, ch) in us.chunks(W).enumerate() {
+            let (u, v) = (gather(|j| ch[j].0), gather(|j| ch[j].1));
+            let local = cosine_hemisphere(u, v);
+            // Normals of every sign, including the poles.
+            let n = V3::gather(|j| match (k + j) % 5 {
+                0 => Vec3A::Z,
+                1 => -Vec3A::Z,
+                _ => Vec3A::new(ch[j].0 - 0.5, ch[j].1 - 0.5, (j as f32 - 3.5) * 0.1).normalize(),
+            });
+            let world = to_world(n, local);
+            for (j, &(uj, vj)) in ch.iter().enumerate() {
+                let want = crate::sampling::cosine_hemisphere(uj, vj);
+                let bits = |v: Vec3A| v.to_array().map(f32::to_bits);
+                assert_eq!(bits(local.lane(j)), bits(want), "cosine_hemisphere({uj}, {vj})");
+                let w = crate::sampling::Frame::new(n.lane(j)).to_world(want);
+                assert_eq!(bits(world.lane(j)), bits(w), "to_world around {}", n.lane(j));
+            }
+        }
     }
 
     #[test]

@@ -10,12 +10,13 @@
 use super::simd::{self, V3, W};
 use super::{layer, Estimator, Layers, Path, PathTracer, ShadowRay, Vertex};
 use crate::accel::Intersector;
-use crate::bsdf::Bsdf;
+use crate::bsdf::{Bsdf, BsdfSample};
 use crate::geometry::{Hit, Ray};
 use crate::light::mirror::Active;
 use crate::light::{Emitter, Lights};
 use crate::sampler::Lanes;
 use crate::scene::Scene;
+use crate::Color;
 use glam::Vec3A;
 use std::f32::consts::FRAC_1_PI;
 use wide::f32x8;
@@ -39,6 +40,8 @@ pub struct Batch {
     shadows: Vec<ShadowRay>,
     /// The lanes a stage runs eight at a time (place in the batch, and a stage's choice).
     simple: Vec<(u32, u32)>,
+    /// Each live path's bounce, and whether it aimed at the mirror lobes.
+    samples: Vec<(BsdfSample, bool)>,
     /// The numbers of the current stage, one triple a live path.
     nums: Vec<(f32, f32, f32)>,
     shadow_rays: Vec<Ray>,
@@ -266,20 +269,61 @@ impl PathTracer {
     /// Stage 3 for every live path: the bounce; the paths that go on make the next batch of
     /// rays.
     fn bounces<const MIRRORS: bool>(&self, scene: &Scene, rng: &mut Lanes, st: &mut Batch) {
-        let Batch { paths, live, verts, lobes, next, next_rays, nums, .. } = st;
+        let Batch { paths, live, verts, lobes, next, next_rays, nums, simple, samples, .. } = st;
         next.clear();
         next_rays.clear();
         let Some(&first) = live.first() else { return };
         rng.bounce_all(live, paths[first as usize].scatters, nums);
+        // Lambertian lanes without mirror lobes are sampled eight at a time, the rest one by
+        // one; then every path continues in batch order.
+        simple.clear();
+        samples.clear();
+        for (k, v) in verts.iter().enumerate() {
+            let lobe = lobes.get(k).and_then(Option::as_ref);
+            if lobe.is_none() && matches!(scene.material(v.prim).bsdf, Bsdf::Lambert(_)) {
+                simple.push((k as u32, 0));
+                samples.push((BsdfSample { wi: Vec3A::ZERO, weight: Color::ZERO, pdf: 0.0 }, false));
+            } else {
+                samples.push(self.sample_bounce::<MIRRORS>(scene, v, lobe, nums[k]));
+            }
+        }
+        for chunk in simple.chunks(W) {
+            lambert_samples8(scene, chunk, verts, nums, samples);
+        }
         for (k, &lane) in live.iter().enumerate() {
             let path = &mut paths[lane as usize];
-            let lobe = lobes.get(k).and_then(Option::as_ref);
             let roulette = |v| rng.with(lane as usize, |r| r.roulette(v));
-            if self.bounce::<MIRRORS>(scene, &verts[k], lobe, path, nums[k], roulette) {
+            let (s, from_lobes) = samples[k];
+            if self.continue_path(&verts[k], path, s, from_lobes, roulette) {
                 next.push(lane);
                 next_rays.push(path.ray);
             }
         }
+    }
+}
+
+/// `Lambert::sample` at up to eight vertices (`chunk`: their places in the batch), each with
+/// its bounce numbers: the same operations eight lanes at once (`simd`), so the same bits.
+fn lambert_samples8(
+    scene: &Scene,
+    chunk: &[(u32, u32)],
+    verts: &[Vertex],
+    nums: &[(f32, f32, f32)],
+    samples: &mut [(BsdfSample, bool)],
+) {
+    let at: [usize; W] = std::array::from_fn(|j| chunk[j.min(chunk.len() - 1)].0 as usize);
+    let vs: [&Vertex; W] = at.map(|k| &verts[k]);
+    let (u, v) = (simd::gather(|j| nums[at[j]].1), simd::gather(|j| nums[at[j]].2));
+    let n = V3::gather(|j| vs[j].ns);
+    let wi = simd::to_world(n, simd::cosine_hemisphere(u, v));
+    let cos = n.dot(wi);
+    let wo_up = simd::gather(|j| if vs[j].ns.dot(vs[j].wo) > 0.0 { 1.0 } else { 0.0 });
+    let up = simd::positive(cos) & simd::positive(wo_up);
+    let pdf = cos.max(f32x8::ZERO) * FRAC_1_PI;
+    for (j, &(k, _)) in chunk.iter().enumerate() {
+        let Bsdf::Lambert(l) = scene.material(vs[j].prim).bsdf else { unreachable!("Lambertian lanes") };
+        let weight = if simd::lane_set(up, j) { l.kd } else { Color::ZERO };
+        samples[k as usize] = (BsdfSample { wi: wi.lane(j), weight, pdf: pdf.as_array_ref()[j] }, false);
     }
 }
 
@@ -351,6 +395,7 @@ impl Batch {
         self.shadow_lanes.clone_from(&other.shadow_lanes);
         self.shadows.clone_from(&other.shadows);
         self.simple.clone_from(&other.simple);
+        self.samples.clone_from(&other.samples);
         self.nums.clone_from(&other.nums);
         self.shadow_rays.clone_from(&other.shadow_rays);
         self.shadow_dist.clone_from(&other.shadow_dist);
@@ -392,7 +437,14 @@ impl PathTracer {
         trace_shadows(accel, b)
     }
 
-    pub fn stage_points(&self, scene: &Scene, lights: &Lights, accel: &dyn Intersector, rng: &mut Lanes, b: &mut Batch) {
+    pub fn stage_points(
+        &self,
+        scene: &Scene,
+        lights: &Lights,
+        accel: &dyn Intersector,
+        rng: &mut Lanes,
+        b: &mut Batch,
+    ) {
         self.point_lights_all(scene, lights, accel, rng, b)
     }
 
