@@ -82,10 +82,11 @@ def read_rgb(path):
     return np.array(dict(mi.Bitmap(path).split())["<root>"], dtype=np.float64)
 
 
-def radiant_render(exe, scene, sampler, rr_depth, spp, seed, tmp):
+def radiant_render(exe, scene, sampler, rr_depth, spp, seed, tmp, integrator):
     out = os.path.join(tmp, "radiant.exr")
     cmd = [exe, "render", scene, "--spp", str(spp), "--seed", str(seed), "--sampler", sampler,
-           "--rr-depth", str(rr_depth), "--checkpoint", "0", "-o", out, "--png", os.path.join(tmp, "radiant.png")]
+           "--rr-depth", str(rr_depth), "--integrator", integrator, "--checkpoint", "0", "-o", out,
+           "--png", os.path.join(tmp, "radiant.png")]
     t = time.perf_counter()
     subprocess.run(cmd, check=True, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
     return read_rgb(out), time.perf_counter() - t
@@ -122,7 +123,8 @@ def main():
     ap.add_argument("--spp", default="64,256,1024")
     ap.add_argument("--alt-spp", type=int, default=256, help="spp of the other-roulette configurations")
     ap.add_argument("--rounds", type=int, default=3)
-    ap.add_argument("--configs", help="renderer:sampler:rr_depth,... at --spp only (default: the full set)")
+    ap.add_argument("--configs", help="renderer:sampler:rr_depth,... at --spp only (default: the full set); "
+                    "renderers mitsuba, radiant (its default wavefront integrator) and radiant-scalar")
     args = ap.parse_args()
     os.makedirs(args.out, exist_ok=True)
     spps = [int(s) for s in args.spp.split(",")]
@@ -165,7 +167,9 @@ def main():
                 if c[0] == "mitsuba":
                     img, secs = mitsuba_render(scenes[c], spp, seed)
                 else:
-                    img, secs = radiant_render(args.radiant, args.scene, c[1], c[2], spp, seed, tmp)
+                    # "radiant" is its default (wavefront) integrator, "radiant-scalar" the other.
+                    integrator = "scalar" if c[0] == "radiant-scalar" else "wavefront"
+                    img, secs = radiant_render(args.radiant, args.scene, c[1], c[2], spp, seed, tmp, integrator)
                 e = rel_mse(img, ref)
                 rows.append(dict(renderer=c[0], sampler=c[1], rr_depth=c[2], spp=spp, round=rnd, seconds=secs,
                                  samples_per_s=ref.shape[0] * ref.shape[1] * spp / secs, relmse=e,
