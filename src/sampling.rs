@@ -44,7 +44,7 @@ pub fn concentric_disk(u: f32, v: f32) -> (f32, f32) {
 /// 2^-24 (or coarser) in [0, 1): the half-step offset centres them on the square, so |r| < 1
 /// and no sample lands on the rim (a horizon direction, below every cosine). φ is π/4·(b/a),
 /// or π/2 − π/4·(a/b) whose sine and cosine are the cosine and sine of π/4·(a/b): both from
-/// `sin_cos_quarter`, which the wavefront's eight-lane form shares bit for bit.
+/// `sin_cos_quarter`, which the wavefront's SIMD form shares bit for bit.
 #[inline]
 fn concentric_polar(u: f32, v: f32) -> (f32, f32, f32) {
     const HALF_STEP: f32 = 1.0 / 16_777_216.0;
@@ -64,7 +64,7 @@ fn concentric_polar(u: f32, v: f32) -> (f32, f32, f32) {
 pub const SIN: [f32; 3] = [-1.951_529_6e-4, 8.332_161e-3, -1.666_665_5e-1];
 pub const COS: [f32; 3] = [2.443_315_7e-5, -1.388_731_6e-3, 4.166_664_6e-2];
 
-/// sin t and cos t for |t| ≤ π/4, within 2 ulps: plain polynomials, so the eight-lane form
+/// sin t and cos t for |t| ≤ π/4, within 2 ulps: plain polynomials, so the SIMD form
 /// (`integrator::simd`) does the same operations and gets the same bits, which libm's
 /// `sin_cos` would not give it.
 #[inline]

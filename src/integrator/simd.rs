@@ -1,44 +1,47 @@
-//! Eight-lane forms of the arithmetic the wavefront's stages run on many paths at once
-//! (`wide`'s f32x8: two SSE halves on the baseline x86-64 target, AVX where the build enables
-//! it). Each does, lane by lane, the same IEEE operations in the same order as its scalar form
+//! W-lane forms of the arithmetic the wavefront's stages run on many paths at once (`wide`'s
+//! f32x4, W = 4). Each does, lane by lane, the same IEEE operations in the same order as its scalar form
 //! (glam's `Vec3A` and the functions named), so a lane gets the scalar form's bits: the
 //! wavefront is tested bit for bit against the scalar path tracer.
 
 use glam::Vec3A;
-use wide::{f32x8, i32x8, CmpEq, CmpGt, CmpLe, CmpLt};
+use wide::{CmpEq, CmpGt, CmpLe, CmpLt};
 
+/// The lane vectors: four f32, one SSE register on the baseline x86-64 target. Eight (`f32x8`,
+/// two SSE halves there) spilled registers: the batch ran 3.5% slower (benches/integrator.rs).
+pub type Vf = wide::f32x4;
+type Vi = wide::i32x4;
 /// Lanes a SIMD stage processes at once.
-pub const W: usize = 8;
+pub const W: usize = 4;
 
-/// Eight 3-vectors, one per lane, as three f32x8.
+/// W 3-vectors, one per lane, as three `Vf`.
 #[derive(Clone, Copy, Debug)]
 pub struct V3 {
-    pub x: f32x8,
-    pub y: f32x8,
-    pub z: f32x8,
+    pub x: Vf,
+    pub y: Vf,
+    pub z: Vf,
 }
 
-/// Eight scalars from `f` of each lane.
+/// W scalars, `f` of each lane.
 #[inline(always)]
-pub fn gather(f: impl Fn(usize) -> f32) -> f32x8 {
-    f32x8::new(std::array::from_fn(f))
+pub fn gather(f: impl Fn(usize) -> f32) -> Vf {
+    Vf::new(std::array::from_fn(f))
 }
 
 impl V3 {
-    /// Eight vectors from `f` of each lane.
+    /// W vectors, `f` of each lane.
     #[inline(always)]
     pub fn gather(f: impl Fn(usize) -> Vec3A) -> V3 {
         let v: [Vec3A; W] = std::array::from_fn(f);
         V3 {
-            x: f32x8::new(std::array::from_fn(|j| v[j].x)),
-            y: f32x8::new(std::array::from_fn(|j| v[j].y)),
-            z: f32x8::new(std::array::from_fn(|j| v[j].z)),
+            x: Vf::new(std::array::from_fn(|j| v[j].x)),
+            y: Vf::new(std::array::from_fn(|j| v[j].y)),
+            z: Vf::new(std::array::from_fn(|j| v[j].z)),
         }
     }
 
     #[inline(always)]
     pub fn splat(v: Vec3A) -> V3 {
-        V3 { x: f32x8::splat(v.x), y: f32x8::splat(v.y), z: f32x8::splat(v.z) }
+        V3 { x: Vf::splat(v.x), y: Vf::splat(v.y), z: Vf::splat(v.z) }
     }
 
     /// Lane `j` as a `Vec3A`.
@@ -49,7 +52,7 @@ impl V3 {
 
     /// `Vec3A::dot`: (x·x' + y·y') + z·z', as glam's SSE form adds them.
     #[inline(always)]
-    pub fn dot(self, o: V3) -> f32x8 {
+    pub fn dot(self, o: V3) -> Vf {
         self.x * o.x + self.y * o.y + self.z * o.z
     }
 
@@ -71,59 +74,59 @@ impl V3 {
 
     /// `Vec3A * f32`.
     #[inline(always)]
-    pub fn scale(self, s: f32x8) -> V3 {
+    pub fn scale(self, s: Vf) -> V3 {
         V3 { x: self.x * s, y: self.y * s, z: self.z * s }
     }
 
     /// `Vec3A / f32`.
     #[inline(always)]
-    pub fn div(self, s: f32x8) -> V3 {
+    pub fn div(self, s: Vf) -> V3 {
         V3 { x: self.x / s, y: self.y / s, z: self.z / s }
     }
 
     /// `mask ? self : o`, lane by lane.
     #[inline(always)]
-    pub fn select(mask: f32x8, t: V3, f: V3) -> V3 {
+    pub fn select(mask: Vf, t: V3, f: V3) -> V3 {
         V3 { x: mask.blend(t.x, f.x), y: mask.blend(t.y, f.y), z: mask.blend(t.z, f.z) }
     }
 
     /// `Vec3A::max_element`.
     #[inline(always)]
-    pub fn max_element(self) -> f32x8 {
+    pub fn max_element(self) -> Vf {
         self.x.max(self.z).max(self.y.max(self.z))
     }
 }
 
-/// `geometry::offset_origin` of eight points.
+/// `geometry::offset_origin` of W points.
 #[inline(always)]
-pub fn offset_origin(p: V3, n: V3, scale: f32x8) -> V3 {
+pub fn offset_origin(p: V3, n: V3, scale: Vf) -> V3 {
     const ORIGIN: f32 = 1.0 / 32.0;
     const FLOAT_SCALE: f32 = 1.0 / 65536.0;
     const INT_SCALE: f32 = 256.0;
     let (near, step) = (scale * ORIGIN, scale * FLOAT_SCALE);
-    let off = |p: f32x8, n: f32x8| -> f32x8 {
+    let off = |p: Vf, n: Vf| -> Vf {
         let close = p.abs().cmp_lt(near);
         let nudged = p + step * n;
         // |256·n| ≤ 256: the truncation is in range, as `as i32` is in the scalar form.
         let of_i = (n * INT_SCALE).trunc_int();
-        let bits: i32x8 = bytemuck::cast(p);
-        let moved: i32x8 = bytemuck::cast::<f32x8, i32x8>(p.cmp_lt(0.0)).blend(bits - of_i, bits + of_i);
+        let bits: Vi = bytemuck::cast(p);
+        let moved: Vi = bytemuck::cast::<Vf, Vi>(p.cmp_lt(0.0)).blend(bits - of_i, bits + of_i);
         close.blend(nudged, bytemuck::cast(moved))
     };
     V3 { x: off(p.x, n.x), y: off(p.y, n.y), z: off(p.z, n.z) }
 }
 
-/// `sampling::power_heuristic` of eight pairs of densities.
+/// `sampling::power_heuristic` of W pairs of densities.
 #[inline(always)]
-pub fn power_heuristic(a: f32x8, b: f32x8) -> f32x8 {
+pub fn power_heuristic(a: Vf, b: Vf) -> Vf {
     let r = b / a;
-    let w = r.is_nan().blend(f32x8::splat(0.5), f32x8::ONE / (f32x8::ONE + r * r));
-    a.cmp_le(0.0).blend(f32x8::ZERO, w)
+    let w = r.is_nan().blend(Vf::splat(0.5), Vf::ONE / (Vf::ONE + r * r));
+    a.cmp_le(0.0).blend(Vf::ZERO, w)
 }
 
-/// `sampling::sin_cos_quarter` of eight angles.
+/// `sampling::sin_cos_quarter` of W angles.
 #[inline(always)]
-pub fn sin_cos_quarter(t: f32x8) -> (f32x8, f32x8) {
+pub fn sin_cos_quarter(t: Vf) -> (Vf, Vf) {
     use crate::sampling::{COS, SIN};
     let z = t * t;
     let s = ((z * SIN[0] + SIN[1]) * z + SIN[2]) * z * t + t;
@@ -131,9 +134,9 @@ pub fn sin_cos_quarter(t: f32x8) -> (f32x8, f32x8) {
     (s, c)
 }
 
-/// `sampling::cosine_hemisphere` of eight pairs of numbers.
+/// `sampling::cosine_hemisphere` of W pairs of numbers.
 #[inline(always)]
-pub fn cosine_hemisphere(u: f32x8, v: f32x8) -> V3 {
+pub fn cosine_hemisphere(u: Vf, v: Vf) -> V3 {
     const HALF_STEP: f32 = 1.0 / 16_777_216.0;
     let (a, b) = (u * 2.0 - 1.0 + HALF_STEP, v * 2.0 - 1.0 + HALF_STEP);
     let first = a.abs().cmp_gt(b.abs());
@@ -141,43 +144,43 @@ pub fn cosine_hemisphere(u: f32x8, v: f32x8) -> V3 {
     let (s, c) = sin_cos_quarter((num / den) * std::f32::consts::FRAC_PI_4);
     let (sin, cos) = (first.blend(s, c), first.blend(c, s));
     let centre = a.cmp_eq(0.0) & b.cmp_eq(0.0);
-    let (r, sin, cos) = (centre.blend(f32x8::ZERO, r), centre.blend(f32x8::ZERO, sin), centre.blend(f32x8::ONE, cos));
-    V3 { x: r * cos, y: r * sin, z: (f32x8::ONE - r * r).max(f32x8::ZERO).sqrt() }
+    let (r, sin, cos) = (centre.blend(Vf::ZERO, r), centre.blend(Vf::ZERO, sin), centre.blend(Vf::ONE, cos));
+    V3 { x: r * cos, y: r * sin, z: (Vf::ONE - r * r).max(Vf::ZERO).sqrt() }
 }
 
-/// `sampling::Frame::new(n).to_world(v)` for eight normals and local vectors.
+/// `sampling::Frame::new(n).to_world(v)` for W normals and local vectors.
 #[inline(always)]
 pub fn to_world(n: V3, v: V3) -> V3 {
-    let sign = f32x8::ONE.copysign(n.z);
-    let a = -f32x8::ONE / (sign + n.z);
+    let sign = Vf::ONE.copysign(n.z);
+    let a = -Vf::ONE / (sign + n.z);
     let b = n.x * n.y * a;
-    let s = V3 { x: f32x8::ONE + sign * n.x * n.x * a, y: sign * b, z: -sign * n.x };
+    let s = V3 { x: Vf::ONE + sign * n.x * n.x * a, y: sign * b, z: -sign * n.x };
     let t = V3 { x: b, y: sign + n.y * n.y * a, z: -n.y };
     s.scale(v.x).add(t.scale(v.y)).add(n.scale(v.z))
 }
 
 /// `x > 0` as a lane mask (false for NaN, as the scalar comparison is).
 #[inline(always)]
-pub fn positive(x: f32x8) -> f32x8 {
+pub fn positive(x: Vf) -> Vf {
     x.cmp_gt(0.0)
 }
 
 /// `!(x <= 0)` as a lane mask (true for NaN, as the scalar `if x <= 0.0 { reject }` lets it
 /// through).
 #[inline(always)]
-pub fn not_le_zero(x: f32x8) -> f32x8 {
+pub fn not_le_zero(x: Vf) -> Vf {
     !x.cmp_le(0.0)
 }
 
 /// `x != 0` as a lane mask.
 #[inline(always)]
-pub fn nonzero(x: f32x8) -> f32x8 {
+pub fn nonzero(x: Vf) -> Vf {
     !x.cmp_eq(0.0)
 }
 
 /// Whether lane `j` of a mask is set.
 #[inline(always)]
-pub fn lane_set(mask: f32x8, j: usize) -> bool {
+pub fn lane_set(mask: Vf, j: usize) -> bool {
     mask.move_mask() & (1 << j) != 0
 }
 
@@ -207,7 +210,7 @@ mod tests {
     }
 
     #[test]
-    fn eight_lane_sampling_gives_the_scalar_bits() {
+    fn lane_sampling_gives_the_scalar_bits() {
         // Numbers on the 2^-24 grid the samplers draw, with the extremes and the centre.
         let mut rng = Rng::for_stream(4, 5, 6);
         let mut us: Vec<(f32, f32)> = (0..8 * 20_000).map(|_| (rng.next_f32(), rng.next_f32())).collect();
@@ -243,7 +246,7 @@ mod tests {
     }
 
     #[test]
-    fn eight_lane_forms_give_the_scalar_bits() {
+    fn lane_forms_give_the_scalar_bits() {
         let mut rng = Rng::for_stream(1, 2, 3);
         let s = samples(&mut rng, 8 * 4000);
         for c in s.chunks(W) {

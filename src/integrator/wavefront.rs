@@ -7,7 +7,7 @@
 //! bounce, roulette, vertex after vertex), so with the Sobol sampler a path gets the same bits
 //! either way; the independent sampler's shared stream is drawn stage by stage instead.
 
-use super::simd::{self, V3, W};
+use super::simd::{self, Vf, V3, W};
 use super::{layer, Estimator, Layers, Path, PathTracer, ShadowRay, Vertex};
 use crate::accel::Intersector;
 use crate::bsdf::{Bsdf, BsdfSample};
@@ -19,7 +19,6 @@ use crate::scene::Scene;
 use crate::Color;
 use glam::Vec3A;
 use std::f32::consts::FRAC_1_PI;
-use wide::f32x8;
 
 /// A batch of paths between stages: what the stages hand each other. Its buffers are kept
 /// from batch to batch (one per thread), so they are allocated once. Public so that a bench
@@ -38,7 +37,7 @@ pub struct Batch {
     /// Shadow rays of next-event estimation, with their lanes.
     shadow_lanes: Vec<u32>,
     shadows: Vec<ShadowRay>,
-    /// The lanes a stage runs eight at a time (place in the batch, and a stage's choice).
+    /// The lanes a stage runs W at a time in SIMD (place in the batch, and a stage's choice).
     simple: Vec<(u32, u32)>,
     /// Each live path's bounce, and whether it aimed at the mirror lobes.
     samples: Vec<(BsdfSample, bool)>,
@@ -136,7 +135,7 @@ impl PathTracer {
         let vertex = paths[first as usize].scatters;
         debug_assert!(live.iter().all(|&l| paths[l as usize].scatters == vertex));
         rng.light_all(live, vertex, nums);
-        // Lanes whose sample is arithmetic alone go eight at a time; the rest one by one.
+        // Lanes whose sample is arithmetic alone go W at a time; the rest one by one.
         let simd = self.estimator != Estimator::Bsdf && !lights.emitters().is_empty();
         simple.clear();
         for (k, &lane) in live.iter().enumerate() {
@@ -156,15 +155,15 @@ impl PathTracer {
             }
         }
         for chunk in simple.chunks(W) {
-            self.light_samples8(scene, lights, chunk, paths, live, verts, nums, shadow_lanes, shadows);
+            self.light_samples_simd(scene, lights, chunk, paths, live, verts, nums, shadow_lanes, shadows);
         }
     }
 
-    /// `light_sample` for up to eight lanes (`chunk`: each lane's place in the batch and its
+    /// `light_sample` for up to W lanes (`chunk`: each lane's place in the batch and its
     /// chosen light) on Lambertian surfaces, lit by parallelograms, without mirror lobes: the
-    /// same operations on eight lanes at once (`simd`), so the same bits.
+    /// same operations on W lanes at once (`simd`), so the same bits.
     #[allow(clippy::too_many_arguments)]
-    fn light_samples8(
+    fn light_samples_simd(
         &self,
         scene: &Scene,
         lights: &Lights,
@@ -190,7 +189,7 @@ impl PathTracer {
         let corner = |j: usize, c: usize| corners[j][c];
         let kd = |j: usize| match scene.material(vert(j).prim).bsdf {
             Bsdf::Lambert(l) => l.kd,
-            _ => unreachable!("light_samples8 takes Lambertian lanes"),
+            _ => unreachable!("light_samples_simd takes Lambertian lanes"),
         };
 
         let x = V3::gather(|j| vert(j).x);
@@ -225,10 +224,10 @@ impl PathTracer {
                 let n = V3::gather(|j| vert(j).n);
                 let flat = simd::gather(|j| if vert(j).smooth { 0.0 } else { 1.0 });
                 let reachable = simd::positive(flat) | simd::positive(n.dot(wi));
-                let bsdf_pdf = cos.max(f32x8::ZERO) * FRAC_1_PI;
-                reachable.blend(simd::power_heuristic(pdf, bsdf_pdf), f32x8::ONE)
+                let bsdf_pdf = cos.max(Vf::ZERO) * FRAC_1_PI;
+                reachable.blend(simd::power_heuristic(pdf, bsdf_pdf), Vf::ONE)
             }
-            _ => f32x8::ONE,
+            _ => Vf::ONE,
         };
         let beta = V3::gather(|j| path(j).beta);
         let le = V3::gather(|j| emitter(j).le);
@@ -274,7 +273,7 @@ impl PathTracer {
         next_rays.clear();
         let Some(&first) = live.first() else { return };
         rng.bounce_all(live, paths[first as usize].scatters, nums);
-        // Lambertian lanes without mirror lobes are sampled eight at a time, the rest one by
+        // Lambertian lanes without mirror lobes are sampled W at a time, the rest one by
         // one; then every path continues in batch order.
         simple.clear();
         samples.clear();
@@ -288,7 +287,7 @@ impl PathTracer {
             }
         }
         for chunk in simple.chunks(W) {
-            lambert_samples8(scene, chunk, verts, nums, samples);
+            lambert_samples_simd(scene, chunk, verts, nums, samples);
         }
         for (k, &lane) in live.iter().enumerate() {
             let path = &mut paths[lane as usize];
@@ -302,9 +301,9 @@ impl PathTracer {
     }
 }
 
-/// `Lambert::sample` at up to eight vertices (`chunk`: their places in the batch), each with
-/// its bounce numbers: the same operations eight lanes at once (`simd`), so the same bits.
-fn lambert_samples8(
+/// `Lambert::sample` at up to W vertices (`chunk`: their places in the batch), each with
+/// its bounce numbers: the same operations on W lanes at once (`simd`), so the same bits.
+fn lambert_samples_simd(
     scene: &Scene,
     chunk: &[(u32, u32)],
     verts: &[Vertex],
@@ -319,7 +318,7 @@ fn lambert_samples8(
     let cos = n.dot(wi);
     let wo_up = simd::gather(|j| if vs[j].ns.dot(vs[j].wo) > 0.0 { 1.0 } else { 0.0 });
     let up = simd::positive(cos) & simd::positive(wo_up);
-    let pdf = cos.max(f32x8::ZERO) * FRAC_1_PI;
+    let pdf = cos.max(Vf::ZERO) * FRAC_1_PI;
     for (j, &(k, _)) in chunk.iter().enumerate() {
         let Bsdf::Lambert(l) = scene.material(vs[j].prim).bsdf else { unreachable!("Lambertian lanes") };
         let weight = if simd::lane_set(up, j) { l.kd } else { Color::ZERO };
