@@ -3,9 +3,16 @@
 //! each stage's rays handed to the backend as one batch.
 //!
 //! The stages are the scalar loop's (`PathTracer::arrive`, `light_sample`, `point_lights`,
-//! `bounce`), and each path draws its numbers in the scalar order (light, point light,
-//! bounce, roulette, vertex after vertex), so with the Sobol sampler a path gets the same bits
-//! either way; the independent sampler's shared stream is drawn stage by stage instead.
+//! `sample_bounce`, `continue_path`), and each path draws its numbers in the scalar order
+//! (light, point light, bounce, roulette, vertex after vertex), so with the Sobol sampler a
+//! path gets the same bits either way; the independent sampler's shared stream is drawn stage
+//! by stage instead. What the schedule adds: a stage draws its Sobol numbers for every path in
+//! one pass; light samples and bounces at Lambertian vertices run `simd::W` lanes at a time
+//! (the same operations, so the same bits); the first vertex's shadow rays, coherent in pixel
+//! order, go to the backend as packets.
+//!
+//! One turn of `wavefront` is one vertex of every live path: `arrive_all`, `light_samples`,
+//! `trace_shadows`, `point_lights_all`, `bounces`, `trace_bounces`.
 
 use super::simd::{self, Vf, V3, W};
 use super::{layer, Estimator, Layers, Path, PathTracer, ShadowRay, Vertex};
@@ -136,12 +143,12 @@ impl PathTracer {
         debug_assert!(live.iter().all(|&l| paths[l as usize].scatters == vertex));
         rng.light_all(live, vertex, nums);
         // Lanes whose sample is arithmetic alone go W at a time; the rest one by one.
-        let simd = self.estimator != Estimator::Bsdf && !lights.emitters().is_empty();
+        let vectorised = self.estimator != Estimator::Bsdf && !lights.emitters().is_empty();
         simple.clear();
         for (k, &lane) in live.iter().enumerate() {
             let path = &paths[lane as usize];
             let lobe = lobes.get(k).and_then(Option::as_ref);
-            if simd && lobe.is_none() {
+            if vectorised && lobe.is_none() {
                 let e = lights.choose(nums[k].0);
                 let lambert = matches!(scene.material(verts[k].prim).bsdf, Bsdf::Lambert(_));
                 if lambert && lights.emitters()[e].parallelogram().is_some() {
