@@ -217,7 +217,7 @@ impl PathTracer {
         let mut ok = simd::not_le_zero(cos_l) & simd::nonzero(dist) & pdf.is_finite();
         // light_sample: the Lambertian BRDF toward the light.
         let cos = ns.dot(wi);
-        let wo_up = simd::gather(|j| if ns.lane(j).dot(vert(j).wo) > 0.0 { 1.0 } else { 0.0 });
+        let wo_up = simd::gather(|j| if vert(j).ns.dot(vert(j).wo) > 0.0 { 1.0 } else { 0.0 });
         let f = V3::gather(|j| kd(j) * FRAC_1_PI);
         let f = V3::select(simd::positive(cos) & simd::positive(wo_up), f, V3::splat(Vec3A::ZERO));
         ok = ok & simd::not_le_zero(cos) & simd::positive(f.max_element());
