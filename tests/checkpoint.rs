@@ -100,6 +100,7 @@ fn checkpoints_of_another_render_are_refused() {
         ("--spp", "8192", "spp_target"),
         ("--max-depth", "3", "max_depth"),
         ("--sampler", "independent", "sampler"),
+        ("--integrator", "scalar", "integrator"),
     ] {
         let mut args: Vec<&str> = ARGS.to_vec();
         let i = args.iter().position(|a| *a == flag).map(|i| i + 1);
