@@ -11,36 +11,13 @@ import os
 import re
 import sys
 
+# The icosphere of the shipped meshes (scenes/meshes/generate.py), subdivided further.
+sys.path.insert(0, os.path.join(os.path.dirname(os.path.abspath(__file__)), "..", "..", "scenes", "meshes"))
+from generate import icosphere  # noqa: E402
+
 LEVELS = 6  # 20·4^6 = 81,920 triangles
 RADIUS = 0.28
 CENTRE = (0.335, -0.70, 0.38)  # where the small block stood; the bumps stay above the floor
-
-
-def icosphere(levels):
-    t = (1.0 + math.sqrt(5.0)) / 2.0
-    verts = [(-1, t, 0), (1, t, 0), (-1, -t, 0), (1, -t, 0), (0, -1, t), (0, 1, t), (0, -1, -t), (0, 1, -t),
-             (t, 0, -1), (t, 0, 1), (-t, 0, -1), (-t, 0, 1)]
-    verts = [tuple(c / math.sqrt(sum(x * x for x in v)) for c in v) for v in verts]
-    faces = [(0, 11, 5), (0, 5, 1), (0, 1, 7), (0, 7, 10), (0, 10, 11), (1, 5, 9), (5, 11, 4), (11, 10, 2),
-             (10, 7, 6), (7, 1, 8), (3, 9, 4), (3, 4, 2), (3, 2, 6), (3, 6, 8), (3, 8, 9), (4, 9, 5), (2, 4, 11),
-             (6, 2, 10), (8, 6, 7), (9, 8, 1)]
-    for _ in range(levels):
-        cache, out = {}, []
-
-        def mid(a, b):
-            key = (min(a, b), max(a, b))
-            if key not in cache:
-                m = [(p + q) / 2 for p, q in zip(verts[a], verts[b])]
-                n = math.sqrt(sum(c * c for c in m))
-                verts.append(tuple(c / n for c in m))
-                cache[key] = len(verts) - 1
-            return cache[key]
-
-        for a, b, c in faces:
-            ab, bc, ca = mid(a, b), mid(b, c), mid(c, a)
-            out += [(a, ab, ca), (b, bc, ab), (c, ca, bc), (ab, bc, ca)]
-        faces = out
-    return verts, faces
 
 
 def main():

@@ -189,55 +189,51 @@ impl PathTracer {
         let ps: [&Path; W] = at.map(|(k, _)| &paths[live[k as usize] as usize]);
         let es: [&Emitter; W] = at.map(|(_, e)| &lights.emitters()[e as usize]);
         let corners: [[Vec3A; 3]; W] = es.map(|e| e.parallelogram().expect("a parallelogram light"));
-        let ns_: [(f32, f32, f32); W] = at.map(|(k, _)| nums[k as usize]);
-        let vert = |j: usize| vs[j];
-        let path = |j: usize| ps[j];
-        let emitter = |j: usize| es[j];
-        let corner = |j: usize, c: usize| corners[j][c];
-        let kd = |j: usize| match scene.material(vert(j).prim).bsdf {
+        let lane_nums: [(f32, f32, f32); W] = at.map(|(k, _)| nums[k as usize]);
+        let kd = |j: usize| match scene.material(vs[j].prim).bsdf {
             Bsdf::Lambert(l) => l.kd,
             _ => unreachable!("light_samples_simd takes Lambertian lanes"),
         };
 
-        let x = V3::gather(|j| vert(j).x);
-        let ns = V3::gather(|j| vert(j).ns);
-        let (u, v) = (simd::gather(|j| ns_[j].1), simd::gather(|j| ns_[j].2));
+        let x = V3::gather(|j| vs[j].x);
+        let ns = V3::gather(|j| vs[j].ns);
+        let (u, v) = (simd::gather(|j| lane_nums[j].1), simd::gather(|j| lane_nums[j].2));
         // Lights::sample.
-        let p = V3::gather(|j| corner(j, 0))
-            .add(V3::gather(|j| corner(j, 1)).scale(u))
-            .add(V3::gather(|j| corner(j, 2)).scale(v));
+        let p = V3::gather(|j| corners[j][0])
+            .add(V3::gather(|j| corners[j][1]).scale(u))
+            .add(V3::gather(|j| corners[j][2]).scale(v));
         let to = p.sub(x);
         let d2 = to.dot(to);
         let dist = d2.sqrt();
         let wi = to.div(dist);
-        let ne = V3::gather(|j| emitter(j).normal);
+        let ne = V3::gather(|j| es[j].normal);
         let cos_l = -ne.dot(wi);
-        let pmf_area = simd::gather(|j| lights.pmf(at[j].1 as usize) / emitter(j).area);
+        let pmf_area = simd::gather(|j| lights.pmf(at[j].1 as usize) / es[j].area);
         let pdf = pmf_area * d2 / cos_l;
         let mut ok = simd::not_le_zero(cos_l) & simd::nonzero(dist) & pdf.is_finite();
         // light_sample: the Lambertian BRDF toward the light.
         let cos = ns.dot(wi);
-        let wo_up = simd::gather(|j| if vert(j).ns.dot(vert(j).wo) > 0.0 { 1.0 } else { 0.0 });
+        let wo_up = simd::gather(|j| if vs[j].ns.dot(vs[j].wo) > 0.0 { 1.0 } else { 0.0 });
         let f = V3::gather(|j| kd(j) * FRAC_1_PI);
         let f = V3::select(simd::positive(cos) & simd::positive(wo_up), f, V3::splat(Vec3A::ZERO));
         ok = ok & simd::not_le_zero(cos) & simd::positive(f.max_element());
-        let scale = simd::gather(|j| self.prims[emitter(j).prim as usize].scale);
+        let scale = simd::gather(|j| self.prims[es[j].prim as usize].scale);
         let target = simd::offset_origin(p, ne, scale);
-        let so = V3::gather(|j| vert(j).shadow_origin);
+        let so = V3::gather(|j| vs[j].shadow_origin);
         let to = target.sub(so);
         let sdist = to.dot(to).sqrt();
         let w = match self.estimator {
             Estimator::Mis => {
-                let n = V3::gather(|j| vert(j).n);
-                let flat = simd::gather(|j| if vert(j).smooth { 0.0 } else { 1.0 });
+                let n = V3::gather(|j| vs[j].n);
+                let flat = simd::gather(|j| if vs[j].smooth { 0.0 } else { 1.0 });
                 let reachable = simd::positive(flat) | simd::positive(n.dot(wi));
                 let bsdf_pdf = cos.max(Vf::ZERO) * FRAC_1_PI;
                 reachable.blend(simd::power_heuristic(pdf, bsdf_pdf), Vf::ONE)
             }
             _ => Vf::ONE,
         };
-        let beta = V3::gather(|j| path(j).beta);
-        let le = V3::gather(|j| emitter(j).le);
+        let beta = V3::gather(|j| ps[j].beta);
+        let le = V3::gather(|j| es[j].le);
         let value = beta.mul(f).mul(le).scale(cos * w / pdf);
         let d = to.div(sdist);
         for (j, &(k, _)) in chunk.iter().enumerate() {
@@ -247,7 +243,7 @@ impl PathTracer {
                     ray: Ray { o: so.lane(j), d: d.lane(j) },
                     dist: sdist.as_array_ref()[j],
                     value: value.lane(j),
-                    layer: layer(path(j).scatters + 1),
+                    layer: layer(ps[j].scatters + 1),
                 });
             }
         }
