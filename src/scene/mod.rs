@@ -235,25 +235,33 @@ impl Scene {
     /// A hash of what the image depends on (camera, materials, geometry; not the file name or
     /// render settings): parts of one render must agree on it. FNV-1a over the exact values.
     pub fn content_hash(&self) -> u64 {
-        fnv(&format!("{:?}{}{:?}", self.camera, self.world_text(), self.point_lights))
+        let mut h = self.world_fnv();
+        h.text(&format!("{:?}{:?}", self.camera, self.point_lights));
+        h.0
     }
 
     /// A hash of what the scene holds without the camera (shapes, materials, normals): a
     /// radiance regression model serves any camera of the scene it was trained on.
     pub fn world_hash(&self) -> u64 {
-        fnv(&self.world_text())
+        self.world_fnv().0
     }
 
-    fn world_text(&self) -> String {
-        let mut text = format!(
-            "{:?}{:?}{:?}{:?}{:?}",
-            self.materials, self.quads, self.quad_materials, self.triangles, self.triangle_materials
-        );
-        // Only scenes with vertex normals hash them, so flat scenes keep their hashes.
+    /// The geometry as the bits of its floats (formatting a million-triangle mesh as text
+    /// took seconds); the few materials as text.
+    fn world_fnv(&self) -> Fnv {
+        let mut h = Fnv::default();
+        h.text(&format!("{:?}", self.materials));
+        let bits = |v: &Vec3A| [v.x.to_bits(), v.y.to_bits(), v.z.to_bits()];
+        h.words(self.quads.iter().flat_map(|q| q.vertices()).flat_map(|v| bits(&v)));
+        h.words(self.quad_materials.iter().copied());
+        h.words(self.triangles.iter().flat_map(|t| t.v.iter().flat_map(bits)));
+        h.words(self.triangle_materials.iter().copied());
+        // Only scenes with vertex normals hash them, so flat scenes hash no empty lists.
         if !self.vertex_normals.is_empty() {
-            text += &format!("{:?}{:?}{:?}", self.vertex_normals, self.quad_normals, self.triangle_normals);
+            h.words(self.vertex_normals.iter().flat_map(|n| n.iter().flat_map(bits)));
+            h.words(self.quad_normals.iter().chain(&self.triangle_normals).copied());
         }
-        text
+        h
     }
 
     pub fn prim_count(&self) -> usize {
@@ -438,8 +446,25 @@ impl Scene {
 }
 
 /// FNV-1a over the bytes of `text`.
-fn fnv(text: &str) -> u64 {
-    text.bytes().fold(0xcbf2_9ce4_8422_2325u64, |h, b| (h ^ b as u64).wrapping_mul(0x0000_0100_0000_01b3))
+/// FNV-1a, 64 bits, over bytes (text) and 32-bit words (one step per word: the geometry).
+struct Fnv(u64);
+
+impl Default for Fnv {
+    fn default() -> Self {
+        Fnv(0xcbf2_9ce4_8422_2325)
+    }
+}
+
+impl Fnv {
+    const PRIME: u64 = 0x0000_0100_0000_01b3;
+
+    fn text(&mut self, text: &str) {
+        self.words(text.bytes().map(u32::from));
+    }
+
+    fn words(&mut self, words: impl Iterator<Item = u32>) {
+        self.0 = words.fold(self.0, |h, w| (h ^ w as u64).wrapping_mul(Self::PRIME));
+    }
 }
 
 /// The built-in Cornell box plus the faces of OBJ text `data` (one white material): how the
@@ -463,6 +488,31 @@ pub fn ply_from_bytes(data: &[u8]) -> Result<Scene, SceneError> {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn world_hash_changes_with_any_vertex_bit_material_or_normal() {
+        let base = obj_from_bytes(b"v 0 0 0\nv 1 0 0\nv 0 1 0\nf 1 2 3\n").unwrap();
+        let h = base.world_hash();
+        let nudge = |v: Vec3A| Vec3A::new(f32::from_bits(v.x.to_bits() ^ 1), v.y, v.z);
+        let mut s = base.clone();
+        s.triangles[0] = Triangle::new(nudge(s.triangles[0].v[0]), s.triangles[0].v[1], s.triangles[0].v[2]);
+        assert_ne!(s.world_hash(), h, "one ulp of a triangle vertex");
+        let mut s = base.clone();
+        let q = s.quads[3].vertices();
+        s.quads[3] = Quad::new([q[0], q[1], q[2], nudge(q[3])]);
+        assert_ne!(s.world_hash(), h, "one ulp of a quad vertex");
+        let mut s = base.clone();
+        s.quad_materials.swap(0, 4);
+        assert_ne!(s.world_hash(), h, "materials swapped between quads");
+        let mut s = base.clone();
+        s.triangle_materials[0] ^= 1;
+        assert_ne!(s.world_hash(), h, "the triangle's material");
+        let mut s = base.clone();
+        s.vertex_normals.push([Vec3A::Z; 4]);
+        s.triangle_normals = vec![0];
+        assert_ne!(s.world_hash(), h, "a smooth-shaded triangle");
+        assert_eq!(base.clone().world_hash(), h, "the same scene");
+    }
 
     #[test]
     fn cornell_box_is_all_quads_with_one_light() {
