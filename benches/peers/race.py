@@ -6,8 +6,10 @@ renders scenes/mitsuba_cornell_box.toml (written from the same loaded scene). Th
 is Mitsuba (independent sampler) at --ref-spp, in two halves whose difference estimates its
 own error. Then rounds alternate every configuration (each round starting one later);
 Mitsuba is timed from `mi.render` (after one warm-up render of each configuration: its JIT
-compiles once), radiant as the whole process. Writes race.csv, race.png and prints medians
-and time-to-relMSE-1e-4.
+compiles once) and radiant by the render time it reports: both after the scene is loaded and
+its BVH built, neither writing files. race.csv also holds radiant's whole process
+(`wall_seconds`: start, loading, BVH, EXR and PNG), and the summary prints its samples/s.
+Writes race.csv, race.png and prints medians and time-to-relMSE-1e-4.
 
 With --xml SCENE.xml both renderers read that Mitsuba scene file instead (radiant reads the
 subset it renders exactly, README "Mitsuba 3 scene files"); each configuration's sampler and
@@ -16,6 +18,7 @@ roulette depth are written into Mitsuba's copy of it.
 import argparse
 import csv
 import os
+import re
 import statistics
 import subprocess
 import sys
@@ -88,8 +91,13 @@ def radiant_render(exe, scene, sampler, rr_depth, spp, seed, tmp, integrator):
            "--rr-depth", str(rr_depth), "--integrator", integrator, "--checkpoint", "0", "-o", out,
            "--png", os.path.join(tmp, "radiant.png")]
     t = time.perf_counter()
-    subprocess.run(cmd, check=True, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
-    return read_rgb(out), time.perf_counter() - t
+    p = subprocess.run(cmd, check=True, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
+    wall = time.perf_counter() - t
+    # "rendered ... N spp in S s (...)": the render alone, as mi.render is timed.
+    m = re.search(r" spp in ([0-9.]+) s \(", p.stderr)
+    if not m:
+        sys.exit("radiant printed no render time: %s" % p.stderr)
+    return read_rgb(out), float(m.group(1)), wall
 
 
 def reference(path, spp, passes):
@@ -166,12 +174,14 @@ def main():
                 seed = 1 + rnd
                 if c[0] == "mitsuba":
                     img, secs = mitsuba_render(scenes[c], spp, seed)
+                    wall = secs
                 else:
                     # "radiant" is its default (wavefront) integrator, "radiant-scalar" the other.
                     integrator = "scalar" if c[0] == "radiant-scalar" else "wavefront"
-                    img, secs = radiant_render(args.radiant, args.scene, c[1], c[2], spp, seed, tmp, integrator)
+                    img, secs, wall = radiant_render(args.radiant, args.scene, c[1], c[2], spp, seed, tmp, integrator)
                 e = rel_mse(img, ref)
                 rows.append(dict(renderer=c[0], sampler=c[1], rr_depth=c[2], spp=spp, round=rnd, seconds=secs,
+                                 wall_seconds=wall, wall_samples_per_s=ref.shape[0] * ref.shape[1] * spp / wall,
                                  samples_per_s=ref.shape[0] * ref.shape[1] * spp / secs, relmse=e,
                                  relmse_net=e - ref_noise, mean_r=img[..., 0].mean(), mean_g=img[..., 1].mean(),
                                  mean_b=img[..., 2].mean()))
@@ -186,8 +196,8 @@ def main():
     # (relMSE x seconds is constant for an unbiased renderer past the first few samples),
     # with the reference's own error taken out.
     print("\nreference mean RGB %s" % np.round(ref.reshape(-1, 3).mean(axis=0), 5))
-    print("%-8s %-12s %3s %6s %9s %12s %11s %11s %10s" % (
-        "renderer", "sampler", "rr", "spp", "seconds", "M samples/s", "relMSE", "relMSE-ref", "s to 1e-4"))
+    print("%-8s %-12s %3s %6s %9s %12s %11s %11s %10s %9s" % (
+        "renderer", "sampler", "rr", "spp", "seconds", "M samples/s", "relMSE", "relMSE-ref", "s to 1e-4", "wall M/s"))
     summary = {}
     for c in configs:
         for spp in c[3]:
@@ -196,9 +206,11 @@ def main():
             e = statistics.median(r["relmse"] for r in rs)
             en = statistics.median(r["relmse_net"] for r in rs)
             rate = statistics.median(r["samples_per_s"] for r in rs)
+            wall_rate = statistics.median(r["wall_samples_per_s"] for r in rs)
             t4 = t * en / 1e-4
             summary[(c[0], c[1], c[2], spp)] = (t, e, en, rate, t4)
-            print("%-8s %-12s %3d %6d %9.2f %12.3f %11.3e %11.3e %10.1f" % (c[0], c[1], c[2], spp, t, rate / 1e6, e, en, t4))
+            print("%-8s %-12s %3d %6d %9.2f %12.3f %11.3e %11.3e %10.1f %9.3f" % (
+                c[0], c[1], c[2], spp, t, rate / 1e6, e, en, t4, wall_rate / 1e6))
     top = max(spps)
     best = {}
     for (ren, s, rr, spp), v in summary.items():
