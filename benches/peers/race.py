@@ -61,7 +61,8 @@ def mitsuba_xml_scene(sampler, rr_depth):
         integ.remove(e)
     ET.SubElement(integ, "integer", name="rr_depth", value=str(rr_depth))
     # Meshes are named relative to the file.
-    mi.Thread.thread().file_resolver().prepend(os.path.dirname(os.path.abspath(XML)))
+    resolver = mi.file_resolver() if hasattr(mi, "file_resolver") else mi.Thread.thread().file_resolver()
+    resolver.prepend(os.path.dirname(os.path.abspath(XML)))
     return mi.load_string(ET.tostring(root, encoding="unicode"))
 
 
@@ -241,10 +242,9 @@ def main():
         import matplotlib.pyplot as plt
         fig, ax = plt.subplots(figsize=(7, 5))
         for c in configs:
-            if len(c[3]) < 2:
-                continue
+            # One point per sample count (a single spp is a single point, not a line).
             pts = [summary[(c[0], c[1], c[2], spp)] for spp in c[3]]
-            ax.plot([p[0] for p in pts], [p[1] for p in pts], "o-" if c[0] == "radiant" else "s--",
+            ax.plot([p[0] for p in pts], [p[1] for p in pts], "s--" if c[0] == "mitsuba" else "o-",
                     label="%s %s (rr %d)" % c[:3])
         ax.axhline(1e-4, color="grey", lw=0.5)
         ax.set_xscale("log")
