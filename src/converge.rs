@@ -25,7 +25,11 @@ pub struct Config {
 
 impl Config {
     pub fn label(&self) -> String {
-        let packet = if self.backend == Backend::Embree { format!("/x{}", self.packet) } else { String::new() };
+        let packet = match (self.backend, self.packet) {
+            (Backend::Embree, crate::accel::embree::AUTO_PACKET) => "/xauto".to_string(),
+            (Backend::Embree, w) => format!("/x{w}"),
+            _ => String::new(),
+        };
         format!("{:?}/{:?}/{}{packet}", self.backend, self.estimator, self.sampler.name()).to_lowercase()
     }
 }

@@ -31,8 +31,8 @@ pub struct ConvergeArgs {
     /// Samplers to compare (repeat or comma-separate) [default: the scene's, else sobol].
     #[arg(long, value_enum, value_delimiter = ',')]
     pub sampler: Vec<SamplerKind>,
-    /// Embree packet widths for camera rays to compare: 1 (single rays), 4, 8, 16.
-    #[arg(long, value_name = "W,W,...", value_delimiter = ',', default_value = "16", value_parser = parse_packet)]
+    /// Embree packet widths for camera rays to compare: 1 (single rays), 4, 8, 16, auto.
+    #[arg(long, value_name = "W,W,...", value_delimiter = ',', default_value = "auto", value_parser = parse_packet)]
     pub packet: Vec<usize>,
     /// Independent runs (seeds) per sample count.
     #[arg(long, value_name = "K", default_value_t = 3, value_parser = clap::value_parser!(u32).range(1..))]

@@ -151,7 +151,8 @@ fn parse_seconds(s: &str) -> Result<f64, String> {
 fn parse_packet(s: &str) -> Result<usize, String> {
     match s.parse::<usize>() {
         Ok(w @ (1 | 4 | 8 | 16)) => Ok(w),
-        _ => Err(format!("'{s}' is not a packet width: 1, 4, 8 or 16")),
+        _ if s == "auto" => Ok(radiant::accel::embree::AUTO_PACKET),
+        _ => Err(format!("'{s}' is not a packet width: auto, 1, 4, 8 or 16")),
     }
 }
 

@@ -81,8 +81,9 @@ pub struct RenderArgs {
     /// glossy faces (the same image in expectation; for validation).
     #[arg(long)]
     pub no_mirror_sampling: bool,
-    /// Embree packet width for camera rays: 1 (single rays), 4, 8 or 16.
-    #[arg(long, value_name = "W", default_value_t = 16, value_parser = parse_packet)]
+    /// Embree packet width for camera rays and first shadow rays: 1 (single rays), 4, 8, 16,
+    /// or auto, the widest this CPU runs natively (16 with AVX-512, 8 with AVX2, else 4)
+    #[arg(long, value_name = "W", default_value = "auto", value_parser = parse_packet)]
     pub packet: usize,
     /// How the embree backend represents quads (native and triangles are for comparison).
     #[arg(long, value_enum, default_value_t = QuadMode::User)]

@@ -91,21 +91,26 @@ pub struct EmbreeOptions {
     /// RTC_SCENE_FLAG_ROBUST: watertight traversal. On by default: the default test lets
     /// rays escape closed meshes (DESIGN §7: 1–3 per 1M), for a few percent of speed.
     pub robust: bool,
-    /// Packet width for coherent camera rays: 4, 8 or 16, or 1 for single rays.
+    /// Packet width for coherent rays: 4, 8 or 16, 1 for single rays, or `AUTO_PACKET`.
     pub packet: usize,
 }
 
 impl Default for EmbreeOptions {
     fn default() -> Self {
-        EmbreeOptions { quads: QuadMode::User, triangles: TriangleMode::Native, robust: true, packet: 16 }
+        EmbreeOptions { quads: QuadMode::User, triangles: TriangleMode::Native, robust: true, packet: AUTO_PACKET }
     }
 }
+
+/// `EmbreeOptions::packet` for the widest packets the library runs natively on this CPU: 16
+/// lanes with AVX-512, 8 with AVX or AVX2 (there 8-wide camera rays ran 1.3-1.5x the 16-wide ones,
+/// which Embree runs as two halves; docs/performance.md).
+pub const AUTO_PACKET: usize = 0;
 
 #[cfg(has_embree)]
 mod imp {
     use super::sys::*;
     use super::user::{self, PrimSet};
-    use super::{EmbreeOptions, QuadMode, TriangleMode};
+    use super::{EmbreeOptions, QuadMode, TriangleMode, AUTO_PACKET};
     use crate::accel::Intersector;
     use crate::geometry::{Hit, Ray};
     use crate::scene::Scene;
@@ -273,10 +278,16 @@ mod imp {
 
     impl EmbreeAccel {
         pub fn build(scene: &Scene, opts: EmbreeOptions) -> Result<EmbreeAccel, EmbreeError> {
-            if ![1, 4, 8, 16].contains(&opts.packet) {
+            if ![AUTO_PACKET, 1, 4, 8, 16].contains(&opts.packet) {
                 return Err(EmbreeError(format!("packet width {} is not 1, 4, 8 or 16", opts.packet)));
             }
             let device = Device::new()?;
+            let packet = match (opts.packet, device.native_packets()) {
+                (AUTO_PACKET, [_, _, true]) => 16,
+                (AUTO_PACKET, [_, true, false]) => 8,
+                (AUTO_PACKET, _) => 4,
+                (w, _) => w,
+            };
             // SAFETY: a live device.
             let raw = unsafe { rtcNewScene(device.raw) };
             let mut accel = EmbreeAccel {
@@ -286,7 +297,7 @@ mod imp {
                 tri_geom: INVALID_ID,
                 quad_mode: opts.quads,
                 nquads: scene.quads.len() as u32,
-                packet: opts.packet,
+                packet,
                 _quads: None,
                 _triangles: None,
                 _buffers: Vec::new(),
@@ -588,6 +599,20 @@ mod imp {
         #[test]
         fn device_reports_version_3_13() {
             assert!(Device::new().unwrap().version().starts_with("3.13."));
+        }
+
+        #[test]
+        fn auto_packet_is_the_widest_native_width() {
+            let native = Device::new().unwrap().native_packets();
+            let widest = [16, 8, 4].into_iter().zip(native.into_iter().rev()).find(|&(_, n)| n).map_or(4, |(w, _)| w);
+            let scene = Scene::cornell_box();
+            let auto = EmbreeAccel::build(&scene, EmbreeOptions::default()).unwrap();
+            assert_eq!(auto.packet, widest, "native 4/8/16: {native:?}");
+            for w in [1, 4, 8, 16] {
+                let e = EmbreeAccel::build(&scene, EmbreeOptions { packet: w, ..Default::default() }).unwrap();
+                assert_eq!(e.packet, w, "an explicit width is kept");
+            }
+            assert!(EmbreeAccel::build(&scene, EmbreeOptions { packet: 2, ..Default::default() }).is_err());
         }
     }
 }
