@@ -65,9 +65,10 @@ fn print_embree() -> Result<()> {
         Ok(d) => {
             let [p4, p8, p16] = d.native_packets();
             out!(
-                "embree:     {} (ISA {}; native packets 4/8/16: {p4}/{p8}/{p16})",
+                "embree:     {} (ISA {}; native packets 4/8/16: {p4}/{p8}/{p16}; --packet auto = {})",
                 d.version(),
-                embree::selected_isa()
+                embree::selected_isa(),
+                d.widest_native_packet()
             );
         }
         Err(e) => out!("embree:     unavailable: {e}"),

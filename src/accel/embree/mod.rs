@@ -194,6 +194,15 @@ mod imp {
             ]
         }
 
+        /// What `--packet auto` means here: the widest native width (4 without AVX).
+        pub fn widest_native_packet(&self) -> usize {
+            match self.native_packets() {
+                [_, _, true] => 16,
+                [_, true, false] => 8,
+                _ => 4,
+            }
+        }
+
         /// Takes the errors reported since the last call, plus the device's sticky error code.
         fn check(&self) -> Result<(), EmbreeError> {
             let mut list = std::mem::take(&mut *self.errors.lock().unwrap_or_else(|e| e.into_inner()));
@@ -282,12 +291,7 @@ mod imp {
                 return Err(EmbreeError(format!("packet width {} is not 1, 4, 8 or 16", opts.packet)));
             }
             let device = Device::new()?;
-            let packet = match (opts.packet, device.native_packets()) {
-                (AUTO_PACKET, [_, _, true]) => 16,
-                (AUTO_PACKET, [_, true, false]) => 8,
-                (AUTO_PACKET, _) => 4,
-                (w, _) => w,
-            };
+            let packet = if opts.packet == AUTO_PACKET { device.widest_native_packet() } else { opts.packet };
             // SAFETY: a live device.
             let raw = unsafe { rtcNewScene(device.raw) };
             let mut accel = EmbreeAccel {
