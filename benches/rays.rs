@@ -81,6 +81,10 @@ fn bench_scene(c: &mut Criterion, label: &str, scene: &Scene, quad_modes: bool) 
             for (kind, rays) in &sets {
                 let id = format!("{kind}/embree-{name}");
                 g.bench_function(BenchmarkId::new(&id, 1), |b| b.iter(|| trace_single(&e, rays, &mut hits)));
+                // The same single rays as one rtcIntersect1M stream per 64 (the wavefront's batches).
+                g.bench_function(BenchmarkId::new(format!("{id}-stream"), 1), |b| {
+                    b.iter(|| e.intersect_stream(rays, &mut hits))
+                });
                 for w in [4, 8, 16] {
                     let coherent = *kind == "coherent";
                     if w == 16 && *kind == "coherent" {
@@ -91,6 +95,9 @@ fn bench_scene(c: &mut Criterion, label: &str, scene: &Scene, quad_modes: bool) 
                                     *o = radiant::accel::Intersector::occluded(&e, r, 0.0, t);
                                 }
                             })
+                        });
+                        g.bench_function(BenchmarkId::new(format!("shadow-first/embree-{name}-stream"), 1), |b| {
+                            b.iter(|| e.occluded_stream(&shadow, &shadow_tmax, &mut occ))
                         });
                         for w in [4, 8, 16] {
                             g.bench_function(BenchmarkId::new(format!("shadow-first/embree-{name}"), w), |b| {

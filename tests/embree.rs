@@ -157,6 +157,37 @@ fn packets_of_4_8_16_agree_with_single_rays() {
 }
 
 #[test]
+fn ray_streams_equal_single_rays() {
+    // rtcIntersect1M / rtcOccluded1M (a stream of single rays, 64 a call) against one
+    // rtcIntersect1 / rtcOccluded1 a ray: the same hits bit for bit, invalid rays included
+    // (refused alone, kept out of the stream), and a last chunk shorter than 64.
+    let scene = shipped("cornell_mesh.toml");
+    let mut rays = random_rays(&scene, 20_000, 3);
+    rays[5].d = Vec3A::new(f32::NAN, 0.0, 1.0);
+    rays[700].o = Vec3A::splat(f32::INFINITY);
+    for (mode, user_tris) in [(QuadMode::User, false), (QuadMode::Native, false), (QuadMode::User, true)] {
+        let e = if user_tris { embree_user_triangles(&scene) } else { embree(&scene, mode) };
+        let single: Vec<Option<Hit>> = rays.iter().map(|r| e.intersect(r, 0.0, f32::INFINITY)).collect();
+        let mut hits = vec![Some(Hit { t: 1.0, prim: 0, u: 0.0, v: 0.0 }); rays.len()];
+        e.intersect_stream(&rays, &mut hits);
+        let bad = hits.iter().zip(&single).filter(|(a, b)| a != b).count();
+        assert_eq!(bad, 0, "{mode:?} (user triangles {user_tris}): {bad} stream hits differ");
+        assert!(single[5].is_none() && single[700].is_none());
+        for far in [false, true] {
+            let tmax: Vec<f32> = rays
+                .iter()
+                .zip(&single)
+                .map(|(r, h)| h.map_or(1.0, |h| if far { h.t + t_tol(r, h.t) } else { h.t - t_tol(r, h.t) }))
+                .collect();
+            let alone: Vec<bool> = rays.iter().zip(&tmax).map(|(r, &t)| e.occluded(r, 0.0, t)).collect();
+            let mut occ = vec![true; rays.len()];
+            e.occluded_stream(&rays, &tmax, &mut occ);
+            assert_eq!(occ, alone, "{mode:?} (user triangles {user_tris}): occlusion, past the hit {far}");
+        }
+    }
+}
+
+#[test]
 fn embree_and_bvh_render_the_same_image() {
     use common::render_with;
     use radiant::accel::{Backend, BuildOptions};

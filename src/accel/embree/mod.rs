@@ -440,6 +440,68 @@ mod imp {
             }
         }
 
+        /// Closest hits of `rays` (from t = 0) through `rtcIntersect1M`, a stream of single
+        /// rays: one call per `STREAM` rays instead of one a ray.
+        pub fn intersect_stream(&self, rays: &[Ray], hits: &mut [Option<Hit>]) {
+            let none = RTCHit {
+                Ng_x: 0.0,
+                Ng_y: 0.0,
+                Ng_z: 0.0,
+                u: 0.0,
+                v: 0.0,
+                primID: INVALID_ID,
+                geomID: INVALID_ID,
+                instID: [INVALID_ID],
+            };
+            let mut buf =
+                [RTCRayHit { ray: rtc_ray(&Ray { o: glam::Vec3A::ZERO, d: glam::Vec3A::X }, 0.0, 0.0), hit: none };
+                    STREAM];
+            let mut at = [0usize; STREAM];
+            for (rs, hs) in rays.chunks(STREAM).zip(hits.chunks_mut(STREAM)) {
+                // Invalid rays (`intersect` refuses them) stay out of the stream.
+                let mut m = 0;
+                for (i, (r, h)) in rs.iter().zip(hs.iter_mut()).enumerate() {
+                    *h = None;
+                    if valid_ray(r, 0.0, f32::INFINITY) {
+                        buf[m] = RTCRayHit { ray: rtc_ray(r, 0.0, f32::INFINITY), hit: none };
+                        at[m] = i;
+                        m += 1;
+                    }
+                }
+                let mut ctx = context(RTC_INTERSECT_CONTEXT_FLAG_INCOHERENT);
+                // SAFETY: a committed scene; `buf` holds `m` initialised, 16-byte-aligned
+                // RTCRayHit structs at a stride of their size.
+                unsafe { rtcIntersect1M(self.scene, &mut ctx, buf.as_mut_ptr(), m as u32, size_of::<RTCRayHit>()) };
+                for (b, &i) in buf[..m].iter().zip(&at[..m]) {
+                    hs[i] = self.hit_of(b.hit.geomID, b.hit.primID, b.ray.tfar, b.hit.u, b.hit.v);
+                }
+            }
+        }
+
+        /// Occlusion of `rays` up to `tmax[i]` through `rtcOccluded1M`.
+        pub fn occluded_stream(&self, rays: &[Ray], tmax: &[f32], out: &mut [bool]) {
+            let mut buf = [rtc_ray(&Ray { o: glam::Vec3A::ZERO, d: glam::Vec3A::X }, 0.0, 0.0); STREAM];
+            let mut at = [0usize; STREAM];
+            for ((rs, ts), os) in rays.chunks(STREAM).zip(tmax.chunks(STREAM)).zip(out.chunks_mut(STREAM)) {
+                let mut m = 0;
+                for (i, ((r, &t), o)) in rs.iter().zip(ts).zip(os.iter_mut()).enumerate() {
+                    *o = false;
+                    if valid_ray(r, 0.0, t) {
+                        buf[m] = rtc_ray(r, 0.0, t);
+                        at[m] = i;
+                        m += 1;
+                    }
+                }
+                let mut ctx = context(RTC_INTERSECT_CONTEXT_FLAG_INCOHERENT);
+                // SAFETY: a committed scene; `buf` holds `m` initialised, 16-byte-aligned
+                // RTCRay structs at a stride of their size.
+                unsafe { rtcOccluded1M(self.scene, &mut ctx, buf.as_mut_ptr(), m as u32, size_of::<RTCRay>()) };
+                for (b, &i) in buf[..m].iter().zip(&at[..m]) {
+                    os[i] = b.tfar == f32::NEG_INFINITY;
+                }
+            }
+        }
+
         /// Occlusion of `rays` up to `tmax[i]`, traced as packets of `width` lanes.
         pub fn occluded_packets(&self, width: usize, rays: &[Ray], tmin: f32, tmax: &[f32], out: &mut [bool]) {
             match width {
@@ -449,6 +511,9 @@ mod imp {
             }
         }
     }
+
+    /// Rays per `rtcIntersect1M`/`rtcOccluded1M` call (a stack buffer of 5 KiB).
+    const STREAM: usize = 64;
 
     #[repr(C, align(16))]
     struct Valid4([i32; 4]);
