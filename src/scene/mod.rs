@@ -252,14 +252,20 @@ impl Scene {
         let mut h = Fnv::default();
         h.text(&format!("{:?}", self.materials));
         let bits = |v: &Vec3A| [v.x.to_bits(), v.y.to_bits(), v.z.to_bits()];
-        h.words(self.quads.iter().flat_map(|q| q.vertices()).flat_map(|v| bits(&v)));
+        // Each list after its length, so no two scenes give the same sequence of words.
+        let len = |n: usize| std::iter::once(n as u32);
+        h.words(len(self.quads.len()).chain(self.quads.iter().flat_map(|q| q.vertices()).flat_map(|v| bits(&v))));
         h.words(self.quad_materials.iter().copied());
-        h.words(self.triangles.iter().flat_map(|t| t.v.iter().flat_map(bits)));
+        h.words(len(self.triangles.len()).chain(self.triangles.iter().flat_map(|t| t.v.iter().flat_map(bits))));
         h.words(self.triangle_materials.iter().copied());
         // Only scenes with vertex normals hash them, so flat scenes hash no empty lists.
         if !self.vertex_normals.is_empty() {
-            h.words(self.vertex_normals.iter().flat_map(|n| n.iter().flat_map(bits)));
-            h.words(self.quad_normals.iter().chain(&self.triangle_normals).copied());
+            h.words(
+                len(self.vertex_normals.len()).chain(self.vertex_normals.iter().flat_map(|n| n.iter().flat_map(bits))),
+            );
+            h.words(
+                len(self.quad_normals.len()).chain(self.quad_normals.iter().chain(&self.triangle_normals).copied()),
+            );
         }
         h
     }
@@ -511,6 +517,9 @@ mod tests {
         s.vertex_normals.push([Vec3A::Z; 4]);
         s.triangle_normals = vec![0];
         assert_ne!(s.world_hash(), h, "a smooth-shaded triangle");
+        let mut q = s.clone();
+        (q.quad_normals, q.triangle_normals) = (vec![0], vec![]);
+        assert_ne!(q.world_hash(), s.world_hash(), "the smooth face is a quad, not the triangle");
         assert_eq!(base.clone().world_hash(), h, "the same scene");
     }
 
