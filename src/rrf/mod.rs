@@ -23,9 +23,10 @@ use mlp::{train_lm, weight_count, Mlp};
 use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 
-/// The model file's format tag and version; a file of another version is refused.
+/// The model file's format tag and version; a file of another version is refused. Version 3:
+/// the scene hash is taken over the geometry's float bits (version 2 hashed its text).
 pub const FORMAT: &str = "radiant-rrf";
-pub const VERSION: u32 = 2;
+pub const VERSION: u32 = 3;
 /// Per-sample inputs: position x, view direction v, light position l, shading normal n. The
 /// paper's BRDF parameters are constant inside an object (each leaf is one material), so as
 /// inputs they carry nothing and are left out.
