@@ -25,12 +25,16 @@ pub struct Config {
 
 impl Config {
     pub fn label(&self) -> String {
-        let packet = match (self.backend, self.packet) {
-            (Backend::Embree, crate::accel::embree::AUTO_PACKET) => "/xauto".to_string(),
-            (Backend::Embree, w) => format!("/x{w}"),
-            _ => String::new(),
-        };
+        let packet = if self.backend == Backend::Embree { format!("/x{}", self.packet_name()) } else { String::new() };
         format!("{:?}/{:?}/{}{packet}", self.backend, self.estimator, self.sampler.name()).to_lowercase()
+    }
+
+    /// The packet width as `--packet` spells it.
+    pub fn packet_name(&self) -> String {
+        match self.packet {
+            crate::accel::embree::AUTO_PACKET => "auto".into(),
+            w => w.to_string(),
+        }
     }
 }
 
@@ -140,7 +144,7 @@ pub fn write_csv(path: &Path, points: &[Point], configs: &[Config]) -> Result<()
                 c.backend,
                 c.estimator,
                 c.sampler.name(),
-                c.packet,
+                c.packet_name(),
                 p.spp,
                 p.run,
                 p.seconds,
