@@ -273,6 +273,21 @@ mod imp {
         }
     }
 
+    /// `rtc_ray` with an empty hit (no geometry), as rtcIntersect1 and rtcIntersect1M take it.
+    fn rtc_rayhit(ray: &Ray, tmin: f32, tmax: f32) -> RTCRayHit {
+        let hit = RTCHit {
+            Ng_x: 0.0,
+            Ng_y: 0.0,
+            Ng_z: 0.0,
+            u: 0.0,
+            v: 0.0,
+            primID: INVALID_ID,
+            geomID: INVALID_ID,
+            instID: [INVALID_ID],
+        };
+        RTCRayHit { ray: rtc_ray(ray, tmin, tmax), hit }
+    }
+
     fn context(flags: RTCIntersectContextFlags) -> RTCIntersectContext {
         // rtcInitIntersectContext is force-inlined in C, so bindgen cannot bind it.
         RTCIntersectContext { flags, filter: None, instID: [INVALID_ID] }
@@ -443,19 +458,7 @@ mod imp {
         /// Closest hits of `rays` (from t = 0) through `rtcIntersect1M`, a stream of single
         /// rays: one call per `STREAM` rays instead of one a ray.
         pub fn intersect_stream(&self, rays: &[Ray], hits: &mut [Option<Hit>]) {
-            let none = RTCHit {
-                Ng_x: 0.0,
-                Ng_y: 0.0,
-                Ng_z: 0.0,
-                u: 0.0,
-                v: 0.0,
-                primID: INVALID_ID,
-                geomID: INVALID_ID,
-                instID: [INVALID_ID],
-            };
-            let mut buf =
-                [RTCRayHit { ray: rtc_ray(&Ray { o: glam::Vec3A::ZERO, d: glam::Vec3A::X }, 0.0, 0.0), hit: none };
-                    STREAM];
+            let mut buf = [rtc_rayhit(&Ray { o: glam::Vec3A::ZERO, d: glam::Vec3A::X }, 0.0, 0.0); STREAM];
             let mut at = [0usize; STREAM];
             for (rs, hs) in rays.chunks(STREAM).zip(hits.chunks_mut(STREAM)) {
                 // Invalid rays (`intersect` refuses them) stay out of the stream.
@@ -463,7 +466,7 @@ mod imp {
                 for (i, (r, h)) in rs.iter().zip(hs.iter_mut()).enumerate() {
                     *h = None;
                     if valid_ray(r, 0.0, f32::INFINITY) {
-                        buf[m] = RTCRayHit { ray: rtc_ray(r, 0.0, f32::INFINITY), hit: none };
+                        buf[m] = rtc_rayhit(r, 0.0, f32::INFINITY);
                         at[m] = i;
                         m += 1;
                     }
@@ -587,19 +590,7 @@ mod imp {
             if !valid_ray(ray, tmin, tmax) {
                 return None;
             }
-            let mut rh = RTCRayHit {
-                ray: rtc_ray(ray, tmin, tmax),
-                hit: RTCHit {
-                    Ng_x: 0.0,
-                    Ng_y: 0.0,
-                    Ng_z: 0.0,
-                    u: 0.0,
-                    v: 0.0,
-                    primID: INVALID_ID,
-                    geomID: INVALID_ID,
-                    instID: [INVALID_ID],
-                },
-            };
+            let mut rh = rtc_rayhit(ray, tmin, tmax);
             let mut ctx = context(RTC_INTERSECT_CONTEXT_FLAG_INCOHERENT);
             // SAFETY: a committed scene and properly initialised, 16-byte-aligned RTCRayHit.
             unsafe { rtcIntersect1(self.scene, &mut ctx, &mut rh) };
