@@ -10,10 +10,15 @@ fn image_is_bit_identical_for_one_and_two_threads() {
     let scene = Scene::cornell_box();
     for b in backends() {
         for s in SAMPLERS {
-            // 20 spp: one full block of 16 and a partial one, over tiles cut by the image edge.
+            // 20 spp: one full block of 16 and a partial one, over 9 tiles cut by the image
+            // edge. One thread traces a block a pass; two and four threads (fewer than 8
+            // tiles each) trace both blocks in one pass: the same bits either way.
             let one = render_sampled(&scene, b, s, 40, 36, 20, 7, 1, 0);
             let two = render_sampled(&scene, b, s, 40, 36, 20, 7, 2, 0);
             assert!(one.sums() == two.sums(), "{b:?} {s:?}: 1 and 2 threads differ");
+            let four = render_sampled(&scene, b, s, 40, 36, 20, 7, 4, 0);
+            assert!(one.sums() == four.sums(), "{b:?} {s:?}: 1 and 4 threads differ");
+            assert_eq!((one.spp, two.spp, four.spp), (20, 20, 20));
             let other_seed = render_sampled(&scene, b, s, 40, 36, 20, 8, 2, 0);
             assert_ne!(one.sums(), other_seed.sums(), "{b:?} {s:?}: the seed must change the image");
         }

@@ -42,7 +42,7 @@ pub struct RenderArgs {
     /// bits an uninterrupted render gives.
     #[arg(long, conflicts_with = "samples")]
     pub resume: bool,
-    /// Render whole passes of 16 samples per pixel until this many seconds have passed.
+    /// Render whole blocks of 16 samples per pixel until this many seconds have passed.
     #[arg(long, value_name = "SECS", value_parser = parse_seconds)]
     pub time_limit: Option<f64>,
     /// Seed of the image's random streams [default: the scene's, else 0].

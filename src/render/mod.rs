@@ -1,6 +1,7 @@
-//! The tile scheduler: rayon over 16×16 tiles, in passes of `BLOCK` samples per pixel. Each
-//! (tile, block) draws from its own MT19937 stream seeded from (image seed, tile, block), and
-//! the film adds the blocks in order, so the image is bit-identical for any thread count.
+//! The tile scheduler: rayon over 16×16 tiles, in blocks of `BLOCK` samples per pixel (a
+//! parallel pass takes one block, or several on images of few tiles). Each (tile, block) draws
+//! from its own MT19937 stream seeded from (image seed, tile, block), and the film adds the
+//! blocks in order, so the image is bit-identical for any thread count.
 
 use crate::accel::Intersector;
 use crate::camera::{Camera, CameraDesc};
@@ -18,8 +19,11 @@ use rayon::prelude::*;
 pub mod job;
 
 pub const TILE: u32 = 16;
-/// Samples per pixel in one pass; the unit of the random streams.
+/// Samples per pixel in one block: the unit of the random streams, of checkpoints and of
+/// time limits.
 pub const BLOCK: u32 = 16;
+/// The most sample blocks one parallel pass traces (on images of few tiles).
+const MAX_GROUP: usize = 16;
 
 #[derive(Clone, Copy, Debug)]
 pub struct RenderOptions {
@@ -44,8 +48,9 @@ pub struct RenderOptions {
     pub rr_depth: Option<u32>,
     /// Bounces also aim at point lights' mirror images in glossy quads.
     pub mirror_sampling: bool,
-    /// Stop after the first sample block that ends past this many seconds (`spp` is then the
-    /// most it renders). Whole blocks only, so the image equals `--spp` at the same count.
+    /// Stop after the first pass of sample blocks that ends past this many seconds (`spp` is
+    /// then the most it renders; a pass is one block, or a few on images of few tiles). Whole
+    /// blocks only, so the image equals `--spp` at the same count.
     pub time_limit: Option<f64>,
     /// Render only this window of the image (a crop, or a part of a render split by region).
     pub crop: Option<Window>,
@@ -236,67 +241,84 @@ pub fn render_shaded(
     // Sobol: a sample's numbers depend on its pixel and index alone, so nothing is replayed.
     let (first, end) = (opts.first_sample as u64, opts.first_sample as u64 + opts.spp as u64);
     let replay = opts.sampler == SamplerKind::Independent;
+    // A block's tiles run in parallel, then the film adds them in order. Where an image has
+    // fewer than 8 tiles a thread, several blocks share one parallel pass, so threads do not
+    // idle at the end of every block waiting for its last tile; the film still adds them
+    // block by block, tile by tile, so the bits do not change.
+    let blocks: Vec<u64> = (first / BLOCK as u64..end.div_ceil(BLOCK as u64)).collect();
+    let group = (8 * pool.current_num_threads()).div_ceil(tiles.len().max(1)).clamp(1, MAX_GROUP);
+    // Tile `(ti, x0, y0)`'s sums for block `block`: its samples lo..hi (of the block's BLOCK).
+    let range = |block: u64| {
+        let b0 = block * BLOCK as u64;
+        ((first.max(b0) - b0) as u32, (end.min(b0 + BLOCK as u64) - b0) as u32)
+    };
+    let trace_tile = |block: u64, (ti, x0, y0): (u32, u32, u32)| -> TileSums {
+        let b0 = block * BLOCK as u64;
+        let (lo, hi) = range(block);
+        let (w, h) = (TILE.min(opts.width - x0), TILE.min(opts.height - y0));
+        let mut sums = TileSums::new(x0, y0, w, h);
+        let mut stream = Rng::for_stream(opts.seed, ti, block as u32);
+        // A Sobol pixel's scrambles, hashed once per tile and block (a block never
+        // straddles a 2^16-sample run: BLOCK divides it).
+        let seeds: Vec<PixelSeeds> = match opts.sampler {
+            SamplerKind::Sobol => {
+                (0..w * h).map(|i| PixelSeeds::new(opts.seed, x0 + i % w, y0 + i / w, b0 / sampler::SEQUENCE)).collect()
+            }
+            SamplerKind::Independent => Vec::new(),
+        };
+        let n = (w * h) as usize;
+        let mut rays = Vec::with_capacity(n);
+        let mut hits = vec![None; n];
+        let mut layers = vec![[crate::Color::ZERO; 3]; n];
+        // One batch per sample index: the tile's camera rays, traced row by row
+        // (Embree traces a row as coherent packets), then shaded together.
+        for s in if replay { 0 } else { lo }..hi {
+            let index = b0 + s as u64;
+            let mut lanes = match opts.sampler {
+                SamplerKind::Sobol => Lanes::Sobol(seeds.iter().map(|p| Sobol::new(p, index)).collect()),
+                SamplerKind::Independent => Lanes::Independent(&mut stream),
+            };
+            rays.clear();
+            for i in 0..n {
+                let (jx, jy) = lanes.with(i, |r| r.pixel());
+                let (x, y) = (i as u32 % w, i as u32 / w);
+                rays.push(camera.ray((x0 + x) as f32 + jx, (y0 + y) as f32 + jy));
+            }
+            for (r, h) in rays.chunks(w as usize).zip(hits.chunks_mut(w as usize)) {
+                accel.intersect_coherent(r, h);
+            }
+            shade(&rays, &hits, &mut lanes, &mut layers);
+            if s >= lo {
+                for (i, l) in layers.iter().enumerate() {
+                    sums.add(i, l);
+                }
+            }
+        }
+        let tile = Window { x0, y0, x1: x0 + w, y1: y0 + h };
+        bar.inc(tile.intersect(&window).area() * (hi - lo) as u64);
+        sums
+    };
     pool.install(|| {
-        for block in first / BLOCK as u64..end.div_ceil(BLOCK as u64) {
-            if block > first / BLOCK as u64 && opts.time_limit.is_some_and(|t| start.elapsed().as_secs_f64() >= t) {
+        let mut done = 0;
+        'passes: while done < blocks.len() {
+            if done > 0 && opts.time_limit.is_some_and(|t| start.elapsed().as_secs_f64() >= t) {
                 break;
             }
-            let b0 = block * BLOCK as u64;
-            let (lo, hi) = ((first.max(b0) - b0) as u32, (end.min(b0 + BLOCK as u64) - b0) as u32);
-            let parts: Vec<TileSums> = tiles
-                .par_iter()
-                .map(|&(ti, x0, y0)| {
-                    let (w, h) = (TILE.min(opts.width - x0), TILE.min(opts.height - y0));
-                    let mut sums = TileSums::new(x0, y0, w, h);
-                    let mut stream = Rng::for_stream(opts.seed, ti, block as u32);
-                    // A Sobol pixel's scrambles, hashed once per pass (a pass never straddles
-                    // a 2^16-sample run: BLOCK divides it).
-                    let seeds: Vec<PixelSeeds> = match opts.sampler {
-                        SamplerKind::Sobol => (0..w * h)
-                            .map(|i| PixelSeeds::new(opts.seed, x0 + i % w, y0 + i / w, b0 / sampler::SEQUENCE))
-                            .collect(),
-                        SamplerKind::Independent => Vec::new(),
-                    };
-                    let n = (w * h) as usize;
-                    let mut rays = Vec::with_capacity(n);
-                    let mut hits = vec![None; n];
-                    let mut layers = vec![[crate::Color::ZERO; 3]; n];
-                    // One batch per sample index: the tile's camera rays, traced row by row
-                    // (Embree traces a row as coherent packets), then shaded together.
-                    for s in if replay { 0 } else { lo }..hi {
-                        let index = b0 + s as u64;
-                        let mut lanes = match opts.sampler {
-                            SamplerKind::Sobol => Lanes::Sobol(seeds.iter().map(|p| Sobol::new(p, index)).collect()),
-                            SamplerKind::Independent => Lanes::Independent(&mut stream),
-                        };
-                        rays.clear();
-                        for i in 0..n {
-                            let (jx, jy) = lanes.with(i, |r| r.pixel());
-                            let (x, y) = (i as u32 % w, i as u32 / w);
-                            rays.push(camera.ray((x0 + x) as f32 + jx, (y0 + y) as f32 + jy));
-                        }
-                        for (r, h) in rays.chunks(w as usize).zip(hits.chunks_mut(w as usize)) {
-                            accel.intersect_coherent(r, h);
-                        }
-                        shade(&rays, &hits, &mut lanes, &mut layers);
-                        if s >= lo {
-                            for (i, l) in layers.iter().enumerate() {
-                                sums.add(i, l);
-                            }
-                        }
-                    }
-                    let tile = Window { x0, y0, x1: x0 + w, y1: y0 + h };
-                    bar.inc(tile.intersect(&window).area() * (hi - lo) as u64);
-                    sums
-                })
-                .collect();
-            for p in &parts {
-                film.merge(p);
+            let pass = &blocks[done..(done + group).min(blocks.len())];
+            let work: Vec<(u64, (u32, u32, u32))> =
+                pass.iter().flat_map(|&b| tiles.iter().map(move |&t| (b, t))).collect();
+            let parts: Vec<TileSums> = work.par_iter().map(|&(b, t)| trace_tile(b, t)).collect();
+            for (&block, sums) in pass.iter().zip(parts.chunks(tiles.len().max(1))) {
+                for p in sums {
+                    film.merge(p);
+                }
+                let (lo, hi) = range(block);
+                film.spp += hi - lo;
+                if !after_block(&film) {
+                    break 'passes;
+                }
             }
-            film.spp += hi - lo;
-            if !after_block(&film) {
-                break;
-            }
+            done += pass.len();
         }
     });
     bar.finish_and_clear();
