@@ -87,6 +87,16 @@ fn merge_command_equals_one_render_and_refuses_bad_sets() {
     assert_eq!(part("20..48", "independent.exr", &["--sampler", "independent"]).0, Some(0));
     let (code, err) = radiant(&["merge", &p("a.exr"), &p("independent.exr"), "-o", &p("x.exr")]);
     assert!(code == Some(2) && err.contains("radiant:sampler"), "{err}");
+    if radiant::accel::embree::AVAILABLE {
+        // The header names the backend options that change the bits (another backend renders
+        // the same image in expectation, so merge and resume accept it; a reader sees how
+        // each part was made). The defaults keep the plain name.
+        assert_eq!(part("20..48", "fast.exr", &["--no-robust", "--quads", "native"]).0, Some(0));
+        let fast = radiant::image_io::read_exr(dir.path().join("fast.exr").as_path()).unwrap();
+        assert_eq!(fast.attributes["radiant:backend"], "embree, quads native, robust off");
+        let a = radiant::image_io::read_exr(dir.path().join("a.exr").as_path()).unwrap();
+        assert_eq!(a.attributes["radiant:backend"], "embree");
+    }
     let glossy = concat!(env!("CARGO_MANIFEST_DIR"), "/scenes/cornell_glossy.toml");
     let g = p("glossy.exr");
     let (code, _) =

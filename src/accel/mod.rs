@@ -41,6 +41,12 @@ pub trait Intersector: Send + Sync {
     }
     /// The backend's name as `--backend` spells it.
     fn name(&self) -> &'static str;
+    /// The name and those of the backend's options that change the bits (not the packet
+    /// width), as images, parts and checkpoints record how they were made (`merge` and
+    /// `--resume` accept another backend: it renders the same image in expectation).
+    fn settings(&self) -> String {
+        self.name().to_string()
+    }
 }
 
 /// The backends `--backend` accepts.

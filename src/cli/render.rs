@@ -92,6 +92,11 @@ pub struct RenderArgs {
     /// watertight test in a user geometry (no ray escapes a closed mesh).
     #[arg(long, value_enum, default_value_t = TriangleMode::Native)]
     pub triangles: TriangleMode,
+    /// Build the embree scene without RTC_SCENE_FLAG_ROBUST, as Mitsuba 3 does by default:
+    /// about 4% faster with an 82K-triangle mesh, but rays aimed at the shared edges of a
+    /// closed triangle mesh can slip through (docs/stability.md).
+    #[arg(long)]
+    pub no_robust: bool,
     /// Move the scene's point light here (a scene with one point light).
     #[arg(long, value_name = "X,Y,Z", value_parser = parse_point)]
     pub light: Option<Vec3A>,
@@ -152,6 +157,7 @@ pub fn run(args: RenderArgs) -> Result<()> {
     build.embree.quads = args.quads;
     build.embree.triangles = args.triangles;
     build.embree.packet = args.packet;
+    build.embree.robust = !args.no_robust;
     if !embree::AVAILABLE {
         eprintln!("note: {}", embree::MISSING);
     }
@@ -176,7 +182,7 @@ pub fn run(args: RenderArgs) -> Result<()> {
             checkpoint_every: (args.checkpoint > 0.0 && args.samples.is_none()).then_some(args.checkpoint),
             resume: args.resume,
             part: args.samples.is_some() || args.crop.is_some(),
-            metadata: job::metadata(&scene, &opts, accel.name()),
+            metadata: job::metadata(&scene, &opts, &accel.settings()),
         };
         let report = job::run(&scene, accel.as_ref(), &job, &stop, |n| eprintln!("note: {n}"))?;
         let (film, secs, done) = (&report.film, report.seconds, report.resumed);

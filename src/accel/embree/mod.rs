@@ -95,6 +95,26 @@ pub struct EmbreeOptions {
     pub packet: usize,
 }
 
+impl EmbreeOptions {
+    /// "embree", then each option that changes the bits and is not the default: how images
+    /// and parts record the backend (`Intersector::settings`).
+    pub fn settings(&self) -> String {
+        let mut s = String::from("embree");
+        match self.quads {
+            QuadMode::User => {}
+            QuadMode::Native => s += ", quads native",
+            QuadMode::Triangles => s += ", quads triangles",
+        }
+        if self.triangles == TriangleMode::User {
+            s += ", triangles user";
+        }
+        if !self.robust {
+            s += ", robust off";
+        }
+        s
+    }
+}
+
 impl Default for EmbreeOptions {
     fn default() -> Self {
         EmbreeOptions { quads: QuadMode::User, triangles: TriangleMode::Native, robust: true, packet: AUTO_PACKET }
@@ -236,6 +256,7 @@ mod imp {
         quad_mode: QuadMode,
         nquads: u32,
         packet: usize,
+        settings: String,
         // Buffers Embree reads while the scene lives: never touched after attachment.
         _quads: Option<Box<PrimSet<crate::geometry::Quad>>>,
         _triangles: Option<Box<PrimSet<crate::geometry::Triangle>>>,
@@ -317,6 +338,7 @@ mod imp {
                 quad_mode: opts.quads,
                 nquads: scene.quads.len() as u32,
                 packet,
+                settings: opts.settings(),
                 _quads: None,
                 _triangles: None,
                 _buffers: Vec::new(),
@@ -628,6 +650,10 @@ mod imp {
 
         fn name(&self) -> &'static str {
             "embree"
+        }
+
+        fn settings(&self) -> String {
+            self.settings.clone()
         }
     }
 
