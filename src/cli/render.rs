@@ -93,7 +93,7 @@ pub struct RenderArgs {
     #[arg(long, value_enum, default_value_t = TriangleMode::Native)]
     pub triangles: TriangleMode,
     /// Build the embree scene without RTC_SCENE_FLAG_ROBUST, as Mitsuba 3 does by default:
-    /// about 4% faster with an 82K-triangle mesh, but rays aimed at the shared edges of a
+    /// 4-5% faster with an 82K-triangle mesh (not always resolved from noise), but rays aimed at the shared edges of a
     /// closed triangle mesh can slip through (docs/stability.md).
     #[arg(long)]
     pub no_robust: bool,
