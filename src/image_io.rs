@@ -162,6 +162,10 @@ impl ExrImage {
         for (k, name) in film.layer_names().iter().enumerate() {
             push(&format!("{name}."), film.layer(k));
         }
+        if let Some(counts) = film.counts() {
+            // An adaptive render's samples per pixel (exact in f32 below 2^24).
+            channels.insert("samples.count".into(), counts.iter().map(|&c| c as f32).collect());
+        }
         let w = film.window;
         ExrImage {
             width: w.width() as usize,

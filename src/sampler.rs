@@ -141,7 +141,7 @@ impl SetSeeds {
 /// What the samples of one pixel share (within a run of 2^16 samples): the scrambles of its
 /// stratified sets and the seed of its independent numbers. Hashed once per pixel and pass
 /// rather than per sample.
-#[derive(Clone, Copy, Debug)]
+#[derive(Clone, Copy, Debug, Default)]
 pub struct PixelSeeds {
     sets: [SetSeeds; STRATIFIED_SETS as usize],
     roulette: [SetSeeds; ROULETTE_SETS],

@@ -88,9 +88,11 @@ def read_rgb(path):
 
 def radiant_render(exe, scene, sampler, rr_depth, spp, seed, tmp, integrator):
     out = os.path.join(tmp, "radiant.exr")
+    # "sobol+adaptive": the sobol sampler with adaptive sampling (--spp the mean).
+    sampler, adaptive = sampler.split("+")[0], sampler.endswith("+adaptive")
     cmd = [exe, "render", scene, "--spp", str(spp), "--seed", str(seed), "--sampler", sampler,
            "--rr-depth", str(rr_depth), "--integrator", integrator, "--checkpoint", "0", "-o", out,
-           "--png", os.path.join(tmp, "radiant.png")]
+           "--png", os.path.join(tmp, "radiant.png")] + (["--adaptive"] if adaptive else [])
     t = time.perf_counter()
     p = subprocess.run(cmd, check=True, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
     wall = time.perf_counter() - t
@@ -133,7 +135,8 @@ def main():
     ap.add_argument("--alt-spp", type=int, default=256, help="spp of the other-roulette configurations")
     ap.add_argument("--rounds", type=int, default=3)
     ap.add_argument("--configs", help="renderer:sampler:rr_depth,... at --spp only (default: the full set); "
-                    "renderers mitsuba, radiant (its default wavefront integrator) and radiant-scalar")
+                    "renderers mitsuba, radiant (its default wavefront integrator) and radiant-scalar; "
+                    "radiant sampler sobol+adaptive adds --adaptive")
     args = ap.parse_args()
     os.makedirs(args.out, exist_ok=True)
     spps = [int(s) for s in args.spp.split(",")]

@@ -45,6 +45,10 @@ pub struct RenderArgs {
     /// Render whole blocks of 16 samples per pixel until this many seconds have passed.
     #[arg(long, value_name = "SECS", value_parser = parse_seconds)]
     pub time_limit: Option<f64>,
+    /// Adaptive sampling: --spp is the mean; a quarter of it goes to every pixel, the rest
+    /// where it lowers the image's relative error most (README, "Adaptive sampling").
+    #[arg(long, conflicts_with_all = ["samples", "crop", "resume", "time_limit"])]
+    pub adaptive: bool,
     /// Seed of the image's random streams [default: the scene's, else 0].
     #[arg(long, value_name = "S")]
     pub seed: Option<u64>,
@@ -132,6 +136,7 @@ pub fn run(args: RenderArgs) -> Result<()> {
         time_limit: args.time_limit,
         crop: args.crop,
         integrator: args.integrator,
+        adaptive: args.adaptive,
     };
     if let Some(c) = args.crop {
         if c.x1 > width || c.y1 > height {
@@ -179,13 +184,25 @@ pub fn run(args: RenderArgs) -> Result<()> {
             opts,
             exr: exr.clone(),
             png: png.clone(),
-            checkpoint_every: (args.checkpoint > 0.0 && args.samples.is_none()).then_some(args.checkpoint),
+            // An adaptive render's counts depend on its pilot: there is nothing to resume.
+            checkpoint_every: (args.checkpoint > 0.0 && args.samples.is_none() && !args.adaptive)
+                .then_some(args.checkpoint),
             resume: args.resume,
             part: args.samples.is_some() || args.crop.is_some(),
             metadata: job::metadata(&scene, &opts, &accel.settings()),
         };
         let report = job::run(&scene, accel.as_ref(), &job, &stop, |n| eprintln!("note: {n}"))?;
         let (film, secs, done) = (&report.film, report.seconds, report.resumed);
+        if report.interrupted && args.adaptive {
+            return Err(Interrupted(format!(
+                "{}interrupted at {} of {} spp (mean): wrote the partial image {} (an adaptive render writes no checkpoint)",
+                f.label(),
+                film.spp,
+                opts.spp,
+                exr.display()
+            ))
+            .into());
+        }
         if report.interrupted {
             return Err(Interrupted(format!(
                 "{}interrupted at {} of {} spp: wrote the partial image {} and the checkpoint {} (continue with --resume)",

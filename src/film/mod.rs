@@ -69,6 +69,10 @@ impl Window {
     pub fn area(&self) -> u64 {
         self.width() as u64 * self.height() as u64
     }
+    /// Whether pixel (x, y) is inside.
+    pub fn holds(&self, x: u32, y: u32) -> bool {
+        (self.x0..self.x1).contains(&x) && (self.y0..self.y1).contains(&y)
+    }
     pub fn overlaps(&self, o: &Window) -> bool {
         self.x0 < o.x1 && o.x0 < self.x1 && self.y0 < o.y1 && o.y0 < self.y1
     }
@@ -103,6 +107,10 @@ pub struct Film {
     pub discarded: u64,
     names: LayerNames,
     sums: Vec<Sums>,
+    /// Samples per pixel where pixels differ (adaptive sampling); `None`: `spp` each.
+    counts: Option<Vec<u32>>,
+    /// The sum of `counts`.
+    counted: u64,
 }
 
 /// One tile's sums for one sample block, merged into the film afterwards.
@@ -113,17 +121,66 @@ pub struct TileSums {
     pub h: u32,
     pub sums: Vec<Sums>,
     pub discarded: u64,
+    /// Per pixel, the means of the beauty over groups of consecutive samples: their sum and
+    /// sum of squares per channel (R, G, B, R², G², B²), and the group being summed (R, G, B),
+    /// in f64, kept only by `with_moments` (an adaptive render's pilot estimates its error).
+    pub moments: Vec<[f64; 9]>,
+    /// Per pixel, the samples added (dropped ones too), kept only by `with_counts`: a pass of
+    /// an adaptive render, whose pixels take different numbers of samples.
+    pub counts: Vec<u32>,
 }
 
 impl TileSums {
     pub fn new(x0: u32, y0: u32, w: u32, h: u32) -> TileSums {
-        TileSums { x0, y0, w, h, sums: vec![[0; CHANNELS]; (w * h) as usize], discarded: 0 }
+        let sums = vec![[0; CHANNELS]; (w * h) as usize];
+        TileSums { x0, y0, w, h, sums, discarded: 0, moments: Vec::new(), counts: Vec::new() }
+    }
+
+    /// Also counts each pixel's samples (see `counts`).
+    pub fn with_counts(mut self) -> TileSums {
+        self.counts = vec![0; (self.w * self.h) as usize];
+        self
+    }
+
+    /// Adds the sums of another block of the same tile (exact: in any order, the same bits).
+    pub fn absorb(&mut self, o: &TileSums) {
+        assert_eq!((self.x0, self.y0, self.w, self.h), (o.x0, o.y0, o.w, o.h), "absorb needs the same tile");
+        for (d, s) in self.sums.iter_mut().zip(&o.sums) {
+            for k in 0..CHANNELS {
+                d[k] += s[k];
+            }
+        }
+        for (d, s) in self.counts.iter_mut().zip(&o.counts) {
+            *d += s;
+        }
+        self.discarded += o.discarded;
+    }
+
+    /// Also keeps each pixel's moments (see `moments`).
+    pub fn with_moments(mut self) -> TileSums {
+        self.moments = vec![[0.0; 9]; (self.w * self.h) as usize];
+        self
+    }
+
+    /// Closes pixel `i`'s group of `n` samples (see `moments`).
+    pub fn end_group(&mut self, i: usize, n: u32) {
+        if let Some(m) = self.moments.get_mut(i) {
+            for c in 0..3 {
+                let mean = m[6 + c] / n as f64;
+                m[c] += mean;
+                m[3 + c] += mean * mean;
+                m[6 + c] = 0.0;
+            }
+        }
     }
 
     /// Adds one sample at tile-local pixel `i`; a non-finite or absurd sample is dropped and
     /// counted.
     #[inline]
     pub fn add(&mut self, i: usize, l: &Sample) {
+        if let Some(c) = self.counts.get_mut(i) {
+            *c += 1;
+        }
         if !l.iter().all(|c| c.is_finite() && c.abs().max_element() <= MAX_SAMPLE) {
             self.discarded += 1;
             return;
@@ -133,6 +190,12 @@ impl TileSums {
             s[3 * k] += to_fixed(c.x);
             s[3 * k + 1] += to_fixed(c.y);
             s[3 * k + 2] += to_fixed(c.z);
+        }
+        if let Some(m) = self.moments.get_mut(i) {
+            let b = l.iter().fold(Color::ZERO, |a, c| a + *c);
+            for c in 0..3 {
+                m[6 + c] += b[c] as f64;
+            }
         }
     }
 }
@@ -146,7 +209,17 @@ impl Film {
     pub fn cropped(width: u32, height: u32, window: Window, names: [&str; LAYERS]) -> Film {
         let n = window.area() as usize;
         let names = names.map(str::to_string);
-        Film { width, height, window, spp: 0, discarded: 0, names, sums: vec![[0; CHANNELS]; n] }
+        Film {
+            width,
+            height,
+            window,
+            spp: 0,
+            discarded: 0,
+            names,
+            sums: vec![[0; CHANNELS]; n],
+            counts: None,
+            counted: 0,
+        }
     }
 
     /// A film from exact sums read back (a part of a split render).
@@ -168,6 +241,8 @@ impl Film {
             discarded,
             names,
             sums,
+            counts: None,
+            counted: 0,
         })
     }
 
@@ -178,22 +253,48 @@ impl Film {
 
     /// Adds a tile's sums; pixels of the tile outside the window are dropped (a cropped render
     /// traces whole tiles so that every pixel keeps its random numbers).
+    /// A tile that counted its samples (`TileSums::with_counts`) adds them to its pixels' counts
+    /// (every pixel had `spp` before the first), and `spp` becomes their mean, rounded down.
     pub fn merge(&mut self, t: &TileSums) {
         let w = self.window;
+        if !t.counts.is_empty() && self.counts.is_none() {
+            self.counts = Some(vec![self.spp; self.sums.len()]);
+            self.counted = self.spp as u64 * self.sums.len() as u64;
+        }
         for y in t.y0.max(w.y0)..(t.y0 + t.h).min(w.y1) {
             for x in t.x0.max(w.x0)..(t.x0 + t.w).min(w.x1) {
-                let dst = &mut self.sums[((y - w.y0) * w.width() + x - w.x0) as usize];
-                let src = &t.sums[((y - t.y0) * t.w + x - t.x0) as usize];
+                let (d, s) = (((y - w.y0) * w.width() + x - w.x0) as usize, ((y - t.y0) * t.w + x - t.x0) as usize);
+                let (dst, src) = (&mut self.sums[d], &t.sums[s]);
                 for k in 0..CHANNELS {
                     dst[k] += src[k];
                 }
+                if let (Some(c), Some(&n)) = (self.counts.as_mut(), t.counts.get(s)) {
+                    c[d] += n;
+                    self.counted += n as u64;
+                }
             }
+        }
+        if self.counts.is_some() {
+            self.spp = (self.counted / self.sums.len() as u64) as u32;
         }
         self.discarded += t.discarded;
     }
 
+    /// Samples per pixel of the window, where they differ from pixel to pixel (an adaptive
+    /// render); `None` when every pixel has `spp`.
+    pub fn counts(&self) -> Option<&[u32]> {
+        self.counts.as_deref()
+    }
+
+    /// 1 / the samples of each pixel.
+    fn inverse_counts(&self) -> impl Iterator<Item = f64> + '_ {
+        let uniform = 1.0 / self.spp.max(1) as f64;
+        (0..self.sums.len()).map(move |i| self.counts.as_ref().map_or(uniform, |c| 1.0 / c[i].max(1) as f64))
+    }
+
     /// Adds another film of the same image and window (another range of samples).
     pub fn add_film(&mut self, other: &Film) {
+        assert!(self.counts.is_none() && other.counts.is_none(), "add_film needs films of uniform counts");
         assert_eq!(self.window, other.window, "add_film needs films of the same window");
         assert_eq!(self.names, other.names, "add_film needs films of the same layers");
         for (d, s) in self.sums.iter_mut().zip(&other.sums) {
@@ -211,6 +312,7 @@ impl Film {
         let (w, p) = (self.window, part.window);
         assert!(p.x0 >= w.x0 && p.y0 >= w.y0 && p.x1 <= w.x1 && p.y1 <= w.y1, "paste: {p} is not inside {w}");
         assert_eq!(self.names, part.names, "paste needs films of the same layers");
+        assert!(self.counts.is_none() && part.counts.is_none(), "paste needs films of uniform counts");
         for y in p.y0..p.y1 {
             let src = ((y - p.y0) * p.width()) as usize;
             let dst = ((y - w.y0) * w.width() + p.x0 - w.x0) as usize;
@@ -221,10 +323,10 @@ impl Film {
 
     /// Mean of layer `k` (named `layer_names()[k]`) per pixel of the window, row by row from the top.
     pub fn layer(&self, k: usize) -> Vec<Color> {
-        let inv = 1.0 / self.spp.max(1) as f64;
         self.sums
             .iter()
-            .map(|s| {
+            .zip(self.inverse_counts())
+            .map(|(s, inv)| {
                 let c = |i: usize| (from_fixed(s[3 * k + i]) * inv) as f32;
                 Color::new(c(0), c(1), c(2))
             })
@@ -233,10 +335,10 @@ impl Film {
 
     /// The beauty image: the sum of the layers, formed exactly before rounding.
     pub fn beauty(&self) -> Vec<Color> {
-        let inv = 1.0 / self.spp.max(1) as f64;
         self.sums
             .iter()
-            .map(|s| {
+            .zip(self.inverse_counts())
+            .map(|(s, inv)| {
                 let c = |i: usize| (from_fixed(s[i] + s[i + 3] + s[i + 6]) * inv) as f32;
                 Color::new(c(0), c(1), c(2))
             })

@@ -67,6 +67,10 @@ pub fn metadata(scene: &Scene, opts: &RenderOptions, backend: &str) -> Metadata 
     meta.insert("backend".into(), backend.to_string());
     meta.insert("version".into(), env!("CARGO_PKG_VERSION").to_string());
     meta.insert("window".into(), opts.window().to_string());
+    if opts.adaptive {
+        // spp is then the mean; the EXR's `samples` channel holds each pixel's count.
+        meta.insert("adaptive".into(), "on".into());
+    }
     meta
 }
 
@@ -140,7 +144,10 @@ pub fn run(
     let mut out_meta = with_counts(&film, &job.metadata);
     if interrupted {
         out_meta.insert("partial".into(), "true".into());
-        image_io::write_exr(&checkpoint, &film, &with_counts(&film, &ckpt_meta), true)?;
+        // An adaptive render's counts come from its pilot: it cannot be resumed.
+        if !opts.adaptive {
+            image_io::write_exr(&checkpoint, &film, &with_counts(&film, &ckpt_meta), true)?;
+        }
     }
     // A part of a split render carries its exact sums so `merge` can add them bit for bit.
     image_io::write_exr(&job.exr, &film, &out_meta, job.part)?;

@@ -16,6 +16,7 @@ use crate::scene::Scene;
 use indicatif::{ProgressBar, ProgressDrawTarget, ProgressStyle};
 use rayon::prelude::*;
 
+pub mod adaptive;
 pub mod job;
 
 pub const TILE: u32 = 16;
@@ -56,6 +57,10 @@ pub struct RenderOptions {
     pub crop: Option<Window>,
     /// How paths are scheduled: one at a time, or a tile's paths stage by stage.
     pub integrator: Integrator,
+    /// Adaptive sampling: `spp` is the mean; a uniform pilot of a quarter of it, then each
+    /// pixel's count where it lowers the relative error most (`adaptive`). Whole images only
+    /// (no crop, sample range, resume or time limit).
+    pub adaptive: bool,
 }
 
 impl RenderOptions {
@@ -105,6 +110,7 @@ impl Default for RenderOptions {
             time_limit: None,
             crop: None,
             integrator: Integrator::default(),
+            adaptive: false,
         }
     }
 }
@@ -198,6 +204,14 @@ pub fn render_shaded(
         opts.height
     );
     anyhow::ensure!(film.window == window, "the film holds window {}, the render {window}", film.window);
+    anyhow::ensure!(
+        !opts.adaptive
+            || (opts.first_sample == 0
+                && film.spp == 0
+                && opts.time_limit.is_none()
+                && window == Window::full(opts.width, opts.height)),
+        "adaptive sampling renders whole images from sample 0: not a crop, a sample range, a resume or a time limit"
+    );
     check_limits(opts).map_err(anyhow::Error::msg)?;
     let start = std::time::Instant::now();
     // FTZ/DAZ on every rendering thread, as Embree recommends (and for the BVH too, so both
@@ -241,88 +255,205 @@ pub fn render_shaded(
     // Sobol: a sample's numbers depend on its pixel and index alone, so nothing is replayed.
     let (first, end) = (opts.first_sample as u64, opts.first_sample as u64 + opts.spp as u64);
     let replay = opts.sampler == SamplerKind::Independent;
-    // A block's tiles run in parallel, then the film adds them in order. Where an image has
-    // fewer than 8 tiles a thread, several blocks share one parallel pass, so threads do not
-    // idle at the end of every block waiting for its last tile; the film still adds them
-    // block by block, tile by tile, so the bits do not change.
-    let blocks: Vec<u64> = (first / BLOCK as u64..end.div_ceil(BLOCK as u64)).collect();
-    let group = (8 * pool.current_num_threads()).div_ceil(tiles.len().max(1)).clamp(1, MAX_GROUP);
-    // Tile `(ti, x0, y0)`'s sums for block `block`: its samples lo..hi (of the block's BLOCK).
-    let range = |block: u64| {
+    // Adaptive: a uniform pilot first (its noise estimated from its moments), then each
+    // pixel's own count (`adaptive::allocate`), sample indices pilot..count.
+    let pilot_end = if opts.adaptive { first + adaptive::pilot_spp(opts.spp, BLOCK) as u64 } else { end };
+    // Tile `(ti, x0, y0)`'s sums for block `block`: its samples lo..hi (of the block's BLOCK),
+    // of the pixels whose count `need` (per pixel of the image, if given) is past the index.
+    let range = |block: u64, end: u64| {
         let b0 = block * BLOCK as u64;
         ((first.max(b0) - b0) as u32, (end.min(b0 + BLOCK as u64) - b0) as u32)
     };
-    let trace_tile = |block: u64, (ti, x0, y0): (u32, u32, u32)| -> TileSums {
-        let b0 = block * BLOCK as u64;
-        let (lo, hi) = range(block);
+    // Tile `(ti, x0, y0)`'s sums for the sample blocks `blocks` (within one 2^16-sample run):
+    // of each block its samples lo..hi, of the pixels whose count `need` (per pixel of the
+    // image, if given) is past the index. The tile's MT19937 stream is the first block's.
+    let trace_tile = |blocks: std::ops::Range<u64>, (ti, x0, y0): (u32, u32, u32), end: u64, need: Option<&[u32]>| {
+        let b0 = blocks.start * BLOCK as u64;
+        debug_assert_eq!(b0 / sampler::SEQUENCE, (blocks.end * BLOCK as u64 - 1) / sampler::SEQUENCE);
         let (w, h) = (TILE.min(opts.width - x0), TILE.min(opts.height - y0));
         let mut sums = TileSums::new(x0, y0, w, h);
-        let mut stream = Rng::for_stream(opts.seed, ti, block as u32);
-        // A Sobol pixel's scrambles, hashed once per tile and block (a block never
-        // straddles a 2^16-sample run: BLOCK divides it).
+        if opts.adaptive {
+            sums = if need.is_none() { sums.with_moments() } else { sums.with_counts() };
+        }
+        let mut stream = Rng::for_stream(opts.seed, ti, blocks.start as u32);
+        let n = (w * h) as usize;
+        // Each pixel's sample count (all of the block's without `need`).
+        let count: Vec<u64> = (0..n)
+            .map(|i| {
+                need.map_or(u64::MAX, |c| c[((y0 + i as u32 / w) * opts.width + x0 + i as u32 % w) as usize] as u64)
+            })
+            .collect();
+        let first_index = b0 + range(blocks.start, end).0 as u64;
+        // A Sobol pixel's scrambles, hashed once per tile and blocks (they never straddle a
+        // 2^16-sample run: BLOCK divides it), for the pixels that take a sample of them.
         let seeds: Vec<PixelSeeds> = match opts.sampler {
-            SamplerKind::Sobol => {
-                (0..w * h).map(|i| PixelSeeds::new(opts.seed, x0 + i % w, y0 + i / w, b0 / sampler::SEQUENCE)).collect()
-            }
+            SamplerKind::Sobol => (0..n)
+                .map(|i| match count[i] > first_index {
+                    true => PixelSeeds::new(opts.seed, x0 + i as u32 % w, y0 + i as u32 / w, b0 / sampler::SEQUENCE),
+                    false => PixelSeeds::default(), // takes none of these samples
+                })
+                .collect(),
             SamplerKind::Independent => Vec::new(),
         };
-        let n = (w * h) as usize;
+        // The (pixel, sample index, kept) lanes to trace, by index then pixel, in batches of a
+        // tile's pixels: one sample index of every pixel, as long as every pixel takes every
+        // sample; where fewer pixels need a sample (adaptive), the batches stay full with the
+        // next ones. Independent numbers replay a block's samples before its range (not kept).
+        let count = &count;
+        let order: Vec<(usize, u64, bool)> = blocks
+            .clone()
+            .flat_map(|block| {
+                let (lo, hi) = range(block, end);
+                let s0 = if replay { 0 } else { lo };
+                (s0..hi).map(move |s| (block * BLOCK as u64 + s as u64, s >= lo))
+            })
+            .flat_map(|(index, keep)| (0..n).filter(move |&i| count[i] > index).map(move |i| (i, index, keep)))
+            .collect();
         let mut rays = Vec::with_capacity(n);
         let mut hits = vec![None; n];
         let mut layers = vec![[crate::Color::ZERO; 3]; n];
-        // One batch per sample index: the tile's camera rays, traced row by row
-        // (Embree traces a row as coherent packets), then shaded together.
-        for s in if replay { 0 } else { lo }..hi {
-            let index = b0 + s as u64;
+        // The tile's camera rays, traced a row at a time (Embree traces a row as coherent
+        // packets), then shaded together.
+        for batch in order.chunks(n) {
+            let m = batch.len();
             let mut lanes = match opts.sampler {
-                SamplerKind::Sobol => Lanes::Sobol(seeds.iter().map(|p| Sobol::new(p, index)).collect()),
+                SamplerKind::Sobol => {
+                    Lanes::Sobol(batch.iter().map(|&(i, index, _)| Sobol::new(&seeds[i], index)).collect())
+                }
                 SamplerKind::Independent => Lanes::Independent(&mut stream),
             };
             rays.clear();
-            for i in 0..n {
-                let (jx, jy) = lanes.with(i, |r| r.pixel());
+            for (j, &(i, _, _)) in batch.iter().enumerate() {
+                let (jx, jy) = lanes.with(j, |r| r.pixel());
                 let (x, y) = (i as u32 % w, i as u32 / w);
                 rays.push(camera.ray((x0 + x) as f32 + jx, (y0 + y) as f32 + jy));
             }
-            for (r, h) in rays.chunks(w as usize).zip(hits.chunks_mut(w as usize)) {
-                accel.intersect_coherent(r, h);
+            let row = |j: usize| (batch[j].0 / w as usize, batch[j].1);
+            let mut j = 0;
+            while j < m {
+                let k = j + (j..m).take_while(|&k| row(k) == row(j)).count();
+                accel.intersect_coherent(&rays[j..k], &mut hits[j..k]);
+                j = k;
             }
-            shade(&rays, &hits, &mut lanes, &mut layers);
-            if s >= lo {
-                for (i, l) in layers.iter().enumerate() {
+            shade(&rays, &hits[..m], &mut lanes, &mut layers[..m]);
+            for (l, &(i, index, keep)) in layers[..m].iter().zip(batch) {
+                if keep {
                     sums.add(i, l);
+                    if (index + 1) % adaptive::GROUP as u64 == 0 {
+                        sums.end_group(i, adaptive::GROUP);
+                    }
                 }
             }
         }
-        let tile = Window { x0, y0, x1: x0 + w, y1: y0 + h };
-        bar.inc(tile.intersect(&window).area() * (hi - lo) as u64);
+        // Progress: the samples of this tile's pixels inside the window.
+        let inside = |i: usize| window.holds(x0 + i as u32 % w, y0 + i as u32 / w);
+        let (i0, i1) = (first_index, blocks.end * BLOCK as u64);
+        let traced: u64 = (0..n).filter(|&i| inside(i)).map(|i| count[i].min(i1.min(end)).saturating_sub(i0)).sum();
+        bar.inc(traced);
         sums
     };
-    pool.install(|| {
+    // The per-pixel moments of an adaptive render's pilot, summed in the film's order.
+    let mut moments: Vec<[f64; 9]> = if opts.adaptive { vec![[0.0; 9]; window.area() as usize] } else { Vec::new() };
+    // Renders the blocks holding sample indices `from..to` (of the pixels whose `need` is
+    // past them) into `film`. A block's tiles run in parallel, then the film adds them in
+    // order. Where an image has fewer than 8 tiles a thread, several blocks share one
+    // parallel pass, so threads do not idle at the end of every block waiting for its last
+    // tile; the film still adds them block by block, tile by tile, so the bits do not change.
+    // False: stopped (by `after_block`, or the time limit).
+    let mut run = |film: &mut Film, moments: &mut Vec<[f64; 9]>, from: u64, to: u64| -> bool {
+        let blocks: Vec<u64> = (from / BLOCK as u64..to.div_ceil(BLOCK as u64)).collect();
+        let group = (8 * pool.current_num_threads()).div_ceil(tiles.len().max(1)).clamp(1, MAX_GROUP);
         let mut done = 0;
-        'passes: while done < blocks.len() {
+        while done < blocks.len() {
             if done > 0 && opts.time_limit.is_some_and(|t| start.elapsed().as_secs_f64() >= t) {
-                break;
+                return false;
             }
             let pass = &blocks[done..(done + group).min(blocks.len())];
             let work: Vec<(u64, (u32, u32, u32))> =
                 pass.iter().flat_map(|&b| tiles.iter().map(move |&t| (b, t))).collect();
-            let parts: Vec<TileSums> = work.par_iter().map(|&(b, t)| trace_tile(b, t)).collect();
-            for (&block, sums) in pass.iter().zip(parts.chunks(tiles.len().max(1))) {
-                for p in sums {
+            let parts: Vec<TileSums> =
+                pool.install(|| work.par_iter().map(|&(b, t)| trace_tile(b..b + 1, t, to, None)).collect());
+            let mut parts = work.iter().zip(&parts).peekable();
+            for &block in pass {
+                while let Some((_, p)) = parts.next_if(|((b, _), _)| *b == block) {
                     film.merge(p);
+                    add_moments(moments, &window, p);
                 }
-                let (lo, hi) = range(block);
-                film.spp += hi - lo;
-                if !after_block(&film) {
-                    break 'passes;
+                let (b0, b1) = (block * BLOCK as u64, (block + 1) * BLOCK as u64);
+                film.spp += (to.min(b1) - first.max(b0)) as u32;
+                if !after_block(film) {
+                    return false;
                 }
             }
             done += pass.len();
         }
-    });
+        true
+    };
+    if run(&mut film, &mut moments, first, pilot_end) && pilot_end < end {
+        let v: Vec<f64> = moments
+            .iter()
+            .map(|m| adaptive::relative_error([m[0], m[1], m[2]], [m[3], m[4], m[5]], film.spp / adaptive::GROUP))
+            .collect();
+        let cap = opts.spp.saturating_mul(adaptive::CAP);
+        let need = &adaptive::allocate(opts.width, opts.height, &v, film.spp, opts.spp, cap);
+        let last = need.iter().copied().max().unwrap_or(0) as u64;
+        // The pixels' own counts: each tile traces all its remaining blocks in one task, as
+        // far as its busiest pixel needs (the sums are exact, so their order does not matter).
+        // Tiles go the most samples first, so no thread is left with a long tile at the end of
+        // a pass, in passes of 64 tiles a thread, after each of which a stop is heard.
+        let tile_need = &|&(_, x0, y0): &(u32, u32, u32)| -> (u64, u64) {
+            let px = (y0..(y0 + TILE).min(opts.height)).flat_map(|y| {
+                (x0..(x0 + TILE).min(opts.width)).map(move |x| need[(y * opts.width + x) as usize] as u64)
+            });
+            (px.clone().max().unwrap_or(0), px.map(|n| n.saturating_sub(pilot_end)).sum())
+        };
+        let mut busy: Vec<(u64, (u32, u32, u32))> =
+            tiles.iter().map(|t| (tile_need(t).1, *t)).filter(|&(work, _)| work > 0).collect();
+        busy.sort_by(|a, b| b.0.cmp(&a.0).then(a.1 .0.cmp(&b.1 .0)));
+        let busy: Vec<(u32, u32, u32)> = busy.into_iter().map(|(_, t)| t).collect();
+        for pass in busy.chunks(64 * pool.current_num_threads()) {
+            let parts: Vec<TileSums> = pool.install(|| {
+                // One task per tile (not rayon's default runs of several): tiles differ in work
+                // by up to 8x here, and a run of heavy ones left to one thread would idle the
+                // others at the pass's end (84% busy on 2 threads, 99.7% with one a task).
+                pass.par_iter()
+                    .with_max_len(1)
+                    .map(|&t| {
+                        // One batch stream per 2^16-sample run of the pixels' samples.
+                        let run = sampler::SEQUENCE / BLOCK as u64;
+                        let (b0, b1) = (pilot_end / BLOCK as u64, tile_need(&t).0.div_ceil(BLOCK as u64));
+                        let mut sums = (b0 / run..b1.div_ceil(run))
+                            .map(|r| trace_tile((r * run).max(b0)..((r + 1) * run).min(b1), t, last, Some(need)));
+                        let mut all = sums.next().expect("a busy tile has a block to trace");
+                        sums.for_each(|s| all.absorb(&s));
+                        all
+                    })
+                    .collect()
+            });
+            for p in &parts {
+                film.merge(p);
+            }
+            if !after_block(&film) {
+                break;
+            }
+        }
+    }
     bar.finish_and_clear();
     Ok(film)
+}
+
+/// Adds a tile's pilot moments (if it kept them) to the window's.
+fn add_moments(moments: &mut [[f64; 9]], window: &Window, t: &TileSums) {
+    for (py, row) in (t.y0..t.y0 + t.h).zip(t.moments.chunks(t.w.max(1) as usize)) {
+        for (px, m) in (t.x0..t.x0 + t.w).zip(row) {
+            if window.holds(px, py) {
+                let d = &mut moments[((py - window.y0) * window.width() + px - window.x0) as usize];
+                for k in 0..6 {
+                    d[k] += m[k];
+                }
+            }
+        }
+    }
 }
 
 #[cfg(test)]

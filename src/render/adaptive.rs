@@ -1,0 +1,177 @@
+//! Adaptive sampling: where a render's samples go. A pilot of a quarter of the budget goes to
+//! every pixel alike; the rest goes where it lowers the image's relative error most.
+//!
+//! The error a user compares renders by, and `radiant compare` reports, is the relative MSE:
+//! the mean over pixels of Σ_c (x_c − r_c)² / (r_c² + ε), ε = 0.01. If pixel i's mean of its
+//! pilot has the squared relative error e_i, its share after n_i samples is about
+//! e_i · pilot / n_i, and for a fixed total the sum is least at n_i ∝ √e_i (a Lagrange
+//! multiplier), with every pixel keeping at least its pilot. e is estimated from the spread of
+//! the means of groups of 4 consecutive samples (a Sobol group is stratified, so this is the
+//! stratified estimator's own error, not the per-sample variance; on Mitsuba's box both gave
+//! the same image error), and √e is averaged over each pixel's 3×3 neighbourhood: a pixel's
+//! pilot of 16 samples is too noisy to trust alone, and its count then depends only a ninth on
+//! its own samples, which keeps the bias of choosing the count from the samples being averaged
+//! small (tests/adaptive.rs checks the image's mean with a z-test).
+
+/// The ε of the relative error: dark pixels count as if their value were at least 0.1.
+pub const EPSILON: f64 = 0.01;
+
+/// No pixel gets more than this many times the mean count.
+pub const CAP: u32 = 8;
+
+/// The pilot's samples per pixel for a budget of `spp`: a quarter, in whole blocks of
+/// `block`, at least one block (so `spp` ≤ `block` is a uniform render).
+pub fn pilot_spp(spp: u32, block: u32) -> u32 {
+    (spp / 4 / block).max(1).saturating_mul(block).min(spp)
+}
+
+/// Samples per group whose means estimate a pixel's error: a group of consecutive Sobol
+/// samples is stratified, so the spread of its means is the stratified estimator's own error,
+/// which can fall faster than the per-sample variance over the count.
+pub const GROUP: u32 = 4;
+
+/// A pixel's relative error e (see the module; the squared error of its pilot's mean,
+/// weighted as the relMSE weights it) from `groups` group means per channel: their sums and
+/// sums of squares.
+pub fn relative_error(sum: [f64; 3], squares: [f64; 3], groups: u32) -> f64 {
+    if groups < 2 {
+        return 0.0;
+    }
+    let n = groups as f64;
+    (0..3)
+        .map(|c| {
+            let mean = sum[c] / n;
+            let var = ((squares[c] - sum[c] * mean) / (n - 1.0)).max(0.0);
+            var / n / (mean * mean + EPSILON)
+        })
+        .sum()
+}
+
+/// Samples per pixel of a `width` × `height` image (rows from the top) whose pixels have
+/// relative variances `v` after a pilot of `pilot` samples each, for a mean of `spp` a pixel:
+/// every count is at least `pilot` and at most `cap`, and they add up to `spp` × pixels
+/// exactly (unless every pixel is at `cap`). Deterministic: the same `v`, the same counts.
+pub fn allocate(width: u32, height: u32, v: &[f64], pilot: u32, spp: u32, cap: u32) -> Vec<u32> {
+    let (w, h) = (width as usize, height as usize);
+    assert_eq!(v.len(), w * h, "one variance per pixel");
+    let cap = cap.max(spp);
+    let budget = spp as u64 * v.len() as u64;
+    // √v averaged over the 3×3 neighbourhood (clipped at the image's edges).
+    let root: Vec<f64> = v.iter().map(|x| if x.is_finite() { x.max(0.0).sqrt() } else { 0.0 }).collect();
+    let mut smooth = vec![0.0f64; v.len()];
+    for y in 0..h {
+        for x in 0..w {
+            let (mut s, mut k) = (0.0, 0.0);
+            for yy in y.saturating_sub(1)..(y + 2).min(h) {
+                for xx in x.saturating_sub(1)..(x + 2).min(w) {
+                    s += root[yy * w + xx];
+                    k += 1.0;
+                }
+            }
+            smooth[y * w + x] = s / k;
+        }
+    }
+    let want =
+        |lambda: f64| -> Vec<f64> { smooth.iter().map(|r| (lambda * r).clamp(pilot as f64, cap as f64)).collect() };
+    let total = |lambda: f64| want(lambda).iter().sum::<f64>();
+    let goal = budget as f64;
+    let counts_f = if smooth.iter().all(|&r| r == 0.0) || pilot >= spp {
+        vec![spp as f64; v.len()]
+    } else {
+        // The largest λ whose counts fit the budget: bisection on a monotone sum.
+        let (mut lo, mut hi) = (0.0f64, 1.0f64);
+        while total(hi) < goal && hi < 1e30 {
+            hi *= 2.0;
+        }
+        for _ in 0..100 {
+            let mid = 0.5 * (lo + hi);
+            if total(mid) <= goal {
+                lo = mid;
+            } else {
+                hi = mid;
+            }
+        }
+        want(lo)
+    };
+    // Whole samples: the floors, then the rest one at a time to the largest remainders (ties
+    // to the first pixel); what is still left (every noisy pixel at the cap) goes to the
+    // others evenly.
+    let mut counts: Vec<u32> = counts_f.iter().map(|&c| c.floor() as u32).collect();
+    let used: u64 = counts.iter().map(|&c| c as u64).sum();
+    let mut left = budget.saturating_sub(used);
+    let mut order: Vec<usize> = (0..counts.len()).collect();
+    order.sort_by(|&a, &b| {
+        let (fa, fb) = (counts_f[a] - counts_f[a].floor(), counts_f[b] - counts_f[b].floor());
+        fb.total_cmp(&fa).then(a.cmp(&b))
+    });
+    while left > 0 {
+        let open = order.iter().filter(|&&i| counts[i] < cap).count() as u64;
+        if open == 0 {
+            break;
+        }
+        let each = (left / open).max(1);
+        for &i in &order {
+            if left == 0 {
+                break;
+            }
+            let add = each.min(left).min((cap - counts[i]) as u64);
+            counts[i] += add as u32;
+            left -= add;
+        }
+    }
+    counts
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn pilot_is_a_quarter_in_whole_blocks() {
+        assert_eq!(pilot_spp(64, 16), 16);
+        assert_eq!(pilot_spp(1024, 16), 256);
+        assert_eq!(pilot_spp(100, 16), 16);
+        assert_eq!(pilot_spp(8, 16), 8);
+    }
+
+    #[test]
+    fn relative_error_of_known_group_means() {
+        // Group means 0 and 2 in every channel: mean 1, variance 2, error of the mean 1, so
+        // 3 × 1 / (1 + ε).
+        let v = relative_error([2.0; 3], [4.0; 3], 2);
+        assert!((v - 3.0 / (1.0 + EPSILON)).abs() < 1e-12, "{v}");
+        assert_eq!(relative_error([5.0; 3], [25.0; 3], 1), 0.0);
+    }
+
+    #[test]
+    fn counts_spend_the_budget_exactly_and_follow_the_noise() {
+        // A 16×16 image, quiet on the left half, 100× the variance on the right.
+        let (w, h) = (16u32, 16u32);
+        let v: Vec<f64> = (0..w * h).map(|i| if i % w < w / 2 { 0.01 } else { 1.0 }).collect();
+        let n = allocate(w, h, &v, 16, 64, 1024);
+        assert_eq!(n.iter().map(|&c| c as u64).sum::<u64>(), 64 * (w * h) as u64);
+        assert!(n.iter().all(|&c| (16..=1024).contains(&c)));
+        // Away from the border column, √v is 10× larger on the right: the pilot floor holds on
+        // the left, and the right takes the rest.
+        let (left, right) = (n[(8 * w + 2) as usize], n[(8 * w + 13) as usize]);
+        assert_eq!(left, 16, "{left}");
+        assert!(right > 100, "{right}");
+        assert_eq!(n, allocate(w, h, &v, 16, 64, 1024), "deterministic");
+    }
+
+    #[test]
+    fn a_noiseless_image_is_sampled_uniformly() {
+        assert_eq!(allocate(4, 3, &[0.0; 12], 16, 64, 1024), vec![64; 12]);
+        // NaN variances (never produced, but guarded) count as noiseless.
+        assert_eq!(allocate(2, 1, &[f64::NAN, 0.0], 16, 64, 1024), vec![64; 2]);
+    }
+
+    #[test]
+    fn the_cap_bounds_every_pixel() {
+        let mut v = vec![0.0; 64];
+        v[27] = 1.0;
+        let n = allocate(8, 8, &v, 4, 16, 40);
+        assert!(n.iter().all(|&c| (4..=40).contains(&c)), "{n:?}");
+        assert_eq!(n.iter().map(|&c| c as u64).sum::<u64>(), 16 * 64);
+    }
+}

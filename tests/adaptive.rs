@@ -1,0 +1,144 @@
+//! Adaptive sampling: the counts spend the budget, the image keeps its bits for any thread
+//! count, it is unbiased (a z-test over seeds), and it lowers the relative error of equal
+//! sample budgets on a scene whose noise is uneven.
+
+mod common;
+use common::{backends, SAMPLERS};
+use radiant::accel::{self, Backend, BuildOptions};
+use radiant::film::Film;
+use radiant::image_io::{compare, ExrImage};
+use radiant::render::{render, RenderOptions};
+use radiant::scene::Scene;
+use std::process::Command;
+
+fn render_opts(scene: &Scene, backend: Backend, opts: &RenderOptions) -> Film {
+    let (acc, _) = accel::build(scene, &BuildOptions::new(backend)).expect("accelerator");
+    render(scene, acc.as_ref(), opts).expect("render")
+}
+
+fn adaptive(width: u32, height: u32, spp: u32, seed: u64, threads: usize) -> RenderOptions {
+    RenderOptions { width, height, spp, seed, threads, adaptive: true, ..Default::default() }
+}
+
+#[test]
+fn adaptive_counts_spend_the_budget_and_follow_the_noise() {
+    let scene = Scene::cornell_box();
+    let film = render_opts(&scene, Backend::Bvh, &adaptive(48, 48, 64, 3, 2));
+    let counts = film.counts().expect("an adaptive film has per-pixel counts");
+    assert_eq!(counts.iter().map(|&c| c as u64).sum::<u64>(), 64 * 48 * 48, "the budget, exactly");
+    assert_eq!(film.spp, 64);
+    // The pilot is a quarter: no pixel has fewer; the noisiest have several times the mean.
+    assert!(counts.iter().all(|&c| (16..=8 * 64).contains(&c)));
+    let max = *counts.iter().max().unwrap();
+    let below = counts.iter().filter(|&&c| c < 64).count();
+    assert!(max >= 128 && below > 48 * 48 / 4, "max {max}, {below} pixels below the mean");
+    assert!(film.beauty().iter().all(|c| c.is_finite()));
+}
+
+#[test]
+fn adaptive_image_is_bit_identical_for_any_thread_count() {
+    let scene = Scene::cornell_box();
+    for b in backends() {
+        for s in SAMPLERS {
+            // 40×36: 9 tiles cut by the image's edge; 64 spp: a pilot block, then counts
+            // that end inside blocks.
+            let opts = |threads| RenderOptions { sampler: s, ..adaptive(40, 36, 64, 7, threads) };
+            let one = render_opts(&scene, b, &opts(1));
+            for t in [2, 4] {
+                let other = render_opts(&scene, b, &opts(t));
+                assert!(one.sums() == other.sums(), "{b:?} {s:?}: 1 and {t} threads differ");
+                assert_eq!(one.counts(), other.counts(), "{b:?} {s:?}: counts differ");
+            }
+        }
+    }
+}
+
+/// Mean relMSE of `opts`'s beauty against `reference` over `seeds` seeds, and the mean
+/// luminance of each seed's image.
+fn error_over_seeds(scene: &Scene, opts: &RenderOptions, reference: &ExrImage, seeds: u64) -> (f64, Vec<f64>) {
+    let (acc, _) = accel::build(scene, &BuildOptions::new(Backend::Bvh)).expect("accelerator");
+    let (mut err, mut means) = (0.0, Vec::new());
+    for seed in 0..seeds {
+        let film = render(scene, acc.as_ref(), &RenderOptions { seed: 100 + seed, ..*opts }).unwrap();
+        let d = compare(&ExrImage::from_film(&film), reference).unwrap();
+        err += d.iter().find(|l| l.layer == "beauty").unwrap().rel_mse / seeds as f64;
+        let b = film.beauty();
+        means.push(b.iter().map(|c| radiant::luminance(*c) as f64).sum::<f64>() / b.len() as f64);
+    }
+    (err, means)
+}
+
+#[test]
+fn adaptive_sampling_lowers_the_error_and_is_unbiased() {
+    // The Cornell box at 32×32: its ceiling is lit only indirectly and is several times
+    // noisier, relative to its value, than the floor.
+    let scene = Scene::cornell_box();
+    let (w, h) = (32, 32);
+    let reference = ExrImage::from_film(&render_opts(
+        &scene,
+        Backend::Bvh,
+        &RenderOptions { width: w, height: h, spp: 4096, seed: 9, ..Default::default() },
+    ));
+    let uniform = RenderOptions { width: w, height: h, spp: 64, ..Default::default() };
+    let seeds = 12;
+    let (e_uniform, m_uniform) = error_over_seeds(&scene, &uniform, &reference, seeds);
+    let (e_adaptive, m_adaptive) =
+        error_over_seeds(&scene, &RenderOptions { adaptive: true, ..uniform }, &reference, seeds);
+    // Measured: 0.875x the uniform error (the reference's own noise, 1/64 of the uniform
+    // render's, is in both). Samples spread the opposite way (∝ 1/√v) give 1.65x, and
+    // uniform counts through the same path give the uniform render's bits, 1.0x. The seeds
+    // are fixed, so the test is deterministic; 0.92 leaves room for the seeds' noise.
+    let ratio = e_adaptive / e_uniform;
+    assert!(ratio < 0.92, "adaptive relMSE {e_adaptive:.3e} is {ratio:.3}x the uniform {e_uniform:.3e}");
+    // Unbiased: the image's mean luminance agrees with the reference's. z-test over the 12
+    // seeds at |z| < 4 (two-sided significance 6e-5); a count chosen from the samples it
+    // averages could bias noisy pixels low.
+    let ref_mean = {
+        let (r, g, b) = (&reference.channels["R"], &reference.channels["G"], &reference.channels["B"]);
+        (0..r.len()).map(|i| radiant::luminance(glam::Vec3A::new(r[i], g[i], b[i])) as f64).sum::<f64>()
+            / r.len() as f64
+    };
+    for (name, m) in [("adaptive", &m_adaptive), ("uniform", &m_uniform)] {
+        let mean = m.iter().sum::<f64>() / m.len() as f64;
+        let var = m.iter().map(|x| (x - mean).powi(2)).sum::<f64>() / (m.len() - 1) as f64;
+        let z = (mean - ref_mean) / (var / m.len() as f64).sqrt();
+        assert!(z.abs() < 4.0, "{name}: image mean {mean:.5} against the reference's {ref_mean:.5}, z = {z:.2}");
+    }
+}
+
+fn radiant_cli(args: &[&str]) -> (Option<i32>, String) {
+    let o = Command::new(env!("CARGO_BIN_EXE_radiant")).args(args).output().unwrap();
+    (o.status.code(), String::from_utf8_lossy(&o.stderr).into_owned())
+}
+
+#[test]
+fn adaptive_exr_holds_the_counts_and_refuses_parts() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("a.exr");
+    let out_s = out.to_str().unwrap();
+    let (code, err) =
+        radiant_cli(&["render", "--resolution", "32x32", "--spp", "32", "--adaptive", "--backend", "bvh", "-o", out_s]);
+    assert_eq!(code, Some(0), "{err}");
+    let img = radiant::image_io::read_exr(&out).unwrap();
+    assert_eq!(img.attributes.get("radiant:adaptive").map(String::as_str), Some("on"));
+    let counts = &img.channels["samples.count"];
+    assert_eq!(counts.iter().map(|&c| c as u64).sum::<u64>(), 32 * 32 * 32);
+    assert!(counts.iter().all(|&c| c >= 16.0 && c.fract() == 0.0));
+    // The beauty is still the sum of the layers (each pixel over its own count).
+    let (b, parts) = (&img.channels["R"], ["emitted.R", "direct.R", "indirect.R"].map(|k| &img.channels[k]));
+    for i in 0..b.len() {
+        let sum = parts[0][i] + parts[1][i] + parts[2][i];
+        assert!((sum - b[i]).abs() <= 4.0 * f32::EPSILON * b[i].abs().max(1e-30), "pixel {i}");
+    }
+    assert!(!dir.path().join("a.exr.checkpoint").exists());
+    for extra in [["--crop", "0,0,8,8"], ["--samples", "0..16"], ["--time-limit", "5"]] {
+        let mut args = vec!["render", "--resolution", "32x32", "--adaptive", "--backend", "bvh", "-o", out_s];
+        args.extend(extra);
+        if extra[0] != "--samples" {
+            args.extend(["--spp", "32"]);
+        }
+        let (code, err) = radiant_cli(&args);
+        assert_eq!(code, Some(2), "{extra:?}: {err}");
+        assert!(err.contains("--adaptive") && err.contains(extra[0]), "{extra:?}: {err}");
+    }
+}
