@@ -1,6 +1,6 @@
 //! Adaptive sampling: the counts spend the budget, the image keeps its bits for any thread
-//! count, it is unbiased (a z-test over seeds), and it lowers the relative error of equal
-//! sample budgets on a scene whose noise is uneven.
+//! count, its mean agrees with a reference's (a z-test over seeds), and it lowers the relative
+//! error of equal sample budgets on a scene whose noise is uneven.
 
 mod common;
 use common::{backends, SAMPLERS};
@@ -69,7 +69,7 @@ fn error_over_seeds(scene: &Scene, opts: &RenderOptions, reference: &ExrImage, s
 }
 
 #[test]
-fn adaptive_sampling_lowers_the_error_and_is_unbiased() {
+fn adaptive_sampling_lowers_the_error_and_keeps_the_mean() {
     // The Cornell box at 32×32: its ceiling is lit only indirectly and is several times
     // noisier, relative to its value, than the floor.
     let scene = Scene::cornell_box();
@@ -90,7 +90,7 @@ fn adaptive_sampling_lowers_the_error_and_is_unbiased() {
     // are fixed, so the test is deterministic; 0.92 leaves room for the seeds' noise.
     let ratio = e_adaptive / e_uniform;
     assert!(ratio < 0.92, "adaptive relMSE {e_adaptive:.3e} is {ratio:.3}x the uniform {e_uniform:.3e}");
-    // Unbiased: the image's mean luminance agrees with the reference's. z-test over the 12
+    // The mean: the image's mean luminance agrees with the reference's. z-test over the 12
     // seeds at |z| < 4 (two-sided significance 6e-5); a count chosen from the samples it
     // averages could bias noisy pixels low.
     let ref_mean = {
