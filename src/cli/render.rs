@@ -46,7 +46,7 @@ pub struct RenderArgs {
     #[arg(long, value_name = "SECS", value_parser = parse_seconds)]
     pub time_limit: Option<f64>,
     /// Adaptive sampling: --spp is the mean; a quarter of it goes to every pixel, the rest
-    /// where it lowers the image's relative error most (README, "Adaptive sampling").
+    /// where it lowers the image's relative error most (README, Command line, `--adaptive`).
     #[arg(long, conflicts_with_all = ["samples", "crop", "resume", "time_limit"])]
     pub adaptive: bool,
     /// Seed of the image's random streams [default: the scene's, else 0].
