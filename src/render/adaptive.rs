@@ -73,7 +73,8 @@ pub fn allocate(width: u32, height: u32, v: &[f64], pilot: u32, spp: u32, cap: u
     }
     let want =
         |lambda: f64| -> Vec<f64> { smooth.iter().map(|r| (lambda * r).clamp(pilot as f64, cap as f64)).collect() };
-    let total = |lambda: f64| want(lambda).iter().sum::<f64>();
+    // The sum of `want(λ)` without building it: the bisection asks for it 100 times.
+    let total = |lambda: f64| smooth.iter().map(|r| (lambda * r).clamp(pilot as f64, cap as f64)).sum::<f64>();
     let goal = budget as f64;
     let counts_f = if smooth.iter().all(|&r| r == 0.0) || pilot >= spp {
         vec![spp as f64; v.len()]

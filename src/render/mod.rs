@@ -272,8 +272,10 @@ pub fn render_shaded(
         debug_assert_eq!(b0 / sampler::SEQUENCE, (blocks.end * BLOCK as u64 - 1) / sampler::SEQUENCE);
         let (w, h) = (TILE.min(opts.width - x0), TILE.min(opts.height - y0));
         let mut sums = TileSums::new(x0, y0, w, h);
+        // An adaptive render's pilot keeps each pixel's group means.
+        let pilot = opts.adaptive && need.is_none();
         if opts.adaptive {
-            sums = if need.is_none() { sums.with_moments() } else { sums.with_counts() };
+            sums = if pilot { sums.with_moments() } else { sums.with_counts() };
         }
         let mut stream = Rng::for_stream(opts.seed, ti, blocks.start as u32);
         let n = (w * h) as usize;
@@ -339,7 +341,7 @@ pub fn render_shaded(
             for (l, &(i, index, keep)) in layers[..m].iter().zip(batch) {
                 if keep {
                     sums.add(i, l);
-                    if (index + 1) % adaptive::GROUP as u64 == 0 {
+                    if pilot && (index + 1) % adaptive::GROUP as u64 == 0 {
                         sums.end_group(i, adaptive::GROUP);
                     }
                 }
@@ -354,13 +356,17 @@ pub fn render_shaded(
     };
     // The per-pixel moments of an adaptive render's pilot, summed in the film's order.
     let mut moments: Vec<[f64; 9]> = if opts.adaptive { vec![[0.0; 9]; window.area() as usize] } else { Vec::new() };
-    // Renders the blocks holding sample indices `from..to` (of the pixels whose `need` is
-    // past them) into `film`. A block's tiles run in parallel, then the film adds them in
+    // Renders the blocks holding sample indices `from..to` of every pixel into `film`. A block's tiles run in parallel, then the film adds them in
     // order. Where an image has fewer than 8 tiles a thread, several blocks share one
     // parallel pass, so threads do not idle at the end of every block waiting for its last
     // tile; the film still adds them block by block, tile by tile, so the bits do not change.
     // False: stopped (by `after_block`, or the time limit).
-    let mut run = |film: &mut Film, moments: &mut Vec<[f64; 9]>, from: u64, to: u64| -> bool {
+    let run = |film: &mut Film,
+               moments: &mut Vec<[f64; 9]>,
+               after_block: &mut dyn FnMut(&Film) -> bool,
+               from: u64,
+               to: u64|
+     -> bool {
         let blocks: Vec<u64> = (from / BLOCK as u64..to.div_ceil(BLOCK as u64)).collect();
         let group = (8 * pool.current_num_threads()).div_ceil(tiles.len().max(1)).clamp(1, MAX_GROUP);
         let mut done = 0;
@@ -389,55 +395,58 @@ pub fn render_shaded(
         }
         true
     };
-    if run(&mut film, &mut moments, first, pilot_end) && pilot_end < end {
-        let v: Vec<f64> = moments
-            .iter()
-            .map(|m| adaptive::relative_error([m[0], m[1], m[2]], [m[3], m[4], m[5]], film.spp / adaptive::GROUP))
-            .collect();
-        let cap = opts.spp.saturating_mul(adaptive::CAP);
-        let need = &adaptive::allocate(opts.width, opts.height, &v, film.spp, opts.spp, cap);
-        let last = need.iter().copied().max().unwrap_or(0) as u64;
-        // The pixels' own counts: each tile traces all its remaining blocks in one task, as
-        // far as its busiest pixel needs (the sums are exact, so their order does not matter).
-        // Tiles go the most samples first, so no thread is left with a long tile at the end of
-        // a pass, in passes of 64 tiles a thread, after each of which a stop is heard.
-        let tile_need = &|&(_, x0, y0): &(u32, u32, u32)| -> (u64, u64) {
-            let px = (y0..(y0 + TILE).min(opts.height)).flat_map(|y| {
-                (x0..(x0 + TILE).min(opts.width)).map(move |x| need[(y * opts.width + x) as usize] as u64)
-            });
-            (px.clone().max().unwrap_or(0), px.map(|n| n.saturating_sub(pilot_end)).sum())
-        };
-        let mut busy: Vec<(u64, (u32, u32, u32))> =
-            tiles.iter().map(|t| (tile_need(t).1, *t)).filter(|&(work, _)| work > 0).collect();
-        busy.sort_by(|a, b| b.0.cmp(&a.0).then(a.1 .0.cmp(&b.1 .0)));
-        let busy: Vec<(u32, u32, u32)> = busy.into_iter().map(|(_, t)| t).collect();
-        for pass in busy.chunks(64 * pool.current_num_threads()) {
-            let parts: Vec<TileSums> = pool.install(|| {
-                // One task per tile (not rayon's default runs of several): tiles differ in work
-                // by up to 8x here, and a run of heavy ones left to one thread would idle the
-                // others at the pass's end (84% busy on 2 threads, 99.7% with one a task).
-                pass.par_iter()
-                    .with_max_len(1)
-                    .map(|&t| {
-                        // One batch stream per 2^16-sample run of the pixels' samples.
-                        let run = sampler::SEQUENCE / BLOCK as u64;
-                        let (b0, b1) = (pilot_end / BLOCK as u64, tile_need(&t).0.div_ceil(BLOCK as u64));
-                        let mut sums = (b0 / run..b1.div_ceil(run))
-                            .map(|r| trace_tile((r * run).max(b0)..((r + 1) * run).min(b1), t, last, Some(need)));
-                        let mut all = sums.next().expect("a busy tile has a block to trace");
-                        sums.for_each(|s| all.absorb(&s));
-                        all
-                    })
-                    .collect()
-            });
-            for p in &parts {
-                film.merge(p);
-            }
-            if !after_block(&film) {
-                break;
+    // The whole schedule runs on the pool's threads (FTZ/DAZ set), merges included.
+    pool.install(|| {
+        if run(&mut film, &mut moments, &mut after_block, first, pilot_end) && pilot_end < end {
+            let v: Vec<f64> = moments
+                .iter()
+                .map(|m| adaptive::relative_error([m[0], m[1], m[2]], [m[3], m[4], m[5]], film.spp / adaptive::GROUP))
+                .collect();
+            let cap = opts.spp.saturating_mul(adaptive::CAP);
+            let need = &adaptive::allocate(opts.width, opts.height, &v, film.spp, opts.spp, cap);
+            let last = need.iter().copied().max().unwrap_or(0) as u64;
+            // The pixels' own counts: each tile traces all its remaining blocks in one task, as
+            // far as its busiest pixel needs (the sums are exact, so their order does not matter).
+            // Tiles go the most samples first, so no thread is left with a long tile at the end of
+            // a pass, in passes of 64 tiles a thread, after each of which a stop is heard.
+            let tile_need = &|&(_, x0, y0): &(u32, u32, u32)| -> (u64, u64) {
+                let px = (y0..(y0 + TILE).min(opts.height)).flat_map(|y| {
+                    (x0..(x0 + TILE).min(opts.width)).map(move |x| need[(y * opts.width + x) as usize] as u64)
+                });
+                (px.clone().max().unwrap_or(0), px.map(|n| n.saturating_sub(pilot_end)).sum())
+            };
+            let mut busy: Vec<(u64, (u32, u32, u32))> =
+                tiles.iter().map(|t| (tile_need(t).1, *t)).filter(|&(work, _)| work > 0).collect();
+            busy.sort_by(|a, b| b.0.cmp(&a.0).then(a.1 .0.cmp(&b.1 .0)));
+            let busy: Vec<(u32, u32, u32)> = busy.into_iter().map(|(_, t)| t).collect();
+            for pass in busy.chunks(64 * pool.current_num_threads()) {
+                let parts: Vec<TileSums> = pool.install(|| {
+                    // One task per tile (not rayon's default runs of several): tiles differ in work
+                    // by up to 8x here, and a run of heavy ones left to one thread would idle the
+                    // others at the pass's end (84% busy on 2 threads, 99.7% with one a task).
+                    pass.par_iter()
+                        .with_max_len(1)
+                        .map(|&t| {
+                            // One batch stream per 2^16-sample run of the pixels' samples.
+                            let run = sampler::SEQUENCE / BLOCK as u64;
+                            let (b0, b1) = (pilot_end / BLOCK as u64, tile_need(&t).0.div_ceil(BLOCK as u64));
+                            let mut sums = (b0 / run..b1.div_ceil(run))
+                                .map(|r| trace_tile((r * run).max(b0)..((r + 1) * run).min(b1), t, last, Some(need)));
+                            let mut all = sums.next().expect("a busy tile has a block to trace");
+                            sums.for_each(|s| all.absorb(&s));
+                            all
+                        })
+                        .collect()
+                });
+                for p in &parts {
+                    film.merge(p);
+                }
+                if !after_block(&film) {
+                    break;
+                }
             }
         }
-    }
+    });
     bar.finish_and_clear();
     Ok(film)
 }
