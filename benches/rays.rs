@@ -76,7 +76,7 @@ fn bench_scene(c: &mut Criterion, label: &str, scene: &Scene, quad_modes: bool) 
         let modes: &[QuadMode] =
             if quad_modes { &[QuadMode::User, QuadMode::Native, QuadMode::Triangles] } else { &[QuadMode::User] };
         for &mode in modes {
-            let e = EmbreeAccel::build(scene, EmbreeOptions { quads: mode, ..Default::default() }).unwrap();
+            let e = EmbreeAccel::build(scene, EmbreeOptions { quads: Some(mode), ..Default::default() }).unwrap();
             let name = format!("{mode:?}").to_lowercase();
             for (kind, rays) in &sets {
                 let id = format!("{kind}/embree-{name}");
@@ -122,7 +122,11 @@ fn bench_scene(c: &mut Criterion, label: &str, scene: &Scene, quad_modes: bool) 
             }
         }
         // The cost of watertight traversal (RTC_SCENE_FLAG_ROBUST) on random rays.
-        let fast = EmbreeAccel::build(scene, EmbreeOptions { robust: false, ..Default::default() }).unwrap();
+        let fast = EmbreeAccel::build(
+            scene,
+            EmbreeOptions { robust: false, quads: Some(QuadMode::User), ..Default::default() },
+        )
+        .unwrap();
         g.bench_function(BenchmarkId::new("random/embree-user-not-robust", 1), |b| {
             b.iter(|| trace_single(&fast, &sets[1].1, &mut hits))
         });

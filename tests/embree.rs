@@ -16,7 +16,7 @@ fn shipped(name: &str) -> Scene {
 }
 
 fn embree(scene: &Scene, quads: QuadMode) -> EmbreeAccel {
-    EmbreeAccel::build(scene, EmbreeOptions { quads, ..EmbreeOptions::default() }).unwrap()
+    EmbreeAccel::build(scene, EmbreeOptions { quads: Some(quads), ..EmbreeOptions::default() }).unwrap()
 }
 
 /// Embree with radiant's own tests for both quads and triangles (`--triangles user`).
@@ -204,7 +204,7 @@ fn embree_and_bvh_render_the_same_image() {
     // at the same seed against relMSE of two bvh renders with different seeds; it must not
     // exceed the independent pair's (a missing wall or a light leak raises it far above).
     let mut opts = BuildOptions::new(Backend::Embree);
-    opts.embree.quads = QuadMode::Native;
+    opts.embree.quads = Some(QuadMode::Native);
     let (native_accel, _) = radiant::accel::build(&scene, &opts).unwrap();
     let ro = RenderOptions { width: w, height: h, spp, seed: 11, ..Default::default() };
     let native = render(&scene, native_accel.as_ref(), &ro).unwrap();

@@ -4,6 +4,7 @@
 mod common;
 use common::{backends, rel_mse, render_with};
 use glam::Vec3A;
+use radiant::accel::embree::QuadMode;
 use radiant::accel::{self, Backend, BuildOptions, Intersector};
 use radiant::film::Film;
 use radiant::geometry::{Quad, Ray, Triangle};
@@ -195,6 +196,9 @@ fn closed_meshes_are_watertight_on_every_backend() {
         for (i, robust) in [true, false].into_iter().enumerate() {
             let mut opts = BuildOptions::new(Backend::Embree);
             opts.embree.robust = robust;
+            // Quads in radiant's user geometry at both settings (without the flag they
+            // default to Embree triangles, measured below).
+            opts.embree.quads = Some(QuadMode::User);
             let (acc, _) = accel::build(&s, &opts).unwrap();
             counts[i] = escapes(acc.as_ref(), n, 10_000_000, 1);
             eprintln!("embree {kind}, robust {robust}: {} of 1e7 rays escaped", counts[i]);
@@ -214,6 +218,15 @@ fn closed_meshes_are_watertight_on_every_backend() {
         } else {
             // Quads run radiant's own test in Embree's callbacks: none may escape.
             assert_eq!(counts, [0, 0], "embree quads");
+            // `--no-robust`'s default for quads, two Embree triangles each: its rays slip
+            // through shared edges as Embree's triangles' do (docs/stability.md). Printed for
+            // the table; what it asserts is that the default is what the flag documents.
+            let mut opts = BuildOptions::new(Backend::Embree);
+            opts.embree.robust = false;
+            assert_eq!(opts.embree.quad_mode(), QuadMode::Triangles);
+            let (acc, _) = accel::build(&s, &opts).unwrap();
+            let lost = escapes(acc.as_ref(), n, 10_000_000, 1);
+            eprintln!("embree quads as triangles, robust false: {lost} of 1e7 rays escaped");
         }
     }
 }

@@ -88,11 +88,16 @@ def read_rgb(path):
 
 def radiant_render(exe, scene, sampler, rr_depth, spp, seed, tmp, integrator):
     out = os.path.join(tmp, "radiant.exr")
-    # "sobol+adaptive": the sobol sampler with adaptive sampling (--spp the mean).
-    sampler, adaptive = sampler.split("+")[0], sampler.endswith("+adaptive")
+    # Modifiers after the sampler's name: "sobol+adaptive" adds --adaptive (--spp the mean),
+    # "+norobust" adds --no-robust (Embree without RTC_SCENE_FLAG_ROBUST, as Mitsuba runs it).
+    sampler, *mods = sampler.split("+")
+    flags = {"adaptive": "--adaptive", "norobust": "--no-robust"}
+    unknown = [m for m in mods if m not in flags]
+    if unknown:
+        sys.exit("race.py: unknown radiant sampler modifier %s (known: %s)" % (unknown, ", ".join(flags)))
     cmd = [exe, "render", scene, "--spp", str(spp), "--seed", str(seed), "--sampler", sampler,
            "--rr-depth", str(rr_depth), "--integrator", integrator, "--checkpoint", "0", "-o", out,
-           "--png", os.path.join(tmp, "radiant.png")] + (["--adaptive"] if adaptive else [])
+           "--png", os.path.join(tmp, "radiant.png")] + [flags[m] for m in mods]
     t = time.perf_counter()
     p = subprocess.run(cmd, check=True, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
     wall = time.perf_counter() - t
@@ -136,7 +141,7 @@ def main():
     ap.add_argument("--rounds", type=int, default=3)
     ap.add_argument("--configs", help="renderer:sampler:rr_depth,... at --spp only (default: the full set); "
                     "renderers mitsuba, radiant (its default wavefront integrator) and radiant-scalar; "
-                    "radiant sampler sobol+adaptive adds --adaptive")
+                    "radiant sampler modifiers: sobol+adaptive adds --adaptive, +norobust --no-robust")
     args = ap.parse_args()
     os.makedirs(args.out, exist_ok=True)
     spps = [int(s) for s in args.spp.split(",")]

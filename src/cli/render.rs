@@ -89,16 +89,18 @@ pub struct RenderArgs {
     /// or auto, the widest this CPU runs natively (16 with AVX-512, 8 with AVX2, else 4)
     #[arg(long, value_name = "W", default_value = "auto", value_parser = parse_packet)]
     pub packet: usize,
-    /// How the embree backend represents quads (native and triangles are for comparison).
-    #[arg(long, value_enum, default_value_t = QuadMode::User)]
-    pub quads: QuadMode,
+    /// How the embree backend represents quads [default: user, or triangles with
+    /// --no-robust: the faster exact one for each; native is for comparison]
+    #[arg(long, value_enum)]
+    pub quads: Option<QuadMode>,
     /// How the embree backend represents triangles: Embree's own (fast) or radiant's
     /// watertight test in a user geometry (no ray escapes a closed mesh).
     #[arg(long, value_enum, default_value_t = TriangleMode::Native)]
     pub triangles: TriangleMode,
-    /// Build the embree scene without RTC_SCENE_FLAG_ROBUST, as Mitsuba 3 does by default:
-    /// 4-5% faster with an 82K-triangle mesh (not always resolved from noise), but rays aimed at the shared edges of a
-    /// closed triangle mesh can slip through (docs/stability.md).
+    /// Build the embree scene without RTC_SCENE_FLAG_ROBUST, as Mitsuba 3 does by default,
+    /// with quads as Embree triangles unless --quads says otherwise: faster (1.05× on
+    /// Mitsuba's box, 1.12× with an 82K-triangle mesh), but rays aimed at the shared edges
+    /// of triangles, a quad's diagonal among them, can slip through (docs/stability.md).
     #[arg(long)]
     pub no_robust: bool,
     /// Move the scene's point light here (a scene with one point light).

@@ -66,11 +66,13 @@ pub fn selected_isa() -> &'static str {
 /// How the backend represents quads.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, clap::ValueEnum)]
 pub enum QuadMode {
-    /// One user geometry running radiant's Lagae–Dutré test (the default).
+    /// One user geometry running radiant's Lagae–Dutré test (the default with
+    /// RTC_SCENE_FLAG_ROBUST).
     User,
     /// Embree's native quads (for comparison and validation only).
     Native,
-    /// Each quad as two native triangles (for comparison only).
+    /// Each quad as two native triangles in the triangles' BVH (the default without
+    /// RTC_SCENE_FLAG_ROBUST, where Embree's fast triangle kernel beats the callbacks).
     Triangles,
 }
 
@@ -86,7 +88,8 @@ pub enum TriangleMode {
 
 #[derive(Clone, Copy, Debug)]
 pub struct EmbreeOptions {
-    pub quads: QuadMode,
+    /// How quads are represented; `None` picks the faster for `robust` (`quad_mode`).
+    pub quads: Option<QuadMode>,
     pub triangles: TriangleMode,
     /// RTC_SCENE_FLAG_ROBUST: watertight traversal. On by default: the default test lets
     /// rays escape closed meshes (DESIGN §7: 1–3 per 1M), for a few percent of speed.
@@ -96,11 +99,19 @@ pub struct EmbreeOptions {
 }
 
 impl EmbreeOptions {
+    /// The quads' representation: the one asked for, else the faster exact one for the
+    /// robust flag (docs/performance.md, "Quads without the robust flag"): radiant's user
+    /// geometry with it (Embree's robust triangle kernel is slow), two Embree triangles per
+    /// quad without it (one BVH and Embree's fast kernel, 1.05–1.12× the user geometry).
+    pub fn quad_mode(&self) -> QuadMode {
+        self.quads.unwrap_or(if self.robust { QuadMode::User } else { QuadMode::Triangles })
+    }
+
     /// "embree", then each option that changes the bits and is not the default: how images
     /// and parts record the backend (`Intersector::settings`).
     pub fn settings(&self) -> String {
         let mut s = String::from("embree");
-        match self.quads {
+        match self.quad_mode() {
             QuadMode::User => {}
             QuadMode::Native => s += ", quads native",
             QuadMode::Triangles => s += ", quads triangles",
@@ -117,7 +128,7 @@ impl EmbreeOptions {
 
 impl Default for EmbreeOptions {
     fn default() -> Self {
-        EmbreeOptions { quads: QuadMode::User, triangles: TriangleMode::Native, robust: true, packet: AUTO_PACKET }
+        EmbreeOptions { quads: None, triangles: TriangleMode::Native, robust: true, packet: AUTO_PACKET }
     }
 }
 
@@ -335,7 +346,7 @@ mod imp {
                 scene: raw,
                 quad_geom: INVALID_ID,
                 tri_geom: INVALID_ID,
-                quad_mode: opts.quads,
+                quad_mode: opts.quad_mode(),
                 nquads: scene.quads.len() as u32,
                 packet,
                 settings: opts.settings(),
@@ -353,7 +364,7 @@ mod imp {
             }
             let f = |v: glam::Vec3A| [v.x.to_bits(), v.y.to_bits(), v.z.to_bits()];
             if !scene.quads.is_empty() {
-                accel.quad_geom = match opts.quads {
+                accel.quad_geom = match opts.quad_mode() {
                     QuadMode::User => {
                         let set = Box::new(PrimSet { prims: scene.quads.clone() });
                         let id = user::attach(&device, raw, &set);
