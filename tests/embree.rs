@@ -203,15 +203,19 @@ fn embree_and_bvh_render_the_same_image() {
     // Native quads round differently, so some paths diverge. Statistic: relMSE(native, bvh)
     // at the same seed against relMSE of two bvh renders with different seeds; it must not
     // exceed the independent pair's (a missing wall or a light leak raises it far above).
-    let mut opts = BuildOptions::new(Backend::Embree);
-    opts.embree.quads = Some(QuadMode::Native);
-    let (native_accel, _) = radiant::accel::build(&scene, &opts).unwrap();
-    let ro = RenderOptions { width: w, height: h, spp, seed: 11, ..Default::default() };
-    let native = render(&scene, native_accel.as_ref(), &ro).unwrap();
+    // The same for `--no-robust`'s default, quads as two Embree triangles without the flag.
     let other = render_with(&scene, Backend::Bvh, w, h, spp, 13, 0, 0);
     let independent = rel_mse(&other.beauty(), &bvh.beauty());
-    let got = rel_mse(&native.beauty(), &bvh.beauty());
     assert!(independent > 0.0);
-    eprintln!("relMSE native vs bvh {got:e}, independent renders {independent:e}");
-    assert!(got < independent, "relMSE native vs bvh {got:e}, independent renders {independent:e}");
+    for (what, quads, robust) in [("native", Some(QuadMode::Native), true), ("triangles, not robust", None, false)] {
+        let mut opts = BuildOptions::new(Backend::Embree);
+        opts.embree.quads = quads;
+        opts.embree.robust = robust;
+        let (accel, _) = radiant::accel::build(&scene, &opts).unwrap();
+        let ro = RenderOptions { width: w, height: h, spp, seed: 11, ..Default::default() };
+        let img = render(&scene, accel.as_ref(), &ro).unwrap();
+        let got = rel_mse(&img.beauty(), &bvh.beauty());
+        eprintln!("relMSE {what} vs bvh {got:e}, independent renders {independent:e}");
+        assert!(got < independent, "relMSE {what} vs bvh {got:e}, independent renders {independent:e}");
+    }
 }

@@ -94,6 +94,10 @@ fn merge_command_equals_one_render_and_refuses_bad_sets() {
         assert_eq!(part("20..48", "fast.exr", &["--no-robust", "--quads", "native"]).0, Some(0));
         let fast = radiant::image_io::read_exr(dir.path().join("fast.exr").as_path()).unwrap();
         assert_eq!(fast.attributes["radiant:backend"], "embree, quads native, robust off");
+        // Without the robust flag the quads default to Embree triangles, and the header says so.
+        assert_eq!(part("20..48", "no_robust.exr", &["--no-robust"]).0, Some(0));
+        let no_robust = radiant::image_io::read_exr(dir.path().join("no_robust.exr").as_path()).unwrap();
+        assert_eq!(no_robust.attributes["radiant:backend"], "embree, quads triangles, robust off");
         let a = radiant::image_io::read_exr(dir.path().join("a.exr").as_path()).unwrap();
         assert_eq!(a.attributes["radiant:backend"], "embree");
     }
