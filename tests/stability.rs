@@ -252,6 +252,26 @@ fn translated_and_scaled_scenes_render_the_same_image() {
             assert!(e < 1.5 * noise, "{b:?} {what}: relMSE {e:e} against noise {noise:e}");
         }
     }
+    // The same without RTC_SCENE_FLAG_ROBUST (`--no-robust`: quads as Embree triangles, whose
+    // own test decides the hits), against the robust user geometry's original.
+    if accel::embree::AVAILABLE {
+        let original = render_with(&s, Backend::Embree, w, h, spp, 1, 0, 0);
+        let again = render_with(&s, Backend::Embree, w, h, spp, 2, 0, 0);
+        let noise = rel_mse(&again.beauty(), &original.beauty());
+        let mut opts = BuildOptions::new(Backend::Embree);
+        opts.embree.robust = false;
+        for (what, moved) in [
+            ("translated by 1e5", s.transformed(|p| p + Vec3A::splat(1e5))),
+            ("scaled by 1e-3", s.transformed(|p| p * 1e-3)),
+        ] {
+            let (acc, _) = accel::build(&moved, &opts).unwrap();
+            let ro = RenderOptions { width: w, height: h, spp, seed: 3, ..Default::default() };
+            let img = render(&moved, acc.as_ref(), &ro).unwrap();
+            let e = rel_mse(&img.beauty(), &original.beauty());
+            eprintln!("embree, not robust, {what}: relMSE {e:.3e}, two renders of the original {noise:.3e}");
+            assert!(e < 1.5 * noise, "embree, not robust, {what}: relMSE {e:e} against noise {noise:e}");
+        }
+    }
     // And the image means, per layer, by a t-test over 8 seeds (a leak or acne of a few
     // percent of the light moves them by many standard errors).
     let opts = RenderOptions { width: 32, height: 32, spp: 16, ..Default::default() };
