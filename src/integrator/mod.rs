@@ -69,6 +69,9 @@ pub struct PrimInfo {
     pub scale: f32,
     /// Its entry in the tracer's smooth faces, or `scene::FLAT`.
     pub smooth: u32,
+    /// Its material's index in `Scene::materials` (in what was the record's padding, so a
+    /// hit's shading reads one record, not a second array too).
+    pub material: u32,
 }
 
 /// Radiance reflected toward `wo` at `x` from one point light chosen with `u_sel`, divided by
@@ -127,7 +130,12 @@ impl PathTracer {
                     smooth.push(f);
                     (smooth.len() - 1) as u32
                 });
-                PrimInfo { normal: scene.normal_raw(p).normalize(), scale: scene.prim_scale(p), smooth: index }
+                PrimInfo {
+                    normal: scene.normal_raw(p).normalize(),
+                    scale: scene.prim_scale(p),
+                    smooth: index,
+                    material: scene.material_index(p),
+                }
             })
             .collect();
         PathTracer { max_depth, rr_depth: Some(5), estimator: Estimator::Mis, mirror_sampling: true, prims, smooth }
@@ -242,7 +250,7 @@ impl PathTracer {
         let info = self.prims[hit.prim as usize];
         let ng = info.normal;
         let wo = -ray.d;
-        let mat = scene.material(hit.prim);
+        let mat = &scene.materials[info.material as usize];
         let front = ng.dot(wo) > 0.0;
 
         // Emission, one-sided. A BRDF-sampled hit is weighted against light sampling.
@@ -269,7 +277,17 @@ impl PathTracer {
         // The BRDF sees the shading normal `ns`; `n` still decides which directions
         // leave the surface (a direction below it would enter the surface).
         let (ns, shadow_origin) = self.shading(scene, hit.prim, info, x, n, origin, wo);
-        Some(Vertex { x, wo, n, ns, origin, shadow_origin, prim: hit.prim, smooth: info.smooth != FLAT })
+        Some(Vertex {
+            x,
+            wo,
+            n,
+            ns,
+            origin,
+            shadow_origin,
+            prim: hit.prim,
+            material: info.material,
+            smooth: info.smooth != FLAT,
+        })
     }
 
     /// Stage 2, next-event estimation with the numbers `Sampler::light` drew: a point on an
@@ -289,7 +307,7 @@ impl PathTracer {
             return None;
         }
         let ls = lights.sample(v.x, u_sel, u, w)?;
-        let mat = scene.material(v.prim);
+        let mat = v.material(scene);
         let cos = v.ns.dot(ls.wi);
         let f = mat.bsdf.eval(v.ns, v.wo, ls.wi);
         if cos <= 0.0 || f.max_element() <= 0.0 {
@@ -332,7 +350,7 @@ impl PathTracer {
             return;
         }
         let u_sel = if lights.point_dims() > 0 { rng.point_light(path.scatters) } else { 0.0 };
-        let mat = scene.material(v.prim);
+        let mat = v.material(scene);
         path.out[layer(path.scatters + 1)] +=
             path.beta * point_light(lights, accel, mat, v.x, v.shadow_origin, v.ns, v.wo, u_sel);
     }
@@ -364,7 +382,7 @@ impl PathTracer {
         lobes: Option<&Active>,
         (u_lobe, u, w): (f32, f32, f32),
     ) -> (BsdfSample, bool) {
-        let mat = scene.material(v.prim);
+        let mat = v.material(scene);
         let (ns, wo) = (v.ns, v.wo);
         // The bounce density: the BRDF's, or its mixture with the lobes toward point
         // lights' images in glossy quads; the MIS weights use the same density.
@@ -470,7 +488,17 @@ pub struct Vertex {
     pub origin: Vec3A,
     pub shadow_origin: Vec3A,
     pub prim: u32,
+    /// The primitive's material, an index in `Scene::materials` (`Vertex::material`).
+    pub material: u32,
     pub smooth: bool,
+}
+
+impl Vertex {
+    /// The material at the vertex.
+    #[inline]
+    pub fn material<'a>(&self, scene: &'a Scene) -> &'a crate::scene::Material {
+        &scene.materials[self.material as usize]
+    }
 }
 
 /// A shadow ray of next-event estimation and what it adds, to `layer`, if unblocked.

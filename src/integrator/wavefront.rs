@@ -116,6 +116,9 @@ impl PathTracer {
     fn arrive_all<const MIRRORS: bool>(&self, scene: &Scene, lights: &Lights, st: &mut Batch) {
         let Batch { paths, live, hits, verts, lobes, .. } = st;
         verts.clear();
+        // The hits' primitive records first, in one tight pass: on a large mesh each is a
+        // cache miss, and here the misses overlap instead of stalling `arrive` lane by lane.
+        std::hint::black_box(hits.iter().fold(0, |a, h| a ^ self.prims[h.prim as usize].material));
         let mut k = 0;
         for i in 0..live.len() {
             let lane = live[i];
@@ -150,7 +153,7 @@ impl PathTracer {
             let lobe = lobes.get(k).and_then(Option::as_ref);
             if vectorised && lobe.is_none() {
                 let e = lights.choose(nums[k].0);
-                let lambert = matches!(scene.material(verts[k].prim).bsdf, Bsdf::Lambert(_));
+                let lambert = matches!(verts[k].material(scene).bsdf, Bsdf::Lambert(_));
                 if lambert && lights.emitters()[e].parallelogram().is_some() {
                     simple.push((k as u32, e as u32));
                     continue;
@@ -190,7 +193,7 @@ impl PathTracer {
         let es: [&Emitter; W] = at.map(|(_, e)| &lights.emitters()[e as usize]);
         let corners: [[Vec3A; 3]; W] = es.map(|e| e.parallelogram().expect("a parallelogram light"));
         let lane_nums: [(f32, f32, f32); W] = at.map(|(k, _)| nums[k as usize]);
-        let kd = |j: usize| match scene.material(vs[j].prim).bsdf {
+        let kd = |j: usize| match vs[j].material(scene).bsdf {
             Bsdf::Lambert(l) => l.kd,
             _ => unreachable!("light_samples_simd takes Lambertian lanes"),
         };
@@ -282,7 +285,7 @@ impl PathTracer {
         samples.clear();
         for (k, v) in verts.iter().enumerate() {
             let lobe = lobes.get(k).and_then(Option::as_ref);
-            if lobe.is_none() && matches!(scene.material(v.prim).bsdf, Bsdf::Lambert(_)) {
+            if lobe.is_none() && matches!(v.material(scene).bsdf, Bsdf::Lambert(_)) {
                 simple.push((k as u32, 0));
                 samples.push((BsdfSample { wi: Vec3A::ZERO, weight: Color::ZERO, pdf: 0.0 }, false));
             } else {
@@ -323,7 +326,7 @@ fn lambert_samples_simd(
     let up = simd::positive(cos) & simd::positive(wo_up);
     let pdf = cos.max(Vf::ZERO) * FRAC_1_PI;
     for (j, &(k, _)) in chunk.iter().enumerate() {
-        let Bsdf::Lambert(l) = scene.material(vs[j].prim).bsdf else { unreachable!("Lambertian lanes") };
+        let Bsdf::Lambert(l) = vs[j].material(scene).bsdf else { unreachable!("Lambertian lanes") };
         let weight = if simd::lane_set(up, j) { l.kd } else { Color::ZERO };
         samples[k as usize] = (BsdfSample { wi: wi.lane(j), weight, pdf: pdf.as_array_ref()[j] }, false);
     }

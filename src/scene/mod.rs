@@ -286,10 +286,18 @@ impl Scene {
 
     #[inline]
     pub fn material(&self, prim: u32) -> &Material {
+        &self.materials[self.material_index(prim) as usize]
+    }
+
+    /// The index of primitive `prim`'s material in `materials`.
+    #[inline]
+    pub fn material_index(&self, prim: u32) -> u32 {
         let p = prim as usize;
-        let m =
-            if p < self.quads.len() { self.quad_materials[p] } else { self.triangle_materials[p - self.quads.len()] };
-        &self.materials[m as usize]
+        if p < self.quads.len() {
+            self.quad_materials[p]
+        } else {
+            self.triangle_materials[p - self.quads.len()]
+        }
     }
 
     /// The vertex normals of a smoothly shaded primitive; `None` where it shades flat.
