@@ -231,6 +231,11 @@ fn closed_meshes_are_watertight_on_every_backend() {
     }
 }
 
+/// `s` moved far from the origin and shrunk, where fixed ray offsets would fail.
+fn moved_and_scaled(s: &Scene) -> [(&'static str, Scene); 2] {
+    [("translated by 1e5", s.transformed(|p| p + Vec3A::splat(1e5))), ("scaled by 1e-3", s.transformed(|p| p * 1e-3))]
+}
+
 #[test]
 fn translated_and_scaled_scenes_render_the_same_image() {
     // The Cornell box moved by 1e5 and shrunk by 1e-3: no acne (darker) and no leaks
@@ -242,10 +247,7 @@ fn translated_and_scaled_scenes_render_the_same_image() {
         let original = render_with(&s, b, w, h, spp, 1, 0, 0);
         let again = render_with(&s, b, w, h, spp, 2, 0, 0);
         let noise = rel_mse(&again.beauty(), &original.beauty());
-        for (what, moved) in [
-            ("translated by 1e5", s.transformed(|p| p + Vec3A::splat(1e5))),
-            ("scaled by 1e-3", s.transformed(|p| p * 1e-3)),
-        ] {
+        for (what, moved) in moved_and_scaled(&s) {
             let img = render_with(&moved, b, w, h, spp, 3, 0, 0);
             let e = rel_mse(&img.beauty(), &original.beauty());
             eprintln!("{b:?} {what}: relMSE {e:.3e}, two renders of the original {noise:.3e}");
@@ -260,10 +262,7 @@ fn translated_and_scaled_scenes_render_the_same_image() {
         let noise = rel_mse(&again.beauty(), &original.beauty());
         let mut opts = BuildOptions::new(Backend::Embree);
         opts.embree.robust = false;
-        for (what, moved) in [
-            ("translated by 1e5", s.transformed(|p| p + Vec3A::splat(1e5))),
-            ("scaled by 1e-3", s.transformed(|p| p * 1e-3)),
-        ] {
+        for (what, moved) in moved_and_scaled(&s) {
             let (acc, _) = accel::build(&moved, &opts).unwrap();
             let ro = RenderOptions { width: w, height: h, spp, seed: 3, ..Default::default() };
             let img = render(&moved, acc.as_ref(), &ro).unwrap();
@@ -277,10 +276,7 @@ fn translated_and_scaled_scenes_render_the_same_image() {
     let opts = RenderOptions { width: 32, height: 32, spp: 16, ..Default::default() };
     for k in 0..4 {
         let reference = mean_and_se(&s, &opts, k, 8);
-        for (what, moved) in [
-            ("translated by 1e5", s.transformed(|p| p + Vec3A::splat(1e5))),
-            ("scaled by 1e-3", s.transformed(|p| p * 1e-3)),
-        ] {
+        for (what, moved) in moved_and_scaled(&s) {
             assert_same_mean(&format!("{what}, layer {k}"), mean_and_se(&moved, &opts, k, 8), reference);
         }
     }

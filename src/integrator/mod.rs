@@ -74,6 +74,9 @@ pub struct PrimInfo {
     pub material: u32,
 }
 
+// The material index rides in the padding: the record stays 32 bytes.
+const _: () = assert!(std::mem::size_of::<PrimInfo>() == 32);
+
 /// Radiance reflected toward `wo` at `x` from one point light chosen with `u_sel`, divided by
 /// the probability of the choice; zero when it is shadowed (the shadow ray leaves from
 /// `origin`, the offset `x`) or behind the shading normal `n`.

@@ -338,6 +338,7 @@ mod imp {
                 return Err(EmbreeError(format!("packet width {} is not 1, 4, 8 or 16", opts.packet)));
             }
             let device = Device::new()?;
+            let quad_mode = opts.quad_mode();
             let packet = if opts.packet == AUTO_PACKET { device.widest_native_packet() } else { opts.packet };
             // SAFETY: a live device.
             let raw = unsafe { rtcNewScene(device.raw) };
@@ -346,7 +347,7 @@ mod imp {
                 scene: raw,
                 quad_geom: INVALID_ID,
                 tri_geom: INVALID_ID,
-                quad_mode: opts.quad_mode(),
+                quad_mode,
                 nquads: scene.quads.len() as u32,
                 packet,
                 settings: opts.settings(),
@@ -364,7 +365,7 @@ mod imp {
             }
             let f = |v: glam::Vec3A| [v.x.to_bits(), v.y.to_bits(), v.z.to_bits()];
             if !scene.quads.is_empty() {
-                accel.quad_geom = match opts.quad_mode() {
+                accel.quad_geom = match quad_mode {
                     QuadMode::User => {
                         let set = Box::new(PrimSet { prims: scene.quads.clone() });
                         let id = user::attach(&device, raw, &set);
