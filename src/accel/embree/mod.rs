@@ -145,6 +145,7 @@ mod imp {
     use crate::accel::Intersector;
     use crate::geometry::{Hit, Ray};
     use crate::scene::Scene;
+    use glam::Vec3A;
     use std::ffi::{c_char, c_void, CStr};
     use std::sync::{Arc, Mutex};
 
@@ -285,7 +286,9 @@ mod imp {
     #[inline]
     fn valid_ray(ray: &Ray, tmin: f32, tmax: f32) -> bool {
         const FLT_LARGE: f32 = 1.844e18;
-        ray.o.abs().max_element() <= FLT_LARGE && ray.d.is_finite() && tmin >= 0.0 && tmin <= tmax
+        // Lane-wise compares, which are false for NaN (a max over the lanes can drop a NaN).
+        let finite = |v: Vec3A, bound: f32| v.abs().cmple(Vec3A::splat(bound)).all();
+        finite(ray.o, FLT_LARGE) && finite(ray.d, f32::MAX) && tmin >= 0.0 && tmin <= tmax
     }
 
     fn rtc_ray(ray: &Ray, tmin: f32, tmax: f32) -> RTCRay {
@@ -680,6 +683,23 @@ mod imp {
     #[cfg(test)]
     mod tests {
         use super::*;
+
+        #[test]
+        fn valid_ray_refuses_nan_and_inf_in_every_component() {
+            let ok = Ray { o: Vec3A::new(1.0, -2.0, 3.0), d: Vec3A::new(0.0, 0.6, 0.8) };
+            assert!(valid_ray(&ok, 0.0, f32::INFINITY));
+            for bad in [f32::NAN, f32::INFINITY, -f32::INFINITY, 1e19] {
+                for k in 0..3 {
+                    let (mut o, mut d) = (ok, ok);
+                    o.o[k] = bad;
+                    d.d[k] = bad;
+                    assert!(!valid_ray(&o, 0.0, f32::INFINITY), "origin component {k} = {bad}");
+                    // A large but finite direction is fine; only non-finite ones are refused.
+                    assert_eq!(valid_ray(&d, 0.0, f32::INFINITY), bad.is_finite(), "direction component {k} = {bad}");
+                }
+            }
+            assert!(!valid_ray(&ok, 2.0, 1.0) && !valid_ray(&ok, -1.0, 1.0) && !valid_ray(&ok, 0.0, f32::NAN));
+        }
 
         #[test]
         fn embree_errors_become_rust_errors() {
