@@ -30,7 +30,10 @@
 //! Everything else is independent: the 1-D choices at every vertex (which area light, which
 //! point light, which BRDF lobe), the numbers of vertices past the stratified sets and the
 //! roulette past `ROULETTE_VERTICES`, drawn in call order from a SplitMix64 stream seeded from
-//! (pixel, index), so still sample-indexed and deterministic. Why these sizes (measured on
+//! (pixel, index), so still sample-indexed and deterministic. A choice the scene never makes
+//! (one area light; no Phong material and no mirror lobes) draws no number: the integrator
+//! says which it makes (`light`/`bounce`'s `choice`), and the stream's next number goes to
+//! the next draw instead. Why these sizes (measured on
 //! Mitsuba's Cornell box at 1024 spp, 3 seeds, docs/performance.md): the chain through vertex 3
 //! lowers the relMSE by 2.0% against 2 sets, the stratified roulette a further 2.2% (roulette
 //! starts at vertex 4 by default, so vertices 4–7 are its first four decisions), 6 sets add
@@ -194,8 +197,8 @@ impl<'a> Sobol<'a> {
 
     /// `Sampler::choice_and_pair` of this point.
     #[inline(always)]
-    fn choice_and_pair(&mut self, set: u32, h: usize) -> (f32, f32, f32) {
-        let c = self.next();
+    fn choice_and_pair(&mut self, set: u32, h: usize, choice: bool) -> (f32, f32, f32) {
+        let c = if choice { self.next() } else { 0.0 };
         let (u, v) = self.pair(set, h);
         (c, u, v)
     }
@@ -240,10 +243,11 @@ impl<'a> Sampler<'a> {
         }
     }
 
-    /// Light sampling at `vertex`: (which area light, u, v of the point on it).
+    /// Light sampling at `vertex`: (which area light, u, v of the point on it). The choice
+    /// is drawn only where `choice` says the scene makes it (`Choices`), else it is 0.
     #[inline]
-    pub fn light(&mut self, vertex: u32) -> (f32, f32, f32) {
-        self.choice_and_pair(vertex, 1)
+    pub fn light(&mut self, vertex: u32, choice: bool) -> (f32, f32, f32) {
+        self.choice_and_pair(vertex, 1, choice)
     }
 
     /// The choice among several point lights at `vertex`.
@@ -255,19 +259,20 @@ impl<'a> Sampler<'a> {
         }
     }
 
-    /// The bounce at `vertex`: (which lobe, u, v of the direction).
+    /// The bounce at `vertex`: (which lobe, u, v of the direction), the choice drawn only
+    /// where `choice` says so, as for `light`.
     #[inline]
-    pub fn bounce(&mut self, vertex: u32) -> (f32, f32, f32) {
-        self.choice_and_pair(vertex.saturating_add(1), 0)
+    pub fn bounce(&mut self, vertex: u32, choice: bool) -> (f32, f32, f32) {
+        self.choice_and_pair(vertex.saturating_add(1), 0, choice)
     }
 
-    /// A 1-D choice, then dims `2h`, `2h + 1` of Sobol set `set` (in that order from the
-    /// stream for `Independent`).
+    /// A 1-D choice where `choice` (else 0), then dims `2h`, `2h + 1` of Sobol set `set` (in
+    /// that order from the stream for `Independent`).
     #[inline]
-    fn choice_and_pair(&mut self, set: u32, h: usize) -> (f32, f32, f32) {
+    fn choice_and_pair(&mut self, set: u32, h: usize, choice: bool) -> (f32, f32, f32) {
         match self {
-            Sampler::Independent(r) => independent_triple(r),
-            Sampler::Sobol(s) => s.choice_and_pair(set, h),
+            Sampler::Independent(r) => independent_triple(r, choice),
+            Sampler::Sobol(s) => s.choice_and_pair(set, h, choice),
         }
     }
 
@@ -284,10 +289,11 @@ impl<'a> Sampler<'a> {
     }
 }
 
-/// Three numbers from the stream: a 1-D choice, then a 2-D point.
+/// Three numbers from the stream: a 1-D choice (0 and not drawn unless `choice`), then a
+/// 2-D point.
 #[inline(always)]
-fn independent_triple(r: &mut Rng) -> (f32, f32, f32) {
-    let c = r.next_f32();
+fn independent_triple(r: &mut Rng, choice: bool) -> (f32, f32, f32) {
+    let c = if choice { r.next_f32() } else { 0.0 };
     let (u, v) = r.next_2d();
     (c, u, v)
 }
@@ -317,22 +323,24 @@ impl<'a> Lanes<'a> {
         }
     }
 
-    /// `Sampler::light(vertex)` of each of `lanes`, in order: one pass over the batch, so
-    /// the lanes' hashes overlap instead of waiting on each other.
-    pub fn light_all(&mut self, lanes: &[u32], vertex: u32, out: &mut Vec<(f32, f32, f32)>) {
-        self.triples(lanes, vertex, 1, out)
+    /// `Sampler::light(vertex, choice)` of each of `lanes`, in order: one pass over the
+    /// batch, so the lanes' hashes overlap instead of waiting on each other.
+    pub fn light_all(&mut self, lanes: &[u32], vertex: u32, choice: bool, out: &mut Vec<(f32, f32, f32)>) {
+        self.triples(lanes, vertex, 1, choice, out)
     }
 
-    /// `Sampler::bounce(vertex)` of each of `lanes`, in order.
-    pub fn bounce_all(&mut self, lanes: &[u32], vertex: u32, out: &mut Vec<(f32, f32, f32)>) {
-        self.triples(lanes, vertex.saturating_add(1), 0, out)
+    /// `Sampler::bounce(vertex, choice)` of each of `lanes`, in order.
+    pub fn bounce_all(&mut self, lanes: &[u32], vertex: u32, choice: bool, out: &mut Vec<(f32, f32, f32)>) {
+        self.triples(lanes, vertex.saturating_add(1), 0, choice, out)
     }
 
-    fn triples(&mut self, lanes: &[u32], set: u32, h: usize, out: &mut Vec<(f32, f32, f32)>) {
+    fn triples(&mut self, lanes: &[u32], set: u32, h: usize, choice: bool, out: &mut Vec<(f32, f32, f32)>) {
         out.clear();
-        match self {
-            Lanes::Independent(r) => out.extend(lanes.iter().map(|_| independent_triple(r))),
-            Lanes::Sobol(v) => out.extend(lanes.iter().map(|&l| v[l as usize].choice_and_pair(set, h))),
+        // One loop per value of `choice`, so neither tests it lane by lane.
+        match (self, choice) {
+            (Lanes::Independent(r), c) => out.extend(lanes.iter().map(|_| independent_triple(r, c))),
+            (Lanes::Sobol(v), true) => out.extend(lanes.iter().map(|&l| v[l as usize].choice_and_pair(set, h, true))),
+            (Lanes::Sobol(v), false) => out.extend(lanes.iter().map(|&l| v[l as usize].choice_and_pair(set, h, false))),
         }
     }
 }
@@ -392,12 +400,12 @@ mod tests {
         type Use = fn(&mut Sampler) -> (f32, f32);
         let uses: [(&str, Use, u32); 7] = [
             ("pixel", |s| s.pixel(), 0),
-            ("bounce 0", |s| (s.bounce(0).1, s.bounce(0).2), 0),
-            ("last stratified bounce", |s| (s.bounce(LAST - 1).1, s.bounce(LAST - 1).2), 0),
-            ("light 0", |s| (s.light(0).1, s.light(0).2), 2),
-            ("light 1", |s| (s.light(1).1, s.light(1).2), 2),
-            ("last stratified light", |s| (s.light(LAST).1, s.light(LAST).2), 2),
-            ("pixel x, light 0 u", |s| (s.pixel().0, s.light(0).1), 2),
+            ("bounce 0", |s| (s.bounce(0, true).1, s.bounce(0, true).2), 0),
+            ("last stratified bounce", |s| (s.bounce(LAST - 1, true).1, s.bounce(LAST - 1, true).2), 0),
+            ("light 0", |s| (s.light(0, true).1, s.light(0, true).2), 2),
+            ("light 1", |s| (s.light(1, true).1, s.light(1, true).2), 2),
+            ("last stratified light", |s| (s.light(LAST, true).1, s.light(LAST, true).2), 2),
+            ("pixel x, light 0 u", |s| (s.pixel().0, s.light(0, true).1), 2),
         ];
         let starts = |n: u64| [0, n, 7 * n, SEQUENCE - n, SEQUENCE, 3 * SEQUENCE + 5 * n];
         for (what, f, t) in uses {
@@ -424,7 +432,8 @@ mod tests {
         let p: Vec<_> = (0..64).map(|_| rng.next_2d()).collect();
         assert!(!is_net(&p, 2));
         assert!(!is_stratified_1d(&p.iter().map(|q| q.0).collect::<Vec<_>>()));
-        let p = sobol_points(3, 17, 250, 0..64, |s| (s.light(STRATIFIED_SETS).1, s.light(STRATIFIED_SETS).2));
+        let p =
+            sobol_points(3, 17, 250, 0..64, |s| (s.light(STRATIFIED_SETS, true).1, s.light(STRATIFIED_SETS, true).2));
         assert!(!is_net(&p, 2));
         let p = sobol_points(3, 17, 250, 0..64, |s| (s.roulette(ROULETTE_VERTICES), 0.0));
         assert!(!is_stratified_1d(&p.iter().map(|q| q.0).collect::<Vec<_>>()));
@@ -456,8 +465,8 @@ mod tests {
             let seeds = PixelSeeds::new(seed, x, y, i / SEQUENCE);
             let mut s = Sampler::Sobol(Sobol::new(&seeds, i));
             let (a, b) = s.pixel();
-            let l = s.light(2);
-            let c = s.bounce(2);
+            let l = s.light(2, true);
+            let c = s.bounce(2, true);
             [a, b, l.0, l.1, l.2, s.point_light(2), c.0, c.1, c.2, s.roulette(2)]
         };
         let base = at(1, 4, 5, 77);
@@ -469,7 +478,7 @@ mod tests {
         // Sets are decorrelated: vertex 2's light numbers differ from vertex 3's.
         let seeds = PixelSeeds::new(1, 4, 5, 0);
         let mut s = Sampler::Sobol(Sobol::new(&seeds, 77));
-        assert_ne!(s.light(2), s.light(3));
+        assert_ne!(s.light(2, true), s.light(3, true));
     }
 
     #[test]
@@ -477,9 +486,28 @@ mod tests {
         let mut a = Rng::for_stream(5, 6, 7);
         let mut b = Rng::for_stream(5, 6, 7);
         let mut s = Sampler::Independent(&mut a);
-        let ((p0, p1), l, c, r) = (s.pixel(), s.light(0), s.bounce(9), s.roulette(3));
+        let ((p0, p1), l, c, r) = (s.pixel(), s.light(0, true), s.bounce(9, true), s.roulette(3));
         let got = [p0, p1, l.0, l.1, l.2, c.0, c.1, c.2, r];
         let want: Vec<f32> = (0..9).map(|_| b.next_f32()).collect();
         assert_eq!(got.to_vec(), want);
+    }
+
+    #[test]
+    fn choices_not_made_draw_no_number() {
+        // Independent: the stream goes on with the pair, and the choice reads 0.
+        let mut a = Rng::for_stream(5, 6, 7);
+        let mut b = Rng::for_stream(5, 6, 7);
+        let mut s = Sampler::Independent(&mut a);
+        let (l, c, r) = (s.light(0, false), s.bounce(9, false), s.roulette(3));
+        let want: Vec<f32> = (0..5).map(|_| b.next_f32()).collect();
+        assert_eq!(vec![l.1, l.2, c.1, c.2, r], want);
+        assert_eq!((l.0, c.0), (0.0, 0.0));
+        // Sobol: the stratified pair is the same either way; the stream's next number is the
+        // one the choice would have taken.
+        let seeds = PixelSeeds::new(1, 4, 5, 0);
+        let (mut with, mut without) = (Sampler::Sobol(Sobol::new(&seeds, 77)), Sampler::Sobol(Sobol::new(&seeds, 77)));
+        let (lw, lo) = (with.light(1, true), without.light(1, false));
+        assert_eq!((lw.1, lw.2, lo.0), (lo.1, lo.2, 0.0));
+        assert_eq!(without.point_light(1), lw.0);
     }
 }

@@ -118,6 +118,8 @@ pub struct PathTracer {
     pub mirror_sampling: bool,
     prims: Vec<PrimInfo>,
     smooth: Vec<SmoothFace>,
+    /// Some material is Phong, whose bounces choose a lobe.
+    phong: bool,
 }
 
 impl PathTracer {
@@ -141,7 +143,16 @@ impl PathTracer {
                 }
             })
             .collect();
-        PathTracer { max_depth, rr_depth: Some(5), estimator: Estimator::Mis, mirror_sampling: true, prims, smooth }
+        let phong = scene.materials.iter().any(|m| matches!(m.bsdf, crate::bsdf::Bsdf::Phong(_)));
+        PathTracer {
+            max_depth,
+            rr_depth: Some(5),
+            estimator: Estimator::Mis,
+            mirror_sampling: true,
+            prims,
+            smooth,
+            phong,
+        }
     }
 
     /// The normal to shade with at `x` on `prim` (`info`), seen from `wo` on the side of `n`
@@ -206,6 +217,17 @@ impl PathTracer {
         self.mirror_sampling && !lights.mirrors().is_empty()
     }
 
+    /// Whether light samples choose among area lights (there are several). The sampler draws
+    /// no number for a choice with one outcome: a one-light Lambertian box makes none.
+    fn light_choice(&self, lights: &Lights) -> bool {
+        lights.emitters().len() > 1
+    }
+
+    /// Whether bounces choose a lobe: a Phong material's, or between the BRDF and mirror lobes.
+    fn lobe_choice<const MIRRORS: bool>(&self) -> bool {
+        MIRRORS || self.phong
+    }
+
     /// `li`'s loop, one path from vertex to vertex: the stages below in order, each ray traced
     /// as soon as it is made. `wavefront` runs the same stages over a batch of paths.
     #[inline(always)]
@@ -222,16 +244,17 @@ impl PathTracer {
         let Some(mut hit) = first else {
             return path.out;
         };
+        let (choose_light, choose_lobe) = (self.light_choice(lights), self.lobe_choice::<MIRRORS>());
         while let Some(v) = self.arrive(scene, lights, &mut path, hit) {
             let lobes = lobes::<MIRRORS>(lights, &v);
-            let nums = rng.light(path.scatters);
+            let nums = rng.light(path.scatters, choose_light);
             if let Some(s) = self.light_sample(scene, lights, &v, lobes.as_ref(), &path, nums) {
                 if !accel.occluded(&s.ray, 0.0, s.dist) {
                     path.out[s.layer] += s.value;
                 }
             }
             self.point_lights(scene, lights, accel, &v, &mut path, rng);
-            let nums = rng.bounce(path.scatters);
+            let nums = rng.bounce(path.scatters, choose_lobe);
             if !self.bounce::<MIRRORS>(scene, &v, lobes.as_ref(), &mut path, nums, |k| rng.roulette(k)) {
                 break;
             }

@@ -144,7 +144,7 @@ impl PathTracer {
         let Some(&first) = live.first() else { return };
         let vertex = paths[first as usize].scatters;
         debug_assert!(live.iter().all(|&l| paths[l as usize].scatters == vertex));
-        rng.light_all(live, vertex, nums);
+        rng.light_all(live, vertex, self.light_choice(lights), nums);
         // Lanes whose sample is arithmetic alone go W at a time; the rest one by one.
         let vectorised = self.estimator != Estimator::Bsdf && !lights.emitters().is_empty();
         simple.clear();
@@ -278,7 +278,7 @@ impl PathTracer {
         next.clear();
         next_rays.clear();
         let Some(&first) = live.first() else { return };
-        rng.bounce_all(live, paths[first as usize].scatters, nums);
+        rng.bounce_all(live, paths[first as usize].scatters, self.lobe_choice::<MIRRORS>(), nums);
         // Lambertian lanes without mirror lobes are sampled W at a time, the rest one by
         // one; then every path continues in batch order.
         simple.clear();
