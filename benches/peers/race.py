@@ -27,6 +27,11 @@ import xml.etree.ElementTree as ET
 
 import numpy as np
 
+# The paired statistics of benches/ab.py: a distribution-free 95% interval for a median ratio,
+# and the sign test against "no difference".
+sys.path.insert(0, os.path.join(os.path.dirname(os.path.abspath(__file__)), ".."))
+from ab import median_interval, sign_test  # noqa: E402
+
 if "DRJIT_LIBLLVM_PATH" not in os.environ:
     for p in ("/usr/lib/x86_64-linux-gnu/libLLVM.so.19.1", "/usr/lib/llvm-19/lib/libLLVM.so.1"):
         if os.path.exists(p):
@@ -77,9 +82,12 @@ def mitsuba_scene(sampler, rr_depth):
 
 
 def mitsuba_render(scene, spp, seed):
+    """The image, the seconds, and the samples per pixel Mitsuba took: multijitter rounds a
+    count up to a product of two near-equal factors (128 becomes 132)."""
     t = time.perf_counter()
     img = np.array(mi.render(scene, spp=spp, seed=seed), dtype=np.float64)
-    return img, time.perf_counter() - t
+    secs = time.perf_counter() - t
+    return img, secs, scene.sensors()[0].sampler().sample_count()
 
 
 def read_rgb(path):
@@ -181,17 +189,21 @@ def main():
         for c in configs[k:] + configs[:k]:
             for spp in c[3]:
                 seed = 1 + rnd
+                # `taken`: the samples per pixel the render really took, for its rate (its
+                # relMSE is that of those samples, and its time to 1e-4 follows from both).
                 if c[0] == "mitsuba":
-                    img, secs = mitsuba_render(scenes[c], spp, seed)
+                    img, secs, taken = mitsuba_render(scenes[c], spp, seed)
                     wall = secs
                 else:
                     # "radiant" is its default (wavefront) integrator, "radiant-scalar" the other.
                     integrator = "scalar" if c[0] == "radiant-scalar" else "wavefront"
                     img, secs, wall = radiant_render(args.radiant, args.scene, c[1], c[2], spp, seed, tmp, integrator)
+                    taken = spp
                 e = rel_mse(img, ref)
-                rows.append(dict(renderer=c[0], sampler=c[1], rr_depth=c[2], spp=spp, round=rnd, seconds=secs,
-                                 wall_seconds=wall, wall_samples_per_s=ref.shape[0] * ref.shape[1] * spp / wall,
-                                 samples_per_s=ref.shape[0] * ref.shape[1] * spp / secs, relmse=e,
+                rows.append(dict(renderer=c[0], sampler=c[1], rr_depth=c[2], spp=spp, spp_taken=taken, round=rnd,
+                                 seconds=secs, wall_seconds=wall,
+                                 wall_samples_per_s=ref.shape[0] * ref.shape[1] * taken / wall,
+                                 samples_per_s=ref.shape[0] * ref.shape[1] * taken / secs, relmse=e,
                                  relmse_net=e - ref_noise, mean_r=img[..., 0].mean(), mean_g=img[..., 1].mean(),
                                  mean_b=img[..., 2].mean()))
                 print("round %d %-8s %-12s rr %d spp %5d: %7.2f s, %.3f M samples/s, relMSE %.3e" % (
@@ -242,8 +254,11 @@ def main():
             ratios = [rate[(a[0], a[1], a[2], k)] / rate[(b[0], b[1], b[2], k)] for k in range(args.rounds)
                       if (a[0], a[1], a[2], k) in rate and (b[0], b[1], b[2], k) in rate]
             if ratios:
-                print("  %s %s rr %d / %s %s rr %d: %.3f  %s" % (a[0], a[1], a[2], b[0], b[1], b[2],
-                                                            statistics.median(ratios), [round(x, 3) for x in ratios]))
+                ci = median_interval(ratios)
+                ci_text = "95%% interval %.3f to %.3f, " % ci if ci else ""
+                print("  %s %s rr %d / %s %s rr %d: %.3f (%ssign test p = %.2g)  %s" % (
+                    a[0], a[1], a[2], b[0], b[1], b[2], statistics.median(ratios), ci_text, sign_test(ratios),
+                    [round(x, 3) for x in ratios]))
     try:
         import matplotlib
         matplotlib.use("Agg")
