@@ -33,12 +33,14 @@ fn wavefront_equals_scalar_bit_for_bit_with_sobol() {
         ("crop", RenderOptions { crop: Some(radiant::film::Window { x0: 5, y0: 17, x1: 33, y1: 30 }), ..base }),
     ];
     // The built-in box (rotated blocks), Mitsuba's (one-sided BSDFs), point lights with
-    // mirror sampling in glossy quads, and a mesh with vertex normals.
+    // mirror sampling in glossy quads, a mesh with vertex normals, and two area lights over
+    // a Phong panel (where light samples and bounces both draw their choices).
     let scenes = [
         ("built-in", Scene::cornell_box()),
         ("mitsuba", scene("mitsuba_cornell_box.toml")),
         ("glossy point", scene("cornell_glossy_point.toml")),
         ("ply", scene("cornell_ply.toml")),
+        ("two lights", scene("stability/both.toml")),
     ];
     for (name, s) in &scenes {
         for b in backends() {
