@@ -243,8 +243,8 @@ impl<'a> Sampler<'a> {
         }
     }
 
-    /// Light sampling at `vertex`: (which area light, u, v of the point on it). The choice
-    /// is drawn only where `choice` says the scene makes it (`Choices`), else it is 0.
+    /// Light sampling at `vertex`: (which area light, u, v of the point on it). The choice is
+    /// drawn only where `choice` says the scene makes it (`PathTracer::light_choice`), else 0.
     #[inline]
     pub fn light(&mut self, vertex: u32, choice: bool) -> (f32, f32, f32) {
         self.choice_and_pair(vertex, 1, choice)
