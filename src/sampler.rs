@@ -336,11 +336,9 @@ impl<'a> Lanes<'a> {
 
     fn triples(&mut self, lanes: &[u32], set: u32, h: usize, choice: bool, out: &mut Vec<(f32, f32, f32)>) {
         out.clear();
-        // One loop per value of `choice`, so neither tests it lane by lane.
-        match (self, choice) {
-            (Lanes::Independent(r), c) => out.extend(lanes.iter().map(|_| independent_triple(r, c))),
-            (Lanes::Sobol(v), true) => out.extend(lanes.iter().map(|&l| v[l as usize].choice_and_pair(set, h, true))),
-            (Lanes::Sobol(v), false) => out.extend(lanes.iter().map(|&l| v[l as usize].choice_and_pair(set, h, false))),
+        match self {
+            Lanes::Independent(r) => out.extend(lanes.iter().map(|_| independent_triple(r, choice))),
+            Lanes::Sobol(v) => out.extend(lanes.iter().map(|&l| v[l as usize].choice_and_pair(set, h, choice))),
         }
     }
 }
