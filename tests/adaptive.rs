@@ -53,6 +53,50 @@ fn adaptive_image_is_bit_identical_for_any_thread_count() {
     }
 }
 
+#[test]
+fn a_stopped_adaptive_render_holds_each_pixels_first_samples() {
+    // A time limit or a stop ends an adaptive render between runs of tiles of its passes.
+    // Stopped after its pilot and two of `PASSES` passes (48×48: 9 tiles, one run a pass),
+    // every pixel has its pass-2 count of the full render's allocation, and (Sobol numbers
+    // depend on the pixel and the index alone) its sums are a uniform render's at that count.
+    use radiant::render::{adaptive, render_from};
+    let scene = Scene::cornell_box();
+    let (acc, _) = accel::build(&scene, &BuildOptions::new(Backend::Bvh)).expect("accelerator");
+    let opts = RenderOptions { time_limit: Some(1e9), ..adaptive(48, 48, 64, 5, 2) };
+    let full = render(&scene, acc.as_ref(), &opts).unwrap();
+    let untimed = render(&scene, acc.as_ref(), &RenderOptions { time_limit: None, ..opts }).unwrap();
+    assert!(full.sums() == untimed.sums() && full.counts() == untimed.counts(), "one pass or PASSES: the same");
+    let mut calls = 0;
+    let empty = Film::cropped(48, 48, opts.window(), radiant::integrator::LAYERS);
+    let stopped = render_from(&scene, acc.as_ref(), &opts, empty, |_| {
+        calls += 1;
+        calls < 3
+    })
+    .unwrap();
+    assert_eq!(calls, 3, "the pilot's block, then two passes");
+    let (want, got) = (full.counts().unwrap(), stopped.counts().expect("per-pixel counts"));
+    let pilot = adaptive::pilot_spp(64, 16);
+    for (i, (&n, &c)) in want.iter().zip(got).enumerate() {
+        assert_eq!(c, adaptive::pass_count(pilot, n, 2, adaptive::PASSES), "pixel {i}: full count {n}");
+    }
+    assert!(got.iter().any(|&c| c > pilot) && got.iter().zip(want).any(|(c, n)| c < n));
+    // Each distinct count of a sample of pixels, against the uniform render at that count.
+    let mut checked = std::collections::BTreeSet::new();
+    for i in (0..got.len()).step_by(97) {
+        if !checked.insert(got[i]) {
+            continue;
+        }
+        let uniform =
+            render(&scene, acc.as_ref(), &RenderOptions { spp: got[i], adaptive: false, time_limit: None, ..opts })
+                .unwrap();
+        for k in (0..got.len()).filter(|&k| got[k] == got[i]) {
+            assert_eq!(stopped.sums()[k], uniform.sums()[k], "pixel {k} at {} samples", got[i]);
+        }
+    }
+    assert!(checked.len() >= 3, "counts checked: {checked:?}");
+    assert!(stopped.beauty().iter().all(|c| c.is_finite()));
+}
+
 /// Mean relMSE of `opts`'s beauty against `reference` over `seeds` seeds, and the mean
 /// luminance of each seed's image.
 fn error_over_seeds(scene: &Scene, opts: &RenderOptions, reference: &ExrImage, seeds: u64) -> (f64, Vec<f64>) {
@@ -131,7 +175,15 @@ fn adaptive_exr_holds_the_counts_and_refuses_parts() {
         assert!((sum - b[i]).abs() <= 4.0 * f32::EPSILON * b[i].abs().max(1e-30), "pixel {i}");
     }
     assert!(!dir.path().join("a.exr.checkpoint").exists());
-    for extra in [["--crop", "0,0,8,8"], ["--samples", "0..16"], ["--time-limit", "5"]] {
+    // A time limit it does not reach leaves the image as it is.
+    let timed = dir.path().join("t.exr");
+    let args = ["--resolution", "32x32", "--spp", "32", "--adaptive", "--time-limit", "600", "--backend", "bvh"];
+    let (code, err) = radiant_cli(&[&["render"][..], &args, &["-o", timed.to_str().unwrap()]].concat());
+    assert_eq!(code, Some(0), "{err}");
+    let t = radiant::image_io::read_exr(&timed).unwrap();
+    assert_eq!(t.channels["samples.count"], img.channels["samples.count"]);
+    assert_eq!(t.channels["R"], img.channels["R"]);
+    for extra in [["--crop", "0,0,8,8"], ["--samples", "0..16"], ["--resume", "--verbose"]] {
         let mut args = vec!["render", "--resolution", "32x32", "--adaptive", "--backend", "bvh", "-o", out_s];
         args.extend(extra);
         if extra[0] != "--samples" {

@@ -42,12 +42,13 @@ pub struct RenderArgs {
     /// bits an uninterrupted render gives.
     #[arg(long, conflicts_with = "samples")]
     pub resume: bool,
-    /// Render whole blocks of 16 samples per pixel until this many seconds have passed.
+    /// Render whole blocks of 16 samples per pixel until this many seconds have passed
+    /// (with --adaptive: whole runs of tiles of its passes, each pixel toward its own count).
     #[arg(long, value_name = "SECS", value_parser = parse_seconds)]
     pub time_limit: Option<f64>,
     /// Adaptive sampling: --spp is the mean; a quarter of it goes to every pixel, the rest
     /// where it lowers the image's relative error most (README, Command line, `--adaptive`).
-    #[arg(long, conflicts_with_all = ["samples", "crop", "resume", "time_limit"])]
+    #[arg(long, conflicts_with_all = ["samples", "crop", "resume"])]
     pub adaptive: bool,
     /// Seed of the image's random streams [default: the scene's, else 0].
     #[arg(long, value_name = "S")]
@@ -145,8 +146,9 @@ pub fn run(args: RenderArgs) -> Result<()> {
             return Err(InputError(format!("--crop {c} leaves the {width}x{height} image")).into());
         }
     }
-    if args.time_limit.is_some() && args.spp.is_none() {
-        // The time decides; no sample count caps it.
+    if args.time_limit.is_some() && args.spp.is_none() && !args.adaptive {
+        // The time decides; no sample count caps it. (An adaptive render keeps the scene's
+        // count as the mean its allocation aims at.)
         opts.spp = u32::MAX;
     }
     render::check_limits(&opts).map_err(|m| InputError(format!("--resolution {m}")))?;
@@ -215,6 +217,14 @@ pub fn run(args: RenderArgs) -> Result<()> {
                 report.checkpoint.display()
             ))
             .into());
+        }
+        if args.adaptive && film.counts().is_none() && film.spp < opts.spp {
+            let pilot = render::adaptive::pilot_spp(opts.spp, render::BLOCK);
+            eprintln!(
+                "note: {}the time limit ended the pilot at {} of its {pilot} spp: the image is uniform; a smaller --spp (the pilot is a quarter of it) leaves time to adapt",
+                f.label(),
+                film.spp
+            );
         }
         // Only this run's samples count toward its speed.
         let samples = film.window.area() as f64 * (film.spp - done) as f64;

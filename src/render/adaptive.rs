@@ -25,6 +25,19 @@ pub fn pilot_spp(spp: u32, block: u32) -> u32 {
     (spp / 4 / block).max(1).saturating_mul(block).min(spp)
 }
 
+/// The passes a time-limited adaptive render's samples past the pilot come in
+/// (`pass_count`), so that the limit ends it between runs of tiles of a pass and not with
+/// some tiles at their counts and the rest at the pilot. Without a limit, one pass.
+pub const PASSES: u32 = 8;
+
+/// Pixel count after pass `p` (0 ..= `passes`) of a pixel allocated `need` samples after a
+/// pilot of `pilot`: the pilot, then an equal share of the rest each pass, so the counts at any
+/// pass keep the allocation's shape (n ∝ √e holds for any budget).
+pub fn pass_count(pilot: u32, need: u32, p: u32, passes: u32) -> u32 {
+    let extra = need.saturating_sub(pilot) as u64;
+    pilot.min(need) + (extra * p.min(passes) as u64 / passes.max(1) as u64) as u32
+}
+
 /// Samples per group whose means estimate a pixel's error: a group of consecutive Sobol
 /// samples is stratified, so the spread of its means is the stratified estimator's own error,
 /// which can fall faster than the per-sample variance over the count.

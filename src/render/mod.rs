@@ -26,6 +26,10 @@ pub const BLOCK: u32 = 16;
 /// The most sample blocks one parallel pass traces (on images of few tiles).
 const MAX_GROUP: usize = 16;
 
+/// Mixed into the image seed for the MT19937 streams of adaptive pass p + 1 (p · this): a
+/// pass may begin inside a block that the pass before it began in too.
+const ADAPTIVE_STREAMS: u64 = 0xA076_1D64_78BD_642F;
+
 #[derive(Clone, Copy, Debug)]
 pub struct RenderOptions {
     pub width: u32,
@@ -205,12 +209,8 @@ pub fn render_shaded(
     );
     anyhow::ensure!(film.window == window, "the film holds window {}, the render {window}", film.window);
     anyhow::ensure!(
-        !opts.adaptive
-            || (opts.first_sample == 0
-                && film.spp == 0
-                && opts.time_limit.is_none()
-                && window == Window::full(opts.width, opts.height)),
-        "adaptive sampling renders whole images from sample 0: not a crop, a sample range, a resume or a time limit"
+        !opts.adaptive || (opts.first_sample == 0 && film.spp == 0 && window == Window::full(opts.width, opts.height)),
+        "adaptive sampling renders whole images from sample 0: not a crop, a sample range or a resume"
     );
     check_limits(opts).map_err(anyhow::Error::msg)?;
     let start = std::time::Instant::now();
@@ -258,39 +258,43 @@ pub fn render_shaded(
     // Adaptive: a uniform pilot first (its noise estimated from its moments), then each
     // pixel's own count (`adaptive::allocate`), sample indices pilot..count.
     let pilot_end = if opts.adaptive { first + adaptive::pilot_spp(opts.spp, BLOCK) as u64 } else { end };
-    // Tile `(ti, x0, y0)`'s sums for block `block`: its samples lo..hi (of the block's BLOCK),
-    // of the pixels whose count `need` (per pixel of the image, if given) is past the index.
+    // Block `block`'s samples lo..hi (of its BLOCK) that lie in first..end.
     let range = |block: u64, end: u64| {
         let b0 = block * BLOCK as u64;
         ((first.max(b0) - b0) as u32, (end.min(b0 + BLOCK as u64) - b0) as u32)
     };
     // Tile `(ti, x0, y0)`'s sums for the sample blocks `blocks` (within one 2^16-sample run):
-    // of each block its samples lo..hi, of the pixels whose count `need` (per pixel of the
-    // image, if given) is past the index. The tile's MT19937 stream is the first block's.
-    let trace_tile = |blocks: std::ops::Range<u64>, (ti, x0, y0): (u32, u32, u32), end: u64, need: Option<&[u32]>| {
+    // of each block its samples lo..hi, of each pixel only the indices of its `span` (from,
+    // to: per pixel of the image, if given). The tile's MT19937 stream is the first block's.
+    let trace_tile = |blocks: std::ops::Range<u64>,
+                      (ti, x0, y0): (u32, u32, u32),
+                      end: u64,
+                      span: Option<(&[u32], &[u32])>,
+                      pass: u32| {
         let b0 = blocks.start * BLOCK as u64;
         debug_assert_eq!(b0 / sampler::SEQUENCE, (blocks.end * BLOCK as u64 - 1) / sampler::SEQUENCE);
         let (w, h) = (TILE.min(opts.width - x0), TILE.min(opts.height - y0));
         let mut sums = TileSums::new(x0, y0, w, h);
         // An adaptive render's pilot keeps each pixel's group means.
-        let pilot = opts.adaptive && need.is_none();
+        let pilot = opts.adaptive && span.is_none();
         if opts.adaptive {
             sums = if pilot { sums.with_moments() } else { sums.with_counts() };
         }
-        let mut stream = Rng::for_stream(opts.seed, ti, blocks.start as u32);
+        // Each adaptive pass after the first draws its own streams: two may start in one block.
+        let mut stream =
+            Rng::for_stream(opts.seed ^ (pass as u64).wrapping_mul(ADAPTIVE_STREAMS), ti, blocks.start as u32);
         let n = (w * h) as usize;
-        // Each pixel's sample count (all of the block's without `need`).
-        let count: Vec<u64> = (0..n)
-            .map(|i| {
-                need.map_or(u64::MAX, |c| c[((y0 + i as u32 / w) * opts.width + x0 + i as u32 % w) as usize] as u64)
-            })
-            .collect();
+        // Each pixel's sample indices (all of the blocks' without `span`).
+        let at = |c: &[u32], i: usize| c[((y0 + i as u32 / w) * opts.width + x0 + i as u32 % w) as usize] as u64;
+        let from: Vec<u64> = (0..n).map(|i| span.map_or(0, |(f, _)| at(f, i))).collect();
+        let count: Vec<u64> = (0..n).map(|i| span.map_or(u64::MAX, |(_, t)| at(t, i))).collect();
         let first_index = b0 + range(blocks.start, end).0 as u64;
+        let last_index = (blocks.end * BLOCK as u64).min(end);
         // A Sobol pixel's scrambles, hashed once per tile and blocks (they never straddle a
         // 2^16-sample run: BLOCK divides it), for the pixels that take a sample of them.
         let seeds: Vec<PixelSeeds> = match opts.sampler {
             SamplerKind::Sobol => (0..n)
-                .map(|i| match count[i] > first_index {
+                .map(|i| match count[i].min(last_index) > from[i].max(first_index) {
                     true => PixelSeeds::new(opts.seed, x0 + i as u32 % w, y0 + i as u32 / w, b0 / sampler::SEQUENCE),
                     false => PixelSeeds::default(), // takes none of these samples
                 })
@@ -301,16 +305,39 @@ pub fn render_shaded(
         // tile's pixels: one sample index of every pixel, as long as every pixel takes every
         // sample; where fewer pixels need a sample (adaptive), the batches stay full with the
         // next ones. Independent numbers replay a block's samples before its range (not kept).
-        let count = &count;
-        let order: Vec<(usize, u64, bool)> = blocks
-            .clone()
-            .flat_map(|block| {
-                let (lo, hi) = range(block, end);
-                let s0 = if replay { 0 } else { lo };
-                (s0..hi).map(move |s| (block * BLOCK as u64 + s as u64, s >= lo))
-            })
-            .flat_map(|(index, keep)| (0..n).filter(move |&i| count[i] > index).map(move |i| (i, index, keep)))
-            .collect();
+        let order: Vec<(usize, u64, bool)> = match span {
+            None => blocks
+                .clone()
+                .flat_map(|block| {
+                    let (lo, hi) = range(block, end);
+                    let s0 = if replay { 0 } else { lo };
+                    (s0..hi).map(move |s| (block * BLOCK as u64 + s as u64, s >= lo))
+                })
+                .flat_map(|(index, keep)| (0..n).map(move |i| (i, index, keep)))
+                .collect(),
+            // Each pixel's indices in its span, by index then pixel: a counting sort, since the
+            // spans differ by up to 8x and a scan of every pixel at every index would cost more.
+            Some(_) => {
+                let (lo, hi) = (first_index, last_index.max(first_index));
+                let span_of = |i: usize| from[i].max(lo)..count[i].min(hi).max(from[i].max(lo));
+                let mut at = vec![0usize; (hi - lo) as usize + 1];
+                for i in 0..n {
+                    span_of(i).for_each(|index| at[(index - lo) as usize + 1] += 1);
+                }
+                for k in 1..at.len() {
+                    at[k] += at[k - 1];
+                }
+                let mut order = vec![(0, 0, true); at[at.len() - 1]];
+                for i in 0..n {
+                    for index in span_of(i) {
+                        let slot = &mut at[(index - lo) as usize];
+                        order[*slot] = (i, index, true);
+                        *slot += 1;
+                    }
+                }
+                order
+            }
+        };
         let mut rays = Vec::with_capacity(n);
         let mut hits = vec![None; n];
         let mut layers = vec![[crate::Color::ZERO; 3]; n];
@@ -349,8 +376,10 @@ pub fn render_shaded(
         }
         // Progress: the samples of this tile's pixels inside the window.
         let inside = |i: usize| window.holds(x0 + i as u32 % w, y0 + i as u32 / w);
-        let (i0, i1) = (first_index, blocks.end * BLOCK as u64);
-        let traced: u64 = (0..n).filter(|&i| inside(i)).map(|i| count[i].min(i1.min(end)).saturating_sub(i0)).sum();
+        let traced: u64 = (0..n)
+            .filter(|&i| inside(i))
+            .map(|i| count[i].min(last_index).saturating_sub(from[i].max(first_index)))
+            .sum();
         bar.inc(traced);
         sums
     };
@@ -378,7 +407,7 @@ pub fn render_shaded(
             let work: Vec<(u64, (u32, u32, u32))> =
                 pass.iter().flat_map(|&b| tiles.iter().map(move |&t| (b, t))).collect();
             let parts: Vec<TileSums> =
-                pool.install(|| work.par_iter().map(|&(b, t)| trace_tile(b..b + 1, t, to, None)).collect());
+                pool.install(|| work.par_iter().map(|&(b, t)| trace_tile(b..b + 1, t, to, None, 0)).collect());
             let mut parts = work.iter().zip(&parts).peekable();
             for &block in pass {
                 while let Some((_, p)) = parts.next_if(|((b, _), _)| *b == block) {
@@ -404,45 +433,68 @@ pub fn render_shaded(
                 .collect();
             let cap = opts.spp.saturating_mul(adaptive::CAP);
             let need = &adaptive::allocate(opts.width, opts.height, &v, film.spp, opts.spp, cap);
-            let last = need.iter().copied().max().unwrap_or(0) as u64;
-            // The pixels' own counts: each tile traces all its remaining blocks in one task, as
-            // far as its busiest pixel needs (the sums are exact, so their order does not matter).
-            // Tiles go the most samples first, so no thread is left with a long tile at the end of
-            // a pass, in passes of 64 tiles a thread, after each of which a stop is heard.
-            let tile_need = &|&(_, x0, y0): &(u32, u32, u32)| -> (u64, u64) {
-                let px = (y0..(y0 + TILE).min(opts.height)).flat_map(|y| {
-                    (x0..(x0 + TILE).min(opts.width)).map(move |x| need[(y * opts.width + x) as usize] as u64)
-                });
-                (px.clone().max().unwrap_or(0), px.map(|n| n.saturating_sub(pilot_end)).sum())
-            };
-            let mut busy: Vec<(u64, (u32, u32, u32))> =
-                tiles.iter().map(|t| (tile_need(t).1, *t)).filter(|&(work, _)| work > 0).collect();
-            busy.sort_by(|a, b| b.0.cmp(&a.0).then(a.1 .0.cmp(&b.1 .0)));
-            let busy: Vec<(u32, u32, u32)> = busy.into_iter().map(|(_, t)| t).collect();
-            for pass in busy.chunks(64 * pool.current_num_threads()) {
-                let parts: Vec<TileSums> = pool.install(|| {
-                    // One task per tile (not rayon's default runs of several): tiles differ in work
-                    // by up to 8x here, and a run of heavy ones left to one thread would idle the
-                    // others at the pass's end (84% busy on 2 threads, 99.7% with one a task).
-                    pass.par_iter()
-                        .with_max_len(1)
-                        .map(|&t| {
-                            // One batch stream per 2^16-sample run of the pixels' samples.
-                            let run = sampler::SEQUENCE / BLOCK as u64;
-                            let (b0, b1) = (pilot_end / BLOCK as u64, tile_need(&t).0.div_ceil(BLOCK as u64));
-                            let mut sums = (b0 / run..b1.div_ceil(run))
-                                .map(|r| trace_tile((r * run).max(b0)..((r + 1) * run).min(b1), t, last, Some(need)));
-                            let mut all = sums.next().expect("a busy tile has a block to trace");
-                            sums.for_each(|s| all.absorb(&s));
-                            all
+            // The pixels' own counts, in `adaptive::PASSES` passes: pass p takes every pixel
+            // from its count after pass p - 1 to `adaptive::pass_count(.., p)`, so wherever a time
+            // limit or a stop ends the render, the counts so far keep the allocation's shape.
+            // Within a pass each tile traces its span in one task (the sums are exact, so the
+            // order does not matter: any stop leaves the bits of its counts). Tiles go the most
+            // samples first, so no thread is left with a long tile at the end of a pass, in
+            // runs of 64 tiles a thread, after each of which a stop is heard.
+            // Without a time limit one pass takes every pixel to its count: the same samples,
+            // and 8 passes ran 0.94x its rate on 2 threads (95% interval 0.90-1.03, 21 rounds).
+            let pilot = film.spp;
+            let passes = if opts.time_limit.is_some() { adaptive::PASSES } else { 1 };
+            'passes: for p in 1..=passes {
+                let from: Vec<u32> = need.iter().map(|&n| adaptive::pass_count(pilot, n, p - 1, passes)).collect();
+                let to: Vec<u32> = need.iter().map(|&n| adaptive::pass_count(pilot, n, p, passes)).collect();
+                let (from, to) = (&from, &to);
+                let last = to.iter().copied().max().unwrap_or(0) as u64;
+                // A tile's (first index, end index, samples) in this pass.
+                let tile_span = &|&(_, x0, y0): &(u32, u32, u32)| -> (u64, u64, u64) {
+                    let px = (y0..(y0 + TILE).min(opts.height)).flat_map(|y| {
+                        (x0..(x0 + TILE).min(opts.width)).map(move |x| {
+                            let i = (y * opts.width + x) as usize;
+                            (from[i] as u64, to[i] as u64)
                         })
-                        .collect()
-                });
-                for p in &parts {
-                    film.merge(p);
-                }
-                if !after_block(&film) {
-                    break;
+                    });
+                    let lo = px.clone().map(|(f, _)| f).min().unwrap_or(0);
+                    let hi = px.clone().map(|(_, t)| t).max().unwrap_or(0);
+                    (lo, hi, px.map(|(f, t)| t - f).sum())
+                };
+                let mut busy: Vec<(u64, (u32, u32, u32))> =
+                    tiles.iter().map(|t| (tile_span(t).2, *t)).filter(|&(work, _)| work > 0).collect();
+                busy.sort_by(|a, b| b.0.cmp(&a.0).then(a.1 .0.cmp(&b.1 .0)));
+                let busy: Vec<(u32, u32, u32)> = busy.into_iter().map(|(_, t)| t).collect();
+                for chunk in busy.chunks(64 * pool.current_num_threads()) {
+                    let parts: Vec<TileSums> = pool.install(|| {
+                        // One task per tile (not rayon's default runs of several): tiles differ in
+                        // work by up to 8x here, and a run of heavy ones left to one thread would
+                        // idle the others at the run's end (84% busy on 2 threads, 99.7% with one a
+                        // task).
+                        chunk
+                            .par_iter()
+                            .with_max_len(1)
+                            .map(|&t| {
+                                // One batch stream per 2^16-sample run of the pixels' samples.
+                                let run = sampler::SEQUENCE / BLOCK as u64;
+                                let (lo, hi, _) = tile_span(&t);
+                                let (b0, b1) = (lo / BLOCK as u64, hi.div_ceil(BLOCK as u64));
+                                let mut sums = (b0 / run..b1.div_ceil(run)).map(|r| {
+                                    let blocks = (r * run).max(b0)..((r + 1) * run).min(b1);
+                                    trace_tile(blocks, t, last, Some((from, to)), p - 1)
+                                });
+                                let mut all = sums.next().expect("a busy tile has a block to trace");
+                                sums.for_each(|s| all.absorb(&s));
+                                all
+                            })
+                            .collect()
+                    });
+                    for part in &parts {
+                        film.merge(part);
+                    }
+                    if !after_block(&film) || opts.time_limit.is_some_and(|t| start.elapsed().as_secs_f64() >= t) {
+                        break 'passes;
+                    }
                 }
             }
         }
