@@ -40,6 +40,14 @@ fn sum_channel(k: usize, w: usize) -> String {
     format!("radiant.sum.{k}.{w}")
 }
 
+/// Channel of each pixel's sample count in a checkpoint of an adaptive render.
+const COUNT_CHANNEL: &str = "radiant.count";
+
+/// Channel name of 32-bit word `w` of pilot moment `k` (an f64) of an adaptive render.
+fn moment_channel(k: usize, w: usize) -> String {
+    format!("radiant.moment.{k}.{w}")
+}
+
 /// Writes the film as one EXR part: beauty as `R,G,B` and each layer as `<layer>.R` etc.,
 /// with `metadata` (sample count, seed, scene) as string attributes in the header. With
 /// `exact_sums`, also the film's exact fixed-point sums as 4 u32 channels each (a part of a
@@ -53,6 +61,16 @@ pub fn write_exr(path: &Path, film: &Film, metadata: &Metadata, exact_sums: bool
             for w in 0..4 {
                 let words = film.sums().iter().map(|s| (s[k] as u128 >> (32 * w)) as u32).collect();
                 channels.push(AnyChannel::new(sum_channel(k, w).as_str(), FlatSamples::U32(words)));
+            }
+        }
+        // An adaptive render's state, exactly: each pixel's count and its pilot's moments.
+        if let Some(c) = film.counts() {
+            channels.push(AnyChannel::new(COUNT_CHANNEL, FlatSamples::U32(c.to_vec())));
+        }
+        for k in 0..film.moments.first().map_or(0, |m| m.len()) {
+            for w in 0..2 {
+                let words = film.moments.iter().map(|m| (m[k].to_bits() >> (32 * w)) as u32).collect();
+                channels.push(AnyChannel::new(moment_channel(k, w).as_str(), FlatSamples::U32(words)));
             }
         }
     }
@@ -130,8 +148,28 @@ pub fn part_film(img: &ExrImage, names: [&str; LAYERS]) -> std::result::Result<F
     let (x0, y0) = (img.position.0 as u32, img.position.1 as u32);
     let window = Window { x0, y0, x1: x0 + img.width as u32, y1: y0 + img.height as u32 };
     let names = names.map(str::to_string);
-    Film::from_sums(img.display.0 as u32, img.display.1 as u32, window, spp, discarded, names, sums)
-        .ok_or_else(|| format!("its data window {window} does not fit its {}x{} image", img.display.0, img.display.1))
+    let mut film = Film::from_sums(img.display.0 as u32, img.display.1 as u32, window, spp, discarded, names, sums)
+        .ok_or_else(|| {
+            format!("its data window {window} does not fit its {}x{} image", img.display.0, img.display.1)
+        })?;
+    // An adaptive render's checkpoint: its counts and pilot moments, whole or not at all.
+    if let Some(c) = img.words.get(COUNT_CHANNEL) {
+        if !film.set_counts(c.clone()) {
+            return Err(format!("its {COUNT_CHANNEL} channel has {} values for {n} pixels", c.len()));
+        }
+    }
+    if img.words.contains_key(&moment_channel(0, 0)) {
+        let mut moments = vec![[0.0f64; 6]; n];
+        for k in 0..6 {
+            let lo = img.words.get(&moment_channel(k, 0)).ok_or(format!("has no {}", moment_channel(k, 0)))?;
+            let hi = img.words.get(&moment_channel(k, 1)).ok_or(format!("has no {}", moment_channel(k, 1)))?;
+            for (m, (&l, &h)) in moments.iter_mut().zip(lo.iter().zip(hi)) {
+                m[k] = f64::from_bits(l as u64 | (h as u64) << 32);
+            }
+        }
+        film.moments = moments;
+    }
+    Ok(film)
 }
 
 /// A part of a split render read back for `film::merge::merge`: its exact sums, its sample
@@ -139,6 +177,12 @@ pub fn part_film(img: &ExrImage, names: [&str; LAYERS]) -> std::result::Result<F
 pub fn read_part(path: &Path, names: [&str; LAYERS]) -> Result<Part> {
     let img = read_exr(path)?;
     let film = part_film(&img, names).map_err(|m| anyhow::anyhow!("{}: {m}", path.display()))?;
+    if film.counts().is_some() || !film.moments.is_empty() {
+        bail!(
+            "{}: a checkpoint of an adaptive render (its pixels have their own counts), not a part of a split render",
+            path.display()
+        );
+    }
     let header = img.attributes;
     let range = header
         .get("radiant:samples")

@@ -183,7 +183,7 @@ fn adaptive_exr_holds_the_counts_and_refuses_parts() {
     let t = radiant::image_io::read_exr(&timed).unwrap();
     assert_eq!(t.channels["samples.count"], img.channels["samples.count"]);
     assert_eq!(t.channels["R"], img.channels["R"]);
-    for extra in [["--crop", "0,0,8,8"], ["--samples", "0..16"], ["--resume", "--verbose"]] {
+    for extra in [["--crop", "0,0,8,8"], ["--samples", "0..16"]] {
         let mut args = vec!["render", "--resolution", "32x32", "--adaptive", "--backend", "bvh", "-o", out_s];
         args.extend(extra);
         if extra[0] != "--samples" {

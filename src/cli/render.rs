@@ -48,7 +48,7 @@ pub struct RenderArgs {
     pub time_limit: Option<f64>,
     /// Adaptive sampling: --spp is the mean; a quarter of it goes to every pixel, the rest
     /// where it lowers the image's relative error most (README, Command line, `--adaptive`).
-    #[arg(long, conflicts_with_all = ["samples", "crop", "resume"])]
+    #[arg(long, conflicts_with_all = ["samples", "crop"])]
     pub adaptive: bool,
     /// Seed of the image's random streams [default: the scene's, else 0].
     #[arg(long, value_name = "S")]
@@ -188,31 +188,20 @@ pub fn run(args: RenderArgs) -> Result<()> {
             opts,
             exr: exr.clone(),
             png: png.clone(),
-            // An adaptive render's counts depend on its pilot: there is nothing to resume.
-            checkpoint_every: (args.checkpoint > 0.0 && args.samples.is_none() && !args.adaptive)
-                .then_some(args.checkpoint),
+            checkpoint_every: (args.checkpoint > 0.0 && args.samples.is_none()).then_some(args.checkpoint),
             resume: args.resume,
             part: args.samples.is_some() || args.crop.is_some(),
             metadata: job::metadata(&scene, &opts, &accel.settings()),
         };
         let report = job::run(&scene, accel.as_ref(), &job, &stop, |n| eprintln!("note: {n}"))?;
         let (film, secs, done) = (&report.film, report.seconds, report.resumed);
-        if report.interrupted && args.adaptive {
-            return Err(Interrupted(format!(
-                "{}interrupted at {} of {} spp (mean): wrote the partial image {} (an adaptive render writes no checkpoint)",
-                f.label(),
-                film.spp,
-                opts.spp,
-                exr.display()
-            ))
-            .into());
-        }
         if report.interrupted {
             return Err(Interrupted(format!(
-                "{}interrupted at {} of {} spp: wrote the partial image {} and the checkpoint {} (continue with --resume)",
+                "{}interrupted at {} of {} spp{}: wrote the partial image {} and the checkpoint {} (continue with --resume)",
                 f.label(),
                 film.spp,
                 opts.spp,
+                if args.adaptive { " (the mean)" } else { "" },
                 exr.display(),
                 report.checkpoint.display()
             ))

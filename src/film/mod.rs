@@ -111,6 +111,10 @@ pub struct Film {
     counts: Option<Vec<u32>>,
     /// The sum of `counts`.
     counted: u64,
+    /// An adaptive render's pilot so far: per pixel, the sums of its group means and of their
+    /// squares (R, G, B, R², G², B²), from which its error and the allocation follow; empty
+    /// for other renders. Kept in the film so that a checkpoint resumes the same allocation.
+    pub moments: Vec<[f64; 6]>,
 }
 
 /// One tile's sums for one sample block, merged into the film afterwards.
@@ -219,6 +223,7 @@ impl Film {
             sums: vec![[0; CHANNELS]; n],
             counts: None,
             counted: 0,
+            moments: Vec::new(),
         }
     }
 
@@ -243,6 +248,7 @@ impl Film {
             sums,
             counts: None,
             counted: 0,
+            moments: Vec::new(),
         })
     }
 
@@ -278,6 +284,18 @@ impl Film {
             self.spp = (self.counted / self.sums.len() as u64) as u32;
         }
         self.discarded += t.discarded;
+    }
+
+    /// Gives each pixel of the window its own sample count (a checkpoint of an adaptive render
+    /// read back); `spp` becomes their mean, rounded down. False if there is not one a pixel.
+    pub fn set_counts(&mut self, counts: Vec<u32>) -> bool {
+        if counts.len() != self.sums.len() {
+            return false;
+        }
+        self.counted = counts.iter().map(|&c| c as u64).sum();
+        self.spp = (self.counted / counts.len().max(1) as u64) as u32;
+        self.counts = Some(counts);
+        true
     }
 
     /// Samples per pixel of the window, where they differ from pixel to pixel (an adaptive

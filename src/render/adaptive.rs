@@ -30,6 +30,15 @@ pub fn pilot_spp(spp: u32, block: u32) -> u32 {
 /// some tiles at their counts and the rest at the pilot. Without a limit, one pass.
 pub const PASSES: u32 = 8;
 
+/// The passes of `opts`'s samples past the pilot: `PASSES` with a time limit, else one.
+pub fn passes(opts: &super::RenderOptions) -> u32 {
+    if opts.time_limit.is_some() {
+        PASSES
+    } else {
+        1
+    }
+}
+
 /// Pixel count after pass `p` (0 ..= `passes`) of a pixel allocated `need` samples after a
 /// pilot of `pilot`: the pilot, then an equal share of the rest each pass, so the counts at any
 /// pass keep the allocation's shape (n ∝ √e holds for any budget).

@@ -68,8 +68,10 @@ pub fn metadata(scene: &Scene, opts: &RenderOptions, backend: &str) -> Metadata 
     meta.insert("version".into(), env!("CARGO_PKG_VERSION").to_string());
     meta.insert("window".into(), opts.window().to_string());
     if opts.adaptive {
-        // spp is then the mean; the EXR's `samples` channel holds each pixel's count.
+        // spp is then the mean; the EXR's `samples` channel holds each pixel's count. The
+        // passes decide the independent sampler's streams, so a resume must keep them.
         meta.insert("adaptive".into(), "on".into());
+        meta.insert("adaptive_passes".into(), super::adaptive::passes(opts).to_string());
     }
     meta
 }
@@ -116,8 +118,12 @@ pub fn run(
     }
     let resumed = start.spp;
     let mut todo = opts;
-    todo.first_sample = opts.first_sample + resumed;
-    todo.spp = opts.spp - resumed;
+    // An adaptive film knows where it stands (its pilot, or each pixel's count); a uniform one
+    // continues at the sample after its last.
+    if !opts.adaptive {
+        todo.first_sample = opts.first_sample + resumed;
+        todo.spp = opts.spp - resumed;
+    }
 
     let mut last = Instant::now();
     let mut ckpt_error = None;
@@ -139,15 +145,12 @@ pub fn run(
         return Err(e.context("writing the checkpoint"));
     }
     let seconds = t0.elapsed().as_secs_f64();
-    // A time limit ends the render by design: that is not an interruption.
-    let interrupted = stop.load(Ordering::Relaxed) && film.spp < opts.spp && opts.time_limit.is_none();
+    // A time limit ends the render by design, without the flag: that is not an interruption.
+    let interrupted = stop.load(Ordering::Relaxed) && film.spp < opts.spp;
     let mut out_meta = with_counts(&film, &job.metadata);
     if interrupted {
         out_meta.insert("partial".into(), "true".into());
-        // An adaptive render's counts come from its pilot: it cannot be resumed.
-        if !opts.adaptive {
-            image_io::write_exr(&checkpoint, &film, &with_counts(&film, &ckpt_meta), true)?;
-        }
+        image_io::write_exr(&checkpoint, &film, &with_counts(&film, &ckpt_meta), true)?;
     }
     // A part of a split render carries its exact sums so `merge` can add them bit for bit.
     image_io::write_exr(&job.exr, &film, &out_meta, job.part)?;
@@ -225,6 +228,43 @@ mod tests {
         let whole = super::super::render(&scene, bvh.as_ref(), &job(dir.path(), 7, false).opts).unwrap();
         assert_eq!(resumed.film.spp, 48);
         assert_eq!(resumed.film.sums(), whole.sums());
+    }
+
+    #[test]
+    fn a_stopped_adaptive_job_resumed_gives_the_uninterrupted_bits() {
+        // Stopped after every block of its pilot (two) and every run of tiles after it (one a
+        // pass here), each time resumed from its checkpoint: in the end the counts and sums of
+        // the render never stopped, for both samplers, in one pass and in a time limit's passes.
+        use crate::render::adaptive;
+        use crate::sampler::SamplerKind;
+        let scene = Scene::cornell_box();
+        let (bvh, _) = accel::build(&scene, &BuildOptions::new(Backend::Bvh)).unwrap();
+        for sampler in [SamplerKind::Sobol, SamplerKind::Independent] {
+            for time_limit in [None, Some(1e9)] {
+                let dir = tempfile::tempdir().unwrap();
+                let mut j = job(dir.path(), 3, true);
+                j.opts = RenderOptions { spp: 128, adaptive: true, sampler, time_limit, ..j.opts };
+                j.metadata = metadata(&scene, &j.opts, "bvh");
+                let whole = super::super::render(&scene, bvh.as_ref(), &j.opts).unwrap();
+                let mut stops = 0;
+                let last = loop {
+                    let r = run(&scene, bvh.as_ref(), &j, &AtomicBool::new(true), |_| {}).unwrap();
+                    if !r.interrupted {
+                        break r;
+                    }
+                    stops += 1;
+                    assert!(stops < 20, "{sampler:?} {time_limit:?}: does not finish");
+                    // Its checkpoint is no part of a split render: `merge` says so.
+                    let e = image_io::read_part(&r.checkpoint, LAYERS).err().expect("refused as a part");
+                    assert!(format!("{e:#}").contains("a checkpoint of an adaptive render"), "{e:#}");
+                };
+                let passes = adaptive::passes(&j.opts);
+                assert_eq!(stops, 2 + passes - 1, "{sampler:?} {time_limit:?}");
+                assert_eq!(last.film.counts(), whole.counts(), "{sampler:?} {time_limit:?}");
+                assert!(last.film.sums() == whole.sums(), "{sampler:?} {time_limit:?}: the sums differ");
+                assert!(!last.checkpoint.exists());
+            }
+        }
     }
 
     #[test]

@@ -209,8 +209,8 @@ pub fn render_shaded(
     );
     anyhow::ensure!(film.window == window, "the film holds window {}, the render {window}", film.window);
     anyhow::ensure!(
-        !opts.adaptive || (opts.first_sample == 0 && film.spp == 0 && window == Window::full(opts.width, opts.height)),
-        "adaptive sampling renders whole images from sample 0: not a crop, a sample range or a resume"
+        !opts.adaptive || (opts.first_sample == 0 && window == Window::full(opts.width, opts.height)),
+        "adaptive sampling renders whole images from sample 0: not a crop or a sample range"
     );
     check_limits(opts).map_err(anyhow::Error::msg)?;
     let start = std::time::Instant::now();
@@ -383,19 +383,18 @@ pub fn render_shaded(
         bar.inc(traced);
         sums
     };
-    // The per-pixel moments of an adaptive render's pilot, summed in the film's order.
-    let mut moments: Vec<[f64; 9]> = if opts.adaptive { vec![[0.0; 9]; window.area() as usize] } else { Vec::new() };
+    // The per-pixel moments of an adaptive render's pilot, summed in the film's order (a
+    // resumed film brings those of its blocks).
+    if opts.adaptive && film.moments.is_empty() {
+        anyhow::ensure!(film.spp == 0, "the film has samples but no pilot moments to continue an adaptive render from");
+        film.moments = vec![[0.0; 6]; window.area() as usize];
+    }
     // Renders the blocks holding sample indices `from..to` of every pixel into `film`. A block's tiles run in parallel, then the film adds them in
     // order. Where an image has fewer than 8 tiles a thread, several blocks share one
     // parallel pass, so threads do not idle at the end of every block waiting for its last
     // tile; the film still adds them block by block, tile by tile, so the bits do not change.
     // False: stopped (by `after_block`, or the time limit).
-    let run = |film: &mut Film,
-               moments: &mut Vec<[f64; 9]>,
-               after_block: &mut dyn FnMut(&Film) -> bool,
-               from: u64,
-               to: u64|
-     -> bool {
+    let run = |film: &mut Film, after_block: &mut dyn FnMut(&Film) -> bool, from: u64, to: u64| -> bool {
         let blocks: Vec<u64> = (from / BLOCK as u64..to.div_ceil(BLOCK as u64)).collect();
         let group = (8 * pool.current_num_threads()).div_ceil(tiles.len().max(1)).clamp(1, MAX_GROUP);
         let mut done = 0;
@@ -412,7 +411,7 @@ pub fn render_shaded(
             for &block in pass {
                 while let Some((_, p)) = parts.next_if(|((b, _), _)| *b == block) {
                     film.merge(p);
-                    add_moments(moments, &window, p);
+                    add_moments(&mut film.moments, &window, p);
                 }
                 let (b0, b1) = (block * BLOCK as u64, (block + 1) * BLOCK as u64);
                 film.spp += (to.min(b1) - first.max(b0)) as u32;
@@ -426,13 +425,24 @@ pub fn render_shaded(
     };
     // The whole schedule runs on the pool's threads (FTZ/DAZ set), merges included.
     pool.install(|| {
-        if run(&mut film, &mut moments, &mut after_block, first, pilot_end) && pilot_end < end {
-            let v: Vec<f64> = moments
+        // A resumed adaptive film continues its pilot, or past it (with its counts) its passes;
+        // a resumed uniform one is already past `first`.
+        let pilot = (pilot_end - first) as u32;
+        let pilot_from = match (opts.adaptive, film.counts().is_some()) {
+            (false, _) => first,
+            (true, true) => pilot_end,
+            (true, false) => first + film.spp as u64,
+        };
+        if run(&mut film, &mut after_block, pilot_from.min(pilot_end), pilot_end) && pilot_end < end {
+            let v: Vec<f64> = film
+                .moments
                 .iter()
-                .map(|m| adaptive::relative_error([m[0], m[1], m[2]], [m[3], m[4], m[5]], film.spp / adaptive::GROUP))
+                .map(|m| adaptive::relative_error([m[0], m[1], m[2]], [m[3], m[4], m[5]], pilot / adaptive::GROUP))
                 .collect();
             let cap = opts.spp.saturating_mul(adaptive::CAP);
-            let need = &adaptive::allocate(opts.width, opts.height, &v, film.spp, opts.spp, cap);
+            let need = &adaptive::allocate(opts.width, opts.height, &v, pilot, opts.spp, cap);
+            // Each pixel's count so far: the pilot's, or a resumed film's own.
+            let done: Vec<u32> = film.counts().map_or_else(|| vec![pilot; need.len()], <[u32]>::to_vec);
             // The pixels' own counts, in `adaptive::PASSES` passes: pass p takes every pixel
             // from its count after pass p - 1 to `adaptive::pass_count(.., p)`, so wherever a time
             // limit or a stop ends the render, the counts so far keep the allocation's shape.
@@ -442,11 +452,15 @@ pub fn render_shaded(
             // runs of 64 tiles a thread, after each of which a stop is heard.
             // Without a time limit one pass takes every pixel to its count: the same samples,
             // and 8 passes ran 0.94x its rate on 2 threads (95% interval 0.90-1.03, 21 rounds).
-            let pilot = film.spp;
-            let passes = if opts.time_limit.is_some() { adaptive::PASSES } else { 1 };
+            let passes = adaptive::passes(opts);
             'passes: for p in 1..=passes {
-                let from: Vec<u32> = need.iter().map(|&n| adaptive::pass_count(pilot, n, p - 1, passes)).collect();
-                let to: Vec<u32> = need.iter().map(|&n| adaptive::pass_count(pilot, n, p, passes)).collect();
+                let from: Vec<u32> = need
+                    .iter()
+                    .zip(&done)
+                    .map(|(&n, &d)| adaptive::pass_count(pilot, n, p - 1, passes).max(d))
+                    .collect();
+                let to: Vec<u32> =
+                    need.iter().zip(&from).map(|(&n, &f)| adaptive::pass_count(pilot, n, p, passes).max(f)).collect();
                 let (from, to) = (&from, &to);
                 let last = to.iter().copied().max().unwrap_or(0) as u64;
                 // A tile's (first index, end index, samples) in this pass.
@@ -504,7 +518,7 @@ pub fn render_shaded(
 }
 
 /// Adds a tile's pilot moments (if it kept them) to the window's.
-fn add_moments(moments: &mut [[f64; 9]], window: &Window, t: &TileSums) {
+fn add_moments(moments: &mut [[f64; 6]], window: &Window, t: &TileSums) {
     for (py, row) in (t.y0..t.y0 + t.h).zip(t.moments.chunks(t.w.max(1) as usize)) {
         for (px, m) in (t.x0..t.x0 + t.w).zip(row) {
             if window.holds(px, py) {
