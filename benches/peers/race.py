@@ -241,24 +241,31 @@ def main():
         (rs, rv), (ms, mv) = best["radiant"], best["mitsuba"]
         print("\nbest at %d spp: radiant %s rr %d %.1f s to 1e-4, Mitsuba %s rr %d %.1f s: Mitsuba/radiant time ratio %.2f" % (
             top, rs[0], rs[1], rv[4], ms[0], ms[1], mv[4], mv[4] / rv[4]))
-    # Per-round ratios of samples/s between configurations run in the same round: the host's
-    # drift between rounds cancels in them, as it does not in ratios of medians.
-    print("\npaired samples/s ratios at %d spp (median over rounds, then each round's):" % top)
-    rate = {(r["renderer"], r["sampler"], r["rr_depth"], r["round"]): r["samples_per_s"] for r in rows if r["spp"] == top}
-    for a in configs:
-        for b in configs:
-            # radiant's configurations against Mitsuba's and against radiant-scalar's.
-            wanted = a[0] != "mitsuba" and b[0] in ("mitsuba", "radiant-scalar") and a != b
-            if not wanted or top not in a[3] or top not in b[3]:
-                continue
-            ratios = [rate[(a[0], a[1], a[2], k)] / rate[(b[0], b[1], b[2], k)] for k in range(args.rounds)
-                      if (a[0], a[1], a[2], k) in rate and (b[0], b[1], b[2], k) in rate]
-            if ratios:
-                ci = median_interval(ratios)
-                ci_text = "95%% interval %.3f to %.3f, " % ci if ci else ""
-                print("  %s %s rr %d / %s %s rr %d: %.3f (%ssign test p = %.2g)  %s" % (
-                    a[0], a[1], a[2], b[0], b[1], b[2], statistics.median(ratios), ci_text, sign_test(ratios),
-                    [round(x, 3) for x in ratios]))
+    # Per-round ratios between configurations run in the same round: the host's drift between
+    # rounds cancels in them, as it does not in ratios of medians. Samples/s, then the time to
+    # relMSE 1e-4 (each render's seconds x its relMSE net of the reference's, / 1e-4), whose
+    # ratio is the one users wait for.
+    def keyed(f):
+        return {(r["renderer"], r["sampler"], r["rr_depth"], r["round"]): f(r) for r in rows if r["spp"] == top}
+
+    measures = [("samples/s", keyed(lambda r: r["samples_per_s"])),
+                ("time to 1e-4", keyed(lambda r: r["seconds"] * r["relmse_net"] / 1e-4))]
+    for name, value in measures:
+        print("\npaired %s ratios at %d spp (median over rounds, then each round's):" % (name, top))
+        for a in configs:
+            for b in configs:
+                # radiant's configurations against Mitsuba's and against radiant-scalar's.
+                wanted = a[0] != "mitsuba" and b[0] in ("mitsuba", "radiant-scalar") and a != b
+                if not wanted or top not in a[3] or top not in b[3]:
+                    continue
+                ratios = [value[(a[0], a[1], a[2], k)] / value[(b[0], b[1], b[2], k)] for k in range(args.rounds)
+                          if (a[0], a[1], a[2], k) in value and (b[0], b[1], b[2], k) in value]
+                if ratios:
+                    ci = median_interval(ratios)
+                    ci_text = "95%% interval %.3f to %.3f, " % ci if ci else ""
+                    print("  %s %s rr %d / %s %s rr %d: %.3f (%ssign test p = %.2g)  %s" % (
+                        a[0], a[1], a[2], b[0], b[1], b[2], statistics.median(ratios), ci_text, sign_test(ratios),
+                        [round(x, 3) for x in ratios]))
     try:
         import matplotlib
         matplotlib.use("Agg")
