@@ -169,16 +169,21 @@ fn resume_from(checkpoint: &Path, want: &Metadata, like: &Film) -> Result<Option
         Err(e) => return Err(CheckpointError(format!("{e:#}")).into()),
         Ok(img) => img,
     };
-    for (key, want) in want {
+    // Every setting this render has, and the adaptive ones it may lack (a uniform render must
+    // not take up an adaptive one's counts).
+    let adaptive = ["adaptive", "adaptive_passes"].map(String::from);
+    let keys = want.keys().chain(adaptive.iter().filter(|k| !want.contains_key(*k)));
+    for key in keys {
         if key == "scene" || key == "backend" {
             continue; // a moved file or another backend renders the same image
         }
-        let got = img.attributes.get(&format!("radiant:{key}"));
-        if got != Some(want) {
+        let (got, want) = (img.attributes.get(&format!("radiant:{key}")), want.get(key));
+        if got != want {
             return Err(CheckpointError(format!(
-                "{}: made with {key} = {}, this render has {want}; refusing to mix (delete it or drop --resume)",
+                "{}: made with {key} = {}, this render has {}; refusing to mix (delete it or drop --resume)",
                 checkpoint.display(),
-                got.map_or("nothing", |v| v.as_str())
+                got.map_or("nothing", |v| v.as_str()),
+                want.map_or("nothing", |v| v.as_str())
             ))
             .into());
         }
@@ -279,5 +284,24 @@ mod tests {
             m.ends_with("made with seed = 7, this render has 8; refusing to mix (delete it or drop --resume)"),
             "{m}"
         );
+        // An adaptive render's checkpoint is refused by a uniform render, and the other way.
+        let with = |dir: &Path, resume, adaptive| {
+            let mut j = job(dir, 7, resume);
+            (j.opts.adaptive, j.opts.spp) = (adaptive, 128);
+            j.metadata = metadata(&scene, &j.opts, "bvh");
+            j
+        };
+        let (a, u) = (tempfile::tempdir().unwrap(), tempfile::tempdir().unwrap());
+        run(&scene, bvh.as_ref(), &with(a.path(), false, true), &AtomicBool::new(true), |_| {}).unwrap();
+        run(&scene, bvh.as_ref(), &with(u.path(), false, false), &AtomicBool::new(true), |_| {}).unwrap();
+        let cases = [
+            (with(a.path(), true, false), "adaptive = on, this render has nothing"),
+            (with(u.path(), true, true), "adaptive = nothing, this render has on"),
+        ];
+        for (j, want) in cases {
+            let e = run(&scene, bvh.as_ref(), &j, &AtomicBool::new(false), |_| {}).err().unwrap();
+            let m = e.downcast_ref::<CheckpointError>().expect("a CheckpointError").0.clone();
+            assert!(m.contains(want), "{m}");
+        }
     }
 }
