@@ -97,6 +97,24 @@ fn a_stopped_adaptive_render_holds_each_pixels_first_samples() {
     assert!(stopped.beauty().iter().all(|c| c.is_finite()));
 }
 
+#[test]
+fn an_adaptive_render_with_a_time_limit_and_no_count_adapts() {
+    // No count (u32::MAX, as the command line passes it): the first block's speed sets the
+    // mean, a quarter of it the pilot, so the pilot ends inside the limit and the rest is
+    // allocated (per-pixel counts), whatever this machine's speed.
+    let scene = Scene::cornell_box();
+    let (acc, _) = accel::build(&scene, &BuildOptions::new(Backend::Bvh)).expect("accelerator");
+    let opts = RenderOptions { spp: u32::MAX, time_limit: Some(0.5), ..adaptive(32, 32, 0, 2, 2) };
+    let film = render(&scene, acc.as_ref(), &opts).unwrap();
+    let counts = film.counts().expect("past the pilot: per-pixel counts");
+    let pilot = *counts.iter().min().unwrap();
+    assert!(pilot >= 16 && counts.iter().any(|&c| c > pilot), "counts {pilot}..");
+    assert!(film.beauty().iter().all(|c| c.is_finite()));
+    // Without a limit, or resumed, there is no count to aim at: refused.
+    let e = render(&scene, acc.as_ref(), &RenderOptions { time_limit: None, ..opts }).unwrap_err();
+    assert!(format!("{e}").contains("needs a time limit"), "{e}");
+}
+
 /// Mean relMSE of `opts`'s beauty against `reference` over `seeds` seeds, and the mean
 /// luminance of each seed's image.
 fn error_over_seeds(scene: &Scene, opts: &RenderOptions, reference: &ExrImage, seeds: u64) -> (f64, Vec<f64>) {

@@ -43,7 +43,8 @@ pub struct RenderArgs {
     #[arg(long, conflicts_with = "samples")]
     pub resume: bool,
     /// Render whole blocks of 16 samples per pixel until this many seconds have passed
-    /// (with --adaptive: whole runs of tiles of its passes, each pixel toward its own count).
+    /// (with --adaptive: whole runs of tiles of its passes, each pixel toward its own count;
+    /// without --spp, toward the mean the first block's speed affords).
     #[arg(long, value_name = "SECS", value_parser = parse_seconds)]
     pub time_limit: Option<f64>,
     /// Adaptive sampling: --spp is the mean; a quarter of it goes to every pixel, the rest
@@ -146,9 +147,15 @@ pub fn run(args: RenderArgs) -> Result<()> {
             return Err(InputError(format!("--crop {c} leaves the {width}x{height} image")).into());
         }
     }
-    if args.time_limit.is_some() && args.spp.is_none() && !args.adaptive {
-        // The time decides; no sample count caps it. (An adaptive render keeps the scene's
-        // count as the mean its allocation aims at.)
+    if args.time_limit.is_some() && args.spp.is_none() {
+        // The time decides; no sample count caps it (an adaptive render aims at the mean its
+        // first block's speed affords).
+        if args.adaptive && args.resume {
+            return Err(InputError(
+                "--adaptive --time-limit --resume needs --spp N: without it the count is chosen from the speed of the first block, which a resumed render cannot repeat".into(),
+            )
+            .into());
+        }
         opts.spp = u32::MAX;
     }
     render::check_limits(&opts).map_err(|m| InputError(format!("--resolution {m}")))?;
@@ -207,7 +214,7 @@ pub fn run(args: RenderArgs) -> Result<()> {
             ))
             .into());
         }
-        if args.adaptive && film.counts().is_none() && film.spp < opts.spp {
+        if args.adaptive && args.spp.is_some() && film.counts().is_none() && film.spp < opts.spp {
             let pilot = render::adaptive::pilot_spp(opts.spp, render::BLOCK);
             eprintln!(
                 "note: {}the time limit ended the pilot at {} of its {pilot} spp: the image is uniform; a smaller --spp (the pilot is a quarter of it) leaves time to adapt",

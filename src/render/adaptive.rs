@@ -30,6 +30,15 @@ pub fn pilot_spp(spp: u32, block: u32) -> u32 {
 /// some tiles at their counts and the rest at the pilot. Without a limit, one pass.
 pub const PASSES: u32 = 8;
 
+/// The mean samples per pixel a render whose first `block` samples took `spent` of `limit`
+/// seconds can afford: whole blocks at that speed, a quarter more (a first block runs slower
+/// than the rest, and a limit that cuts the last pass leaves the counts' shape, while time
+/// left over is lost), at least one block, at most 2^20 samples.
+pub fn spp_for_time(block: u32, spent: f64, limit: f64) -> u32 {
+    let blocks = (1.25 * limit / spent).floor();
+    (blocks.clamp(1.0, (1u32 << 20) as f64 / block as f64) as u32) * block
+}
+
 /// The passes of `opts`'s samples past the pilot: `PASSES` with a time limit, else one.
 pub fn passes(opts: &super::RenderOptions) -> u32 {
     if opts.time_limit.is_some() {
@@ -147,6 +156,13 @@ pub fn allocate(width: u32, height: u32, v: &[f64], pilot: u32, spp: u32, cap: u
 
 #[cfg(test)]
 mod tests {
+    #[test]
+    fn spp_for_time_counts_whole_blocks_the_limit_affords() {
+        assert_eq!(super::spp_for_time(16, 0.5, 10.0), 16 * 25); // 20 blocks, and a quarter more
+        assert_eq!(super::spp_for_time(16, 2.0, 1.0), 16); // at least the block it took
+        assert_eq!(super::spp_for_time(16, 1e-9, 1e9), 1 << 20);
+    }
+
     use super::*;
 
     #[test]

@@ -385,6 +385,10 @@ pub fn render_shaded(
     };
     // The per-pixel moments of an adaptive render's pilot, summed in the film's order (a
     // resumed film brings those of its blocks).
+    anyhow::ensure!(
+        !(opts.adaptive && opts.spp == u32::MAX && (film.spp > 0 || opts.time_limit.is_none())),
+        "an adaptive render without a sample count needs a time limit, and cannot be resumed: give it a count"
+    );
     if opts.adaptive && film.moments.is_empty() {
         anyhow::ensure!(film.spp == 0, "the film has samples but no pilot moments to continue an adaptive render from");
         film.moments = vec![[0.0; 6]; window.area() as usize];
@@ -425,6 +429,18 @@ pub fn render_shaded(
     };
     // The whole schedule runs on the pool's threads (FTZ/DAZ set), merges included.
     pool.install(|| {
+        // An adaptive render with a time limit and no count (`spp` = u32::MAX) aims at the mean
+        // the limit allows, from the speed of its first block; a quarter of it is the pilot.
+        let (mut spp, mut end, mut pilot_end) = (opts.spp, end, pilot_end);
+        if opts.adaptive && opts.spp == u32::MAX {
+            if !run(&mut film, &mut after_block, first, first + BLOCK as u64) {
+                return;
+            }
+            let (limit, spent) = (opts.time_limit.unwrap_or(0.0), start.elapsed().as_secs_f64().max(1e-9));
+            spp = adaptive::spp_for_time(BLOCK, spent, limit);
+            end = first + spp as u64;
+            pilot_end = first + adaptive::pilot_spp(spp, BLOCK) as u64;
+        }
         // A resumed adaptive film continues its pilot, or past it (with its counts) its passes;
         // a resumed uniform one is already past `first`.
         let pilot = (pilot_end - first) as u32;
@@ -439,8 +455,8 @@ pub fn render_shaded(
                 .iter()
                 .map(|m| adaptive::relative_error([m[0], m[1], m[2]], [m[3], m[4], m[5]], pilot / adaptive::GROUP))
                 .collect();
-            let cap = opts.spp.saturating_mul(adaptive::CAP);
-            let need = &adaptive::allocate(opts.width, opts.height, &v, pilot, opts.spp, cap);
+            let cap = spp.saturating_mul(adaptive::CAP);
+            let need = &adaptive::allocate(opts.width, opts.height, &v, pilot, spp, cap);
             // Each pixel's count so far: the pilot's, or a resumed film's own.
             let done: Vec<u32> = film.counts().map_or_else(|| vec![pilot; need.len()], <[u32]>::to_vec);
             // The pixels' own counts, in `adaptive::PASSES` passes: pass p takes every pixel
