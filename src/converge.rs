@@ -21,12 +21,15 @@ pub struct Config {
     pub sampler: SamplerKind,
     /// Embree's packet width for camera rays (1 = single rays); the BVH ignores it.
     pub packet: usize,
+    /// Adaptive sampling (`render --adaptive`): the sample count is then each image's mean.
+    pub adaptive: bool,
 }
 
 impl Config {
     pub fn label(&self) -> String {
         let packet = if self.backend == Backend::Embree { format!("/x{}", self.packet_name()) } else { String::new() };
-        format!("{:?}/{:?}/{}{packet}", self.backend, self.estimator, self.sampler.name()).to_lowercase()
+        let adaptive = if self.adaptive { "/adaptive" } else { "" };
+        format!("{:?}/{:?}/{}{packet}{adaptive}", self.backend, self.estimator, self.sampler.name()).to_lowercase()
     }
 
     /// The packet width as `--packet` spells it.
@@ -83,6 +86,7 @@ pub fn measure(
                     seed: RUN_SEED + run as u64,
                     estimator: c.estimator,
                     sampler: c.sampler,
+                    adaptive: c.adaptive,
                     ..*base
                 };
                 let t = Instant::now();
@@ -133,13 +137,14 @@ pub fn time_to(target: f64, fit: (f64, f64)) -> f64 {
 }
 
 pub fn write_csv(path: &Path, points: &[Point], configs: &[Config]) -> Result<()> {
-    let mut out =
-        String::from("config,backend,estimator,sampler,packet,spp,run,seconds,samples_per_s,layer,rmse,relmse\n");
+    let mut out = String::from(
+        "config,backend,estimator,sampler,packet,spp,run,seconds,samples_per_s,layer,rmse,relmse,adaptive\n",
+    );
     for p in points {
         let c = &configs[p.config];
         for l in &p.layers {
             out += &format!(
-                "{},{:?},{:?},{},{},{},{},{:.6},{:.1},{},{:.6e},{:.6e}\n",
+                "{},{:?},{:?},{},{},{},{},{:.6},{:.1},{},{:.6e},{:.6e},{}\n",
                 c.label(),
                 c.backend,
                 c.estimator,
@@ -151,7 +156,8 @@ pub fn write_csv(path: &Path, points: &[Point], configs: &[Config]) -> Result<()
                 p.samples_per_s,
                 l.layer,
                 l.rmse,
-                l.rel_mse
+                l.rel_mse,
+                if c.adaptive { "on" } else { "off" }
             )
             .to_lowercase();
         }

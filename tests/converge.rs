@@ -24,6 +24,7 @@ fn log_slopes<const N: usize>(
         estimator: Estimator::Mis,
         sampler: opts.sampler,
         packet: 16,
+        adaptive: false,
     }];
     let pts = measure(scene, reference, &configs, spps, runs, opts, |_, _| {}).unwrap();
     layers.map(|layer| {
@@ -114,6 +115,21 @@ fn converge_writes_csv_and_chart() {
     assert!(png.exists());
     let table = String::from_utf8_lossy(&o.stdout);
     assert!(table.contains("bvh/mis") && table.contains("bvh/light"), "{table}");
+    // Uniform against adaptive: one configuration each, the adaptive ones labelled and
+    // marked in the last column.
+    let o = Command::new(bin)
+        .args(["converge", "--reference"])
+        .arg(&reference)
+        .args(["--spp", "32", "--adaptive", "off,on", "--backend", "bvh", "--runs", "1", "-o"])
+        .arg(&csv)
+        .output()
+        .unwrap();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let text = std::fs::read_to_string(&csv).unwrap();
+    let rows: Vec<&str> = text.lines().skip(1).collect();
+    assert_eq!(rows.len(), 2 * 4, "{text}");
+    assert!(rows[..4].iter().all(|r| r.starts_with("bvh/mis/sobol,") && r.ends_with(",off")), "{text}");
+    assert!(rows[4..].iter().all(|r| r.starts_with("bvh/mis/sobol/adaptive,") && r.ends_with(",on")), "{text}");
     // A missing reference is bad input: exit code 2, one line.
     let o = Command::new(bin).args(["converge", "--reference", "nope.exr", "--spp", "1"]).output().unwrap();
     assert_eq!(o.status.code(), Some(2));

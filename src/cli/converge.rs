@@ -34,6 +34,10 @@ pub struct ConvergeArgs {
     /// Embree packet widths for camera rays to compare: 1 (single rays), 4, 8, 16, auto.
     #[arg(long, value_name = "W,W,...", value_delimiter = ',', default_value = "auto", value_parser = parse_packet)]
     pub packet: Vec<usize>,
+    /// Uniform or adaptive sampling to compare: off, on, or off,on (`render --adaptive`; the
+    /// sample count is then the mean).
+    #[arg(long, value_name = "off,on", value_delimiter = ',', default_value = "off", value_parser = clap::builder::BoolishValueParser::new())]
+    pub adaptive: Vec<bool>,
     /// Independent runs (seeds) per sample count.
     #[arg(long, value_name = "K", default_value_t = 3, value_parser = clap::value_parser!(u32).range(1..))]
     pub runs: u32,
@@ -67,7 +71,9 @@ pub fn run(args: ConvergeArgs) -> Result<()> {
         for &estimator in &args.estimator {
             for &sampler in &samplers {
                 for &packet in &packets {
-                    configs.push(Config { backend, estimator, sampler, packet });
+                    for &adaptive in &args.adaptive {
+                        configs.push(Config { backend, estimator, sampler, packet, adaptive });
+                    }
                 }
             }
         }
@@ -88,9 +94,10 @@ pub fn run(args: ConvergeArgs) -> Result<()> {
         args.spp,
         args.runs
     );
+    let w = configs.iter().map(|c| c.label().len()).max().unwrap_or(0).max(16);
     let points = converge::measure(&scene, &reference, &configs, &args.spp, args.runs, &base, |p, c| {
         eprintln!(
-            "  {:<16} spp {:>6} run {}: {:>8.3} s, {:.3} M samples/s, relMSE {:.4e}",
+            "  {:<w$} spp {:>6} run {}: {:>8.3} s, {:.3} M samples/s, relMSE {:.4e}",
             c.label(),
             p.spp,
             p.run,
@@ -100,12 +107,12 @@ pub fn run(args: ConvergeArgs) -> Result<()> {
         );
     })?;
     converge::write_csv(&args.output, &points, &configs)?;
-    out!("{:<16} {:>12} {:>16} {:>14}", "config", "slope", "s to relMSE 1e-3", "M samples/s");
+    out!("{:<w$} {:>12} {:>16} {:>14}", "config", "slope", "s to relMSE 1e-3", "M samples/s");
     for (ci, c) in configs.iter().enumerate() {
         let m = converge::means(&points, ci, "beauty");
         let fit = converge::log_log_fit(&m.iter().map(|&(_, t, e, _)| (t, e)).collect::<Vec<_>>());
         let rate = m.iter().map(|x| x.3).sum::<f64>() / m.len() as f64;
-        out!("{:<16} {:>12.3} {:>16.3} {:>14.3}", c.label(), fit.0, converge::time_to(1e-3, fit), rate / 1e6);
+        out!("{:<w$} {:>12.3} {:>16.3} {:>14.3}", c.label(), fit.0, converge::time_to(1e-3, fit), rate / 1e6);
     }
     if let Some(png) = &args.plot {
         converge::plot(png, &points, &configs, &format!("radiant converge: {}", scene.source))?;
