@@ -36,7 +36,7 @@ pub struct ConvergeArgs {
     pub packet: Vec<usize>,
     /// Uniform or adaptive sampling to compare: off, on, or off,on (`render --adaptive`; the
     /// sample count is then the mean).
-    #[arg(long, value_name = "off,on", value_delimiter = ',', default_value = "off", value_parser = clap::builder::BoolishValueParser::new())]
+    #[arg(long, value_name = "off,on", value_delimiter = ',', default_value = "off", hide_possible_values = true, value_parser = clap::builder::BoolishValueParser::new())]
     pub adaptive: Vec<bool>,
     /// Independent runs (seeds) per sample count.
     #[arg(long, value_name = "K", default_value_t = 3, value_parser = clap::value_parser!(u32).range(1..))]
