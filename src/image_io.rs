@@ -2,7 +2,7 @@
 //! never leaves a partial image at the final path), EXR reading, and image comparison.
 
 use crate::film::merge::Part;
-use crate::film::{Film, Window, LAYERS};
+use crate::film::{Film, Window, LAYERS, MOMENTS};
 use crate::Color;
 use anyhow::{bail, Context, Result};
 use exr::prelude::*;
@@ -67,10 +67,12 @@ pub fn write_exr(path: &Path, film: &Film, metadata: &Metadata, exact_sums: bool
         if let Some(c) = film.counts() {
             channels.push(AnyChannel::new(COUNT_CHANNEL, FlatSamples::U32(c.to_vec())));
         }
-        for k in 0..film.moments.first().map_or(0, |m| m.len()) {
-            for w in 0..2 {
-                let words = film.moments.iter().map(|m| (m[k].to_bits() >> (32 * w)) as u32).collect();
-                channels.push(AnyChannel::new(moment_channel(k, w).as_str(), FlatSamples::U32(words)));
+        if !film.moments.is_empty() {
+            for k in 0..MOMENTS {
+                for w in 0..2 {
+                    let words = film.moments.iter().map(|m| (m[k].to_bits() >> (32 * w)) as u32).collect();
+                    channels.push(AnyChannel::new(moment_channel(k, w).as_str(), FlatSamples::U32(words)));
+                }
             }
         }
     }
@@ -159,8 +161,8 @@ pub fn part_film(img: &ExrImage, names: [&str; LAYERS]) -> std::result::Result<F
         }
     }
     if img.words.contains_key(&moment_channel(0, 0)) {
-        let mut moments = vec![[0.0f64; 6]; n];
-        for k in 0..6 {
+        let mut moments = vec![[0.0f64; MOMENTS]; n];
+        for k in 0..MOMENTS {
             let lo = img.words.get(&moment_channel(k, 0)).ok_or(format!("has no {}", moment_channel(k, 0)))?;
             let hi = img.words.get(&moment_channel(k, 1)).ok_or(format!("has no {}", moment_channel(k, 1)))?;
             for (m, (&l, &h)) in moments.iter_mut().zip(lo.iter().zip(hi)) {

@@ -93,6 +93,9 @@ impl std::fmt::Display for Window {
     }
 }
 
+/// Pilot moments a pixel of an adaptive render keeps (`Film::moments`).
+pub const MOMENTS: usize = 6;
+
 /// The film of an image `width` × `height`, holding the pixels of `window` (all of them unless
 /// the render is cropped).
 #[derive(Clone, Debug)]
@@ -114,7 +117,7 @@ pub struct Film {
     /// An adaptive render's pilot so far: per pixel, the sums of its group means and of their
     /// squares (R, G, B, R², G², B²), from which its error and the allocation follow; empty
     /// for other renders. Kept in the film so that a checkpoint resumes the same allocation.
-    pub moments: Vec<[f64; 6]>,
+    pub moments: Vec<[f64; MOMENTS]>,
 }
 
 /// One tile's sums for one sample block, merged into the film afterwards.

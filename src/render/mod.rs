@@ -5,7 +5,7 @@
 
 use crate::accel::Intersector;
 use crate::camera::{Camera, CameraDesc};
-use crate::film::{Film, TileSums, Window};
+use crate::film::{Film, TileSums, Window, MOMENTS};
 use crate::geometry::{Hit, Ray};
 use crate::integrator::Layers;
 use crate::integrator::{Estimator, Integrator, PathTracer};
@@ -212,6 +212,10 @@ pub fn render_shaded(
         !opts.adaptive || (opts.first_sample == 0 && window == Window::full(opts.width, opts.height)),
         "adaptive sampling renders whole images from sample 0: not a crop or a sample range"
     );
+    anyhow::ensure!(
+        !(opts.adaptive && opts.spp == u32::MAX && (film.spp > 0 || opts.time_limit.is_none())),
+        "an adaptive render without a sample count needs a time limit, and cannot be resumed: give it a count"
+    );
     check_limits(opts).map_err(anyhow::Error::msg)?;
     let start = std::time::Instant::now();
     // FTZ/DAZ on every rendering thread, as Embree recommends (and for the BVH too, so both
@@ -385,13 +389,9 @@ pub fn render_shaded(
     };
     // The per-pixel moments of an adaptive render's pilot, summed in the film's order (a
     // resumed film brings those of its blocks).
-    anyhow::ensure!(
-        !(opts.adaptive && opts.spp == u32::MAX && (film.spp > 0 || opts.time_limit.is_none())),
-        "an adaptive render without a sample count needs a time limit, and cannot be resumed: give it a count"
-    );
     if opts.adaptive && film.moments.is_empty() {
         anyhow::ensure!(film.spp == 0, "the film has samples but no pilot moments to continue an adaptive render from");
-        film.moments = vec![[0.0; 6]; window.area() as usize];
+        film.moments = vec![[0.0; MOMENTS]; window.area() as usize];
     }
     // Renders the blocks holding sample indices `from..to` of every pixel into `film`. A block's tiles run in parallel, then the film adds them in
     // order. Where an image has fewer than 8 tiles a thread, several blocks share one
@@ -534,12 +534,12 @@ pub fn render_shaded(
 }
 
 /// Adds a tile's pilot moments (if it kept them) to the window's.
-fn add_moments(moments: &mut [[f64; 6]], window: &Window, t: &TileSums) {
+fn add_moments(moments: &mut [[f64; MOMENTS]], window: &Window, t: &TileSums) {
     for (py, row) in (t.y0..t.y0 + t.h).zip(t.moments.chunks(t.w.max(1) as usize)) {
         for (px, m) in (t.x0..t.x0 + t.w).zip(row) {
             if window.holds(px, py) {
                 let d = &mut moments[((py - window.y0) * window.width() + px - window.x0) as usize];
-                for k in 0..6 {
+                for k in 0..MOMENTS {
                     d[k] += m[k];
                 }
             }
