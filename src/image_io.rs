@@ -43,7 +43,8 @@ fn sum_channel(k: usize, w: usize) -> String {
 /// Channel of each pixel's sample count in a checkpoint of an adaptive render.
 const COUNT_CHANNEL: &str = "radiant.count";
 
-/// Channel name of 32-bit word `w` of pilot moment `k` (an f64) of an adaptive render.
+/// Channel name of 32-bit word `w` of pilot moment `k` (an i128, like the sums) of an adaptive
+/// render.
 fn moment_channel(k: usize, w: usize) -> String {
     format!("radiant.moment.{k}.{w}")
 }
@@ -69,8 +70,8 @@ pub fn write_exr(path: &Path, film: &Film, metadata: &Metadata, exact_sums: bool
         }
         if !film.moments.is_empty() {
             for k in 0..MOMENTS {
-                for w in 0..2 {
-                    let words = film.moments.iter().map(|m| (m[k].to_bits() >> (32 * w)) as u32).collect();
+                for w in 0..4 {
+                    let words = film.moments.iter().map(|m| (m[k] as u128 >> (32 * w)) as u32).collect();
                     channels.push(AnyChannel::new(moment_channel(k, w).as_str(), FlatSamples::U32(words)));
                 }
             }
@@ -161,12 +162,20 @@ pub fn part_film(img: &ExrImage, names: [&str; LAYERS]) -> std::result::Result<F
         }
     }
     if img.words.contains_key(&moment_channel(0, 0)) {
-        let mut moments = vec![[0.0f64; MOMENTS]; n];
+        let mut moments = vec![[0i128; MOMENTS]; n];
         for k in 0..MOMENTS {
-            let lo = img.words.get(&moment_channel(k, 0)).ok_or(format!("has no {}", moment_channel(k, 0)))?;
-            let hi = img.words.get(&moment_channel(k, 1)).ok_or(format!("has no {}", moment_channel(k, 1)))?;
-            for (m, (&l, &h)) in moments.iter_mut().zip(lo.iter().zip(hi)) {
-                m[k] = f64::from_bits(l as u64 | (h as u64) << 32);
+            for w in 0..4 {
+                let words = img.words.get(&moment_channel(k, w)).ok_or(format!("has no {}", moment_channel(k, w)))?;
+                if words.len() != n {
+                    return Err(format!(
+                        "its {} channel has {} values for {n} pixels",
+                        moment_channel(k, w),
+                        words.len()
+                    ));
+                }
+                for (m, &word) in moments.iter_mut().zip(words) {
+                    m[k] = (m[k] as u128 | (word as u128) << (32 * w)) as i128;
+                }
             }
         }
         film.moments = moments;
@@ -179,13 +188,20 @@ pub fn part_film(img: &ExrImage, names: [&str; LAYERS]) -> std::result::Result<F
 pub fn read_part(path: &Path, names: [&str; LAYERS]) -> Result<Part> {
     let img = read_exr(path)?;
     let film = part_film(&img, names).map_err(|m| anyhow::anyhow!("{}: {m}", path.display()))?;
-    if film.counts().is_some() || !film.moments.is_empty() {
+    let header = img.attributes;
+    let adaptive_part = header.contains_key("radiant:adaptive_part");
+    if (film.counts().is_some() || !film.moments.is_empty()) && !adaptive_part {
         bail!(
             "{}: a checkpoint of an adaptive render (its pixels have their own counts), not a part of a split render",
             path.display()
         );
     }
-    let header = img.attributes;
+    if adaptive_part && header.contains_key("radiant:partial") {
+        bail!(
+            "{}: an interrupted part of an adaptive render (its pixels stopped short of their shares): render it again",
+            path.display()
+        );
+    }
     let range = header
         .get("radiant:samples")
         .and_then(|r| r.split_once(".."))

@@ -1,6 +1,7 @@
 //! Adaptive sampling: the counts spend the budget, the image keeps its bits for any thread
-//! count, its mean agrees with a reference's (a z-test over seeds), and it lowers the relative
-//! error of equal sample budgets on a scene whose noise is uneven.
+//! count and when split across machines, its mean agrees with a reference's (a z-test over
+//! seeds), and it lowers the relative error of equal sample budgets on a scene whose noise is
+//! uneven.
 
 mod common;
 use common::{backends, SAMPLERS};
@@ -18,6 +19,62 @@ fn render_opts(scene: &Scene, backend: Backend, opts: &RenderOptions) -> Film {
 
 fn adaptive(width: u32, height: u32, spp: u32, seed: u64, threads: usize) -> RenderOptions {
     RenderOptions { width, height, spp, seed, threads, adaptive: true, ..Default::default() }
+}
+
+#[test]
+fn an_adaptive_render_split_across_machines_merges_to_its_bits() {
+    use radiant::film::Window;
+    use radiant::render::render_part_from;
+    let scene = Scene::cornell_box();
+    // 40×36 at a mean of 64: a pilot of 16, counts from 16 to 512 that end inside blocks.
+    let whole_opts = adaptive(40, 36, 64, 7, 2);
+    let top = Window { x0: 0, y0: 0, x1: 40, y1: 20 };
+    let bottom = Window { x0: 0, y0: 20, x1: 40, y1: 36 };
+    for b in backends() {
+        let (acc, _) = accel::build(&scene, &BuildOptions::new(b)).unwrap();
+        let whole = render(&scene, acc.as_ref(), &whole_opts).unwrap();
+        let part = |range: (u32, u32), crop: Option<Window>, pilot: Option<&Film>| {
+            let opts = RenderOptions { adaptive_part: Some(range), crop, ..whole_opts };
+            let film = Film::cropped(40, 36, opts.window(), radiant::integrator::LAYERS);
+            render_part_from(&scene, acc.as_ref(), &opts, film, pilot, |_| true).unwrap()
+        };
+        let join = |films: &[Film]| {
+            let mut all = films[0].clone();
+            films[1..].iter().for_each(|f| all.add_film(f));
+            all
+        };
+        // The pilot split by samples (4 and 12 samples) and merged: one pilot's moments.
+        let pilot = join(&[part((0, 4), None, None), part((4, 16), None, None)]);
+        assert_eq!((pilot.spp, pilot.counts()), (16, None));
+        // Past the pilot, shares of the way to each pixel's count, off block boundaries.
+        let split = join(&[pilot.clone(), part((16, 37), None, Some(&pilot)), part((37, 64), None, Some(&pilot))]);
+        assert_eq!(split.counts(), whole.counts(), "{b:?}: the split's counts differ");
+        assert!(split.sums() == whole.sums(), "{b:?}: split by samples differs from one render");
+        // By crops in both phases: each window's pilot part and its part past the pilot.
+        let mut by_crop = Film::cropped(40, 36, Window::full(40, 36), radiant::integrator::LAYERS);
+        for w in [top, bottom] {
+            by_crop.paste(&join(&[part((0, 16), Some(w), None), part((16, 64), Some(w), Some(&pilot))]));
+        }
+        assert_eq!(by_crop.counts(), whole.counts(), "{b:?}: the crops' counts differ");
+        assert!(by_crop.sums() == whole.sums(), "{b:?}: split by crops differs from one render");
+        // A part past the pilot without it, or with only a crop of it, is refused.
+        let opts = RenderOptions { adaptive_part: Some((16, 64)), ..whole_opts };
+        let e =
+            render_part_from(&scene, acc.as_ref(), &opts, Film::new(40, 36, radiant::integrator::LAYERS), None, |_| {
+                true
+            });
+        assert!(format!("{:#}", e.unwrap_err()).contains("need the merged pilot"));
+        let crop_pilot = part((0, 16), Some(top), None);
+        let e = render_part_from(
+            &scene,
+            acc.as_ref(),
+            &opts,
+            Film::new(40, 36, radiant::integrator::LAYERS),
+            Some(&crop_pilot),
+            |_| true,
+        );
+        assert!(format!("{:#}", e.unwrap_err()).contains("not the whole 40x36 image"));
+    }
 }
 
 #[test]
@@ -174,7 +231,7 @@ fn radiant_cli(args: &[&str]) -> (Option<i32>, String) {
 }
 
 #[test]
-fn adaptive_exr_holds_the_counts_and_refuses_parts() {
+fn adaptive_exr_holds_the_counts_and_refuses_parts_without_a_mean() {
     let dir = tempfile::tempdir().unwrap();
     let out = dir.path().join("a.exr");
     let out_s = out.to_str().unwrap();
@@ -201,6 +258,7 @@ fn adaptive_exr_holds_the_counts_and_refuses_parts() {
     let t = radiant::image_io::read_exr(&timed).unwrap();
     assert_eq!(t.channels["samples.count"], img.channels["samples.count"]);
     assert_eq!(t.channels["R"], img.channels["R"]);
+    // A crop without a share, a share without the mean: refused (parts: the next test).
     for extra in [["--crop", "0,0,8,8"], ["--samples", "0..16"]] {
         let mut args = vec!["render", "--resolution", "32x32", "--adaptive", "--backend", "bvh", "-o", out_s];
         args.extend(extra);
@@ -211,4 +269,55 @@ fn adaptive_exr_holds_the_counts_and_refuses_parts() {
         assert_eq!(code, Some(2), "{extra:?}: {err}");
         assert!(err.contains("--adaptive") && err.contains(extra[0]), "{extra:?}: {err}");
     }
+}
+
+#[test]
+fn the_farm_recipe_for_adaptive_renders_gives_the_whole_renders_image() {
+    // README, "Adaptive renders on a farm": the pilot's parts, their merge, the parts past it
+    // allocated from the merged pilot, and the final merge.
+    let dir = tempfile::tempdir().unwrap();
+    let p = |n: &str| dir.path().join(n).to_str().unwrap().to_string();
+    let common = ["--resolution", "40x36", "--seed", "4", "--spp", "64", "--adaptive", "--backend", "bvh"];
+    let run = |args: &[&str]| radiant_cli(&[&["render"][..], &common, args].concat());
+    assert_eq!(run(&["-o", &p("whole.exr")]).0, Some(0));
+    for (range, out) in [("0..8", "p0.exr"), ("8..16", "p1.exr")] {
+        let (code, err) = run(&["--samples", range, "-o", &p(out)]);
+        assert_eq!(code, Some(0), "{err}");
+    }
+    let (code, err) = radiant_cli(&["merge", &p("p0.exr"), &p("p1.exr"), "-o", &p("pilot.exr")]);
+    assert_eq!(code, Some(0), "{err}");
+    for (range, out) in [("16..40", "a.exr"), ("40..64", "b.exr")] {
+        let (code, err) = run(&["--samples", range, "--pilot", &p("pilot.exr"), "-o", &p(out)]);
+        assert_eq!(code, Some(0), "{err}");
+    }
+    let (code, err) =
+        radiant_cli(&["merge", &p("pilot.exr"), &p("a.exr"), &p("b.exr"), "--samples", "0..64", "-o", &p("final.exr")]);
+    assert_eq!(code, Some(0), "{err}");
+    let (whole, merged) = (
+        radiant::image_io::read_exr(&dir.path().join("whole.exr")).unwrap(),
+        radiant::image_io::read_exr(&dir.path().join("final.exr")).unwrap(),
+    );
+    for (name, values) in &whole.channels {
+        assert!(merged.channels.get(name) == Some(values), "channel {name} differs from the whole render's");
+    }
+    assert!(whole.channels.contains_key("samples.count"));
+    // What a farm gets wrong is refused with the file or the range: a share across the
+    // pilot's end, a part past it without the pilot or with another render's, a missing part.
+    let refusals: [(&[&str], &str); 4] = [
+        (&["--samples", "8..24"], "crosses the end of the pilot (sample 16"),
+        (&["--samples", "16..40"], "give the merged pilot with --pilot"),
+        (&["--samples", "16..40", "--pilot", &p("p0.exr")], "not the whole pilot (samples 0..16)"),
+        (
+            &["--samples", "16..40", "--pilot", &p("pilot.exr"), "--max-depth", "3"],
+            "made with max_depth = 0, this render has 3",
+        ),
+    ];
+    for (args, want) in refusals {
+        let (code, err) = run(&[args, &["-o", &p("x.exr")]].concat());
+        assert_eq!(code, Some(2), "{args:?}: {err}");
+        assert!(err.contains(want), "{args:?}: {err}");
+    }
+    let (code, err) = radiant_cli(&["merge", &p("pilot.exr"), &p("a.exr"), "--samples", "0..64", "-o", &p("x.exr")]);
+    assert_eq!(code, Some(2), "{err}");
+    assert!(err.contains("samples 40..64 are missing"), "{err}");
 }

@@ -39,6 +39,10 @@ pub fn run(args: MergeArgs) -> Result<()> {
         m.header.iter().filter_map(|(k, v)| Some((k.strip_prefix("radiant:")?.to_string(), v.clone()))).collect();
     meta.insert("spp".into(), m.film.spp.to_string());
     meta.insert("samples".into(), format!("{start}..{end}"));
+    if meta.contains_key("adaptive_part") {
+        // The share of an adaptive render's mean these parts hold together.
+        meta.insert("adaptive_part".into(), format!("{start}..{end}"));
+    }
     meta.insert("window".into(), m.film.window.to_string());
     meta.insert("discarded_samples".into(), m.film.discarded.to_string());
     image_io::write_exr(&args.output, &m.film, &meta, true)?;

@@ -28,7 +28,9 @@ pub struct RenderArgs {
     #[arg(long, value_name = "N", value_parser = parse_spp)]
     pub spp: Option<u32>,
     /// Render only sample indices A..B of every pixel (a part of a split render; see merge).
-    #[arg(long, value_name = "A..B", value_parser = parse_range, conflicts_with_all = ["spp", "time_limit"])]
+    /// With --adaptive, the part's share A..B of the mean --spp: inside the pilot (its first
+    /// quarter) or past it, with --pilot.
+    #[arg(long, value_name = "A..B", value_parser = parse_range, conflicts_with_all = ["time_limit"])]
     pub samples: Option<(u32, u32)>,
     /// Render only the pixels x0..x1 × y0..y1 (x0,y0 inclusive, x1,y1 exclusive, from the
     /// top left): an EXR data window in the full image, and a part that `merge` can join.
@@ -49,8 +51,12 @@ pub struct RenderArgs {
     pub time_limit: Option<f64>,
     /// Adaptive sampling: --spp is the mean; a quarter of it goes to every pixel, the rest
     /// where it lowers the image's relative error most (README, Command line, `--adaptive`).
-    #[arg(long, conflicts_with_all = ["samples", "crop"])]
+    #[arg(long)]
     pub adaptive: bool,
+    /// The merged pilot of an adaptive render split across machines (README, "Adaptive
+    /// renders on a farm"), from which a part past the pilot (--samples) takes its counts.
+    #[arg(long, value_name = "PILOT.exr", requires_all = ["adaptive", "samples"])]
+    pub pilot: Option<PathBuf>,
     /// Seed of the image's random streams [default: the scene's, else 0].
     #[arg(long, value_name = "S")]
     pub seed: Option<u64>,
@@ -120,15 +126,65 @@ pub struct RenderArgs {
     pub png: Option<PathBuf>,
 }
 
+/// A part of an adaptive render (`--adaptive --samples A..B`): its share of the mean, checked
+/// against where the pilot ends (`--pilot` past it, none inside it).
+fn adaptive_part(args: &RenderArgs) -> Result<Option<(u32, u32)>, InputError> {
+    let fail = |m: String| Err(InputError(m));
+    match (args.adaptive, args.samples, args.spp) {
+        (false, Some(_), Some(_)) => {
+            fail("--samples A..B renders B - A samples: without --adaptive it takes no --spp".into())
+        }
+        (true, Some(_), None) => fail(
+            "--adaptive --samples A..B needs --spp N: the mean whose samples 0..N the parts share (README, \"Adaptive renders on a farm\")"
+                .into(),
+        ),
+        (true, None, _) if args.crop.is_some() => fail(
+            "--adaptive --crop needs --samples A..B: the counts come from the whole image's pilot, so a crop is a part of a split render (README, \"Adaptive renders on a farm\")"
+                .into(),
+        ),
+        (true, Some((a, b)), Some(n)) => {
+            let p = render::adaptive::pilot_spp(n, render::BLOCK);
+            if b > n {
+                return fail(format!("--samples {a}..{b} goes past the mean --spp {n}"));
+            }
+            if a < p && p < b {
+                return fail(format!(
+                    "--samples {a}..{b} crosses the end of the pilot (sample {p} of --spp {n}): split the render there, the parts past it need the merged pilot"
+                ));
+            }
+            if b <= p && args.pilot.is_some() {
+                return fail(format!("--samples {a}..{b} lies inside the pilot (0..{p}): it takes no --pilot"));
+            }
+            if a >= p && args.pilot.is_none() {
+                return fail(format!(
+                    "--samples {a}..{b} lies past the pilot (0..{p}): give the merged pilot with --pilot PILOT.exr"
+                ));
+            }
+            if b <= p && (a % render::adaptive::GROUP != 0 || (b % render::adaptive::GROUP != 0 && b != p)) {
+                return fail(format!(
+                    "--samples {a}..{b}: a part of the pilot starts and ends at multiples of {} (or at its end, {p})",
+                    render::adaptive::GROUP
+                ));
+            }
+            Ok(Some((a, b)))
+        }
+        _ => Ok(None),
+    }
+}
+
 pub fn run(args: RenderArgs) -> Result<()> {
     let scene = move_light(load_scene(args.scene.as_deref())?, args.light)?;
     let s = scene.settings;
     let (width, height) = args.resolution.unwrap_or((s.width, s.height));
+    let adaptive_part = adaptive_part(&args)?;
     let mut opts = RenderOptions {
         width,
         height,
-        spp: args.samples.map_or(args.spp.unwrap_or(s.spp), |(a, b)| b - a),
-        first_sample: args.samples.map_or(0, |(a, _)| a),
+        spp: match (args.samples, adaptive_part) {
+            (Some((a, b)), None) => b - a,
+            _ => args.spp.unwrap_or(s.spp),
+        },
+        first_sample: if adaptive_part.is_some() { 0 } else { args.samples.map_or(0, |(a, _)| a) },
         seed: args.seed.unwrap_or(s.seed),
         max_depth: args.max_depth.unwrap_or(s.max_depth),
         threads: args.threads,
@@ -141,7 +197,17 @@ pub fn run(args: RenderArgs) -> Result<()> {
         crop: args.crop,
         integrator: args.integrator,
         adaptive: args.adaptive,
+        adaptive_part,
     };
+    if let Some((a, b)) = adaptive_part {
+        if a >= render::adaptive::pilot_spp(opts.spp, render::BLOCK) && opts.sampler != SamplerKind::Sobol {
+            return Err(InputError(format!(
+                "--samples {a}..{b} past the pilot needs --sampler sobol (this render's is {}): independent streams follow the whole render's passes",
+                opts.sampler.name()
+            ))
+            .into());
+        }
+    }
     if let Some(c) = args.crop {
         if c.x1 > width || c.y1 > height {
             return Err(InputError(format!("--crop {c} leaves the {width}x{height} image")).into());
@@ -191,6 +257,8 @@ pub fn run(args: RenderArgs) -> Result<()> {
     for f in frames.iter() {
         let scene = f.apply(&scene);
         let (exr, png) = (f.exr(), f.png());
+        let metadata = job::metadata(&scene, &opts, &accel.settings());
+        let pilot = args.pilot.as_deref().map(|p| job::read_pilot(p, &metadata, &opts)).transpose()?;
         let job = Job {
             opts,
             exr: exr.clone(),
@@ -198,7 +266,8 @@ pub fn run(args: RenderArgs) -> Result<()> {
             checkpoint_every: (args.checkpoint > 0.0 && args.samples.is_none()).then_some(args.checkpoint),
             resume: args.resume,
             part: args.samples.is_some() || args.crop.is_some(),
-            metadata: job::metadata(&scene, &opts, &accel.settings()),
+            metadata,
+            pilot,
         };
         let report = job::run(&scene, accel.as_ref(), &job, &stop, |n| eprintln!("note: {n}"))?;
         let (film, secs, done) = (&report.film, report.seconds, report.resumed);

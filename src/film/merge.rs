@@ -7,7 +7,7 @@ use std::collections::BTreeMap;
 
 /// Header attributes that must agree between the parts of one render: the same scene and
 /// settings; only the sample range, the window and the counts differ.
-pub const SAME_RENDER: [&str; 8] = [
+pub const SAME_RENDER: [&str; 10] = [
     "radiant:scene_hash",
     "radiant:seed",
     "radiant:max_depth",
@@ -16,7 +16,14 @@ pub const SAME_RENDER: [&str; 8] = [
     "radiant:rr_depth",
     "radiant:mirror_sampling",
     "radiant:version",
+    // A part of an adaptive render: the mean its shares split, and how its pilot was taken.
+    "radiant:adaptive",
+    "radiant:adaptive_spp",
 ];
+
+/// What a part of an adaptive render past its pilot records of the pilot it was allocated
+/// from (`Film::moments_hash`): parts allocated from different pilots do not merge.
+pub const PILOT_HASH: &str = "radiant:pilot_hash";
 
 /// One part: its film (exact sums), the sample indices `range.0..range.1` it holds, the header
 /// attributes that say how it was made (as in its file: `radiant:seed`, ...), and a name for
@@ -90,6 +97,16 @@ pub fn merge(parts: Vec<Part>) -> Result<Merged, MergeError> {
             return err(format!("{} and {} differ in their layers", first.name, p.name));
         }
     }
+    let allocated: Vec<(&str, &str)> =
+        parts.iter().filter_map(|p| Some((p.name.as_str(), p.header.get(PILOT_HASH)?.as_str()))).collect();
+    if let Some(&(a, hash)) = allocated.first() {
+        if let Some((b, other)) = allocated.iter().find(|(_, h)| *h != hash) {
+            return err(format!(
+                "{a} and {b} were allocated from different pilots ({PILOT_HASH} {hash} vs {other}): they are not parts of one render"
+            ));
+        }
+    }
+    let allocated = allocated.first().map(|&(a, h)| (a.to_string(), h.to_string()));
     let header = first.header.clone();
     let mut by_window: BTreeMap<Window, Vec<Part>> = BTreeMap::new();
     for p in parts {
@@ -155,6 +172,15 @@ pub fn merge(parts: Vec<Part>) -> Result<Merged, MergeError> {
     .expect("the union of windows inside the image lies inside it");
     for (_, _, _, f) in &windows {
         film.paste(f);
+    }
+    // The whole pilot merged with parts past it must be the pilot they were allocated from.
+    if let (Some((a, want)), true) = (&allocated, film.window == Window::full(film.width, film.height)) {
+        let hash = format!("{:016x}", film.moments_hash());
+        if !film.moments.is_empty() && *want != hash {
+            return err(format!(
+                "{a} was allocated from another pilot ({PILOT_HASH} {want}) than the one merged with it ({hash})"
+            ));
+        }
     }
     Ok(Merged { film, range, header, windows: windows.len() })
 }
@@ -234,6 +260,22 @@ mod tests {
         );
         let late = merge(vec![part("b", (3, 6), full())]).unwrap();
         assert_eq!(late.check_samples((0, 6)).err().unwrap().0, "samples 0..3 are missing: the parts hold 3..6");
+    }
+
+    #[test]
+    fn parts_allocated_from_different_pilots_are_refused() {
+        let (mut a, mut b) = (part("a", (4, 6), full()), part("b", (6, 9), full()));
+        a.header.insert(PILOT_HASH.into(), "01".into());
+        b.header.insert(PILOT_HASH.into(), "02".into());
+        let e = merge(vec![a, b]).err().unwrap();
+        assert!(e.0.contains("were allocated from different pilots"), "{}", e.0);
+        // With the pilot itself: its moments must hash to what the parts were allocated from.
+        let mut pilot = part("pilot", (0, 4), full());
+        pilot.film.moments = vec![[1; crate::film::MOMENTS]; 12];
+        let mut c = part("c", (4, 9), full());
+        c.header.insert(PILOT_HASH.into(), "01".into());
+        let e = merge(vec![pilot, c]).err().unwrap();
+        assert!(e.0.contains("c was allocated from another pilot"), "{}", e.0);
     }
 
     #[test]

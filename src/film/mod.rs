@@ -42,8 +42,14 @@ fn to_fixed(x: f32) -> i128 {
     }
 }
 
+/// `x` as a fixed-point number of `FRAC_BITS` fractional bits, rounded to nearest even, and
+/// saturated beyond i128's range (an absurd radiance, squared).
+fn f64_to_fixed(x: f64) -> i128 {
+    (x * (FRAC_BITS as f64).exp2()).round_ties_even() as i128
+}
+
 #[inline]
-fn from_fixed(s: i128) -> f64 {
+pub fn from_fixed(s: i128) -> f64 {
     s as f64 * (-FRAC_BITS as f64).exp2()
 }
 
@@ -95,6 +101,9 @@ impl std::fmt::Display for Window {
 
 /// Pilot moments a pixel of an adaptive render keeps (`Film::moments`).
 pub const MOMENTS: usize = 6;
+/// A pixel's pilot moments, fixed-point like the sums: parts of a pilot split across machines
+/// add them exactly, so every machine makes the allocation one render makes.
+pub type Moments = [i128; MOMENTS];
 
 /// The film of an image `width` × `height`, holding the pixels of `window` (all of them unless
 /// the render is cropped).
@@ -115,9 +124,10 @@ pub struct Film {
     /// The sum of `counts`.
     counted: u64,
     /// An adaptive render's pilot so far: per pixel, the sums of its group means and of their
-    /// squares (R, G, B, R², G², B²), from which its error and the allocation follow; empty
-    /// for other renders. Kept in the film so that a checkpoint resumes the same allocation.
-    pub moments: Vec<[f64; MOMENTS]>,
+    /// squares (R, G, B, R², G², B²; each rounded to fixed point, so the sums are exact), from
+    /// which its error and the allocation follow; empty for other renders. Kept in the film so
+    /// that a checkpoint resumes, and a split pilot merges to, the same allocation.
+    pub moments: Vec<Moments>,
 }
 
 /// One tile's sums for one sample block, merged into the film afterwards.
@@ -129,9 +139,11 @@ pub struct TileSums {
     pub sums: Vec<Sums>,
     pub discarded: u64,
     /// Per pixel, the means of the beauty over groups of consecutive samples: their sum and
-    /// sum of squares per channel (R, G, B, R², G², B²), and the group being summed (R, G, B),
-    /// in f64, kept only by `with_moments` (an adaptive render's pilot estimates its error).
-    pub moments: Vec<[f64; 9]>,
+    /// sum of squares per channel (as `Film::moments`), kept only by `with_moments` (an
+    /// adaptive render's pilot estimates its error); `group` is the group being summed (R, G,
+    /// B) in f64.
+    pub moments: Vec<Moments>,
+    pub group: Vec<[f64; 3]>,
     /// Per pixel, the samples added (dropped ones too), kept only by `with_counts`: a pass of
     /// an adaptive render, whose pixels take different numbers of samples.
     pub counts: Vec<u32>,
@@ -140,7 +152,7 @@ pub struct TileSums {
 impl TileSums {
     pub fn new(x0: u32, y0: u32, w: u32, h: u32) -> TileSums {
         let sums = vec![[0; CHANNELS]; (w * h) as usize];
-        TileSums { x0, y0, w, h, sums, discarded: 0, moments: Vec::new(), counts: Vec::new() }
+        TileSums { x0, y0, w, h, sums, discarded: 0, moments: Vec::new(), group: Vec::new(), counts: Vec::new() }
     }
 
     /// Also counts each pixel's samples (see `counts`).
@@ -165,18 +177,19 @@ impl TileSums {
 
     /// Also keeps each pixel's moments (see `moments`).
     pub fn with_moments(mut self) -> TileSums {
-        self.moments = vec![[0.0; 9]; (self.w * self.h) as usize];
+        self.moments = vec![[0; MOMENTS]; (self.w * self.h) as usize];
+        self.group = vec![[0.0; 3]; (self.w * self.h) as usize];
         self
     }
 
     /// Closes pixel `i`'s group of `n` samples (see `moments`).
     pub fn end_group(&mut self, i: usize, n: u32) {
-        if let Some(m) = self.moments.get_mut(i) {
+        if let (Some(m), Some(g)) = (self.moments.get_mut(i), self.group.get_mut(i)) {
             for c in 0..3 {
-                let mean = m[6 + c] / n as f64;
-                m[c] += mean;
-                m[3 + c] += mean * mean;
-                m[6 + c] = 0.0;
+                let mean = g[c] / n as f64;
+                m[c] = m[c].saturating_add(f64_to_fixed(mean));
+                m[3 + c] = m[3 + c].saturating_add(f64_to_fixed(mean * mean));
+                g[c] = 0.0;
             }
         }
     }
@@ -198,10 +211,10 @@ impl TileSums {
             s[3 * k + 1] += to_fixed(c.y);
             s[3 * k + 2] += to_fixed(c.z);
         }
-        if let Some(m) = self.moments.get_mut(i) {
+        if let Some(g) = self.group.get_mut(i) {
             let b = l.iter().fold(Color::ZERO, |a, c| a + *c);
             for c in 0..3 {
-                m[6 + c] += b[c] as f64;
+                g[c] += b[c] as f64;
             }
         }
     }
@@ -313,9 +326,15 @@ impl Film {
         (0..self.sums.len()).map(move |i| self.counts.as_ref().map_or(uniform, |c| 1.0 / c[i].max(1) as f64))
     }
 
-    /// Adds another film of the same image and window (another range of samples).
+    /// Each pixel's count: its own, or `spp`.
+    fn counts_or_spp(&self) -> Vec<u32> {
+        self.counts.clone().unwrap_or_else(|| vec![self.spp; self.sums.len()])
+    }
+
+    /// Adds another film of the same image and window (another range of samples): sums,
+    /// counts where either film's pixels have their own (parts of an adaptive render), and
+    /// pilot moments (exact, like the sums).
     pub fn add_film(&mut self, other: &Film) {
-        assert!(self.counts.is_none() && other.counts.is_none(), "add_film needs films of uniform counts");
         assert_eq!(self.window, other.window, "add_film needs films of the same window");
         assert_eq!(self.names, other.names, "add_film needs films of the same layers");
         for (d, s) in self.sums.iter_mut().zip(&other.sums) {
@@ -323,23 +342,63 @@ impl Film {
                 d[k] += s[k];
             }
         }
-        self.spp += other.spp;
+        if self.counts.is_some() || other.counts.is_some() {
+            let counts = self.counts_or_spp().iter().zip(other.counts_or_spp()).map(|(a, b)| a + b).collect();
+            self.set_counts(counts);
+        } else {
+            self.spp += other.spp;
+        }
+        if self.moments.is_empty() {
+            self.moments = other.moments.clone();
+        } else if !other.moments.is_empty() {
+            for (d, s) in self.moments.iter_mut().zip(&other.moments) {
+                for k in 0..MOMENTS {
+                    d[k] = d[k].saturating_add(s[k]);
+                }
+            }
+        }
         self.discarded += other.discarded;
     }
 
     /// Copies the pixels of `part` (a window inside this film's, with the same samples) into
-    /// place; what was there is replaced.
+    /// place, their counts and moments too; what was there is replaced.
     pub fn paste(&mut self, part: &Film) {
         let (w, p) = (self.window, part.window);
         assert!(p.x0 >= w.x0 && p.y0 >= w.y0 && p.x1 <= w.x1 && p.y1 <= w.y1, "paste: {p} is not inside {w}");
         assert_eq!(self.names, part.names, "paste needs films of the same layers");
-        assert!(self.counts.is_none() && part.counts.is_none(), "paste needs films of uniform counts");
+        let mut counts = (self.counts.is_some() || part.counts.is_some()).then(|| self.counts_or_spp());
+        let theirs = part.counts_or_spp();
+        if !part.moments.is_empty() && self.moments.is_empty() {
+            self.moments = vec![[0; MOMENTS]; self.sums.len()];
+        }
         for y in p.y0..p.y1 {
-            let src = ((y - p.y0) * p.width()) as usize;
+            let src = ((y - p.y0) * p.width()) as usize..((y - p.y0 + 1) * p.width()) as usize;
             let dst = ((y - w.y0) * w.width() + p.x0 - w.x0) as usize;
-            self.sums[dst..dst + p.width() as usize].copy_from_slice(&part.sums[src..src + p.width() as usize]);
+            let dst = dst..dst + p.width() as usize;
+            self.sums[dst.clone()].copy_from_slice(&part.sums[src.clone()]);
+            if let Some(c) = counts.as_mut() {
+                c[dst.clone()].copy_from_slice(&theirs[src.clone()]);
+            }
+            if !part.moments.is_empty() {
+                self.moments[dst].copy_from_slice(&part.moments[src]);
+            }
+        }
+        if let Some(c) = counts {
+            self.set_counts(c);
         }
         self.discarded += part.discarded;
+    }
+
+    /// A hash of the pilot moments (FNV-1a over their words): the parts allocated from one
+    /// pilot carry it, so parts allocated from different pilots are not merged.
+    pub fn moments_hash(&self) -> u64 {
+        let mut h: u64 = 0xcbf2_9ce4_8422_2325;
+        for m in &self.moments {
+            for b in m.iter().flat_map(|x| x.to_le_bytes()) {
+                h = (h ^ b as u64).wrapping_mul(0x0100_0000_01b3);
+            }
+        }
+        h
     }
 
     /// Mean of layer `k` (named `layer_names()[k]`) per pixel of the window, row by row from the top.

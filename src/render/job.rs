@@ -4,7 +4,7 @@
 //! uninterrupted render, and stopping on request (the caller's flag: a signal handler, a farm's
 //! own scheduler) with the partial image and a checkpoint on disk.
 
-use super::{render_from, RenderOptions};
+use super::{render_part_from, RenderOptions};
 use crate::accel::Intersector;
 use crate::film::Film;
 use crate::image_io::{self, Metadata};
@@ -35,6 +35,9 @@ pub struct Job {
     pub part: bool,
     /// How the image is made (see `metadata`), written into the EXR header.
     pub metadata: Metadata,
+    /// The whole image's merged pilot, for a part of an adaptive render past it
+    /// (`RenderOptions::adaptive_part`).
+    pub pilot: Option<Film>,
 }
 
 /// How a job ended.
@@ -72,6 +75,10 @@ pub fn metadata(scene: &Scene, opts: &RenderOptions, backend: &str) -> Metadata 
         // passes decide the independent sampler's streams, so a resume must keep them.
         meta.insert("adaptive".into(), "on".into());
         meta.insert("adaptive_passes".into(), super::adaptive::passes(opts).to_string());
+        if let Some((a, b)) = opts.adaptive_part {
+            meta.insert("adaptive_part".into(), format!("{a}..{b}"));
+            meta.insert("adaptive_spp".into(), opts.spp.to_string());
+        }
     }
     meta
 }
@@ -92,15 +99,22 @@ pub fn run(
     mut note: impl FnMut(&str),
 ) -> Result<Report> {
     let opts = job.opts;
+    // A part of an adaptive render holds its share of the mean's samples.
+    let samples = |film: &Film| opts.adaptive_part.unwrap_or((opts.first_sample, opts.first_sample + film.spp));
+    let mut metadata = job.metadata.clone();
+    if let Some(p) = &job.pilot {
+        metadata.insert("pilot_hash".into(), format!("{:016x}", p.moments_hash()));
+    }
     let with_counts = |film: &Film, meta: &Metadata| {
         let mut m = meta.clone();
         m.insert("spp".into(), film.spp.to_string());
-        m.insert("samples".into(), format!("{}..{}", opts.first_sample, opts.first_sample + film.spp));
+        let (a, b) = samples(film);
+        m.insert("samples".into(), format!("{a}..{b}"));
         m.insert("discarded_samples".into(), film.discarded.to_string());
         m
     };
     let checkpoint = checkpoint_path(&job.exr);
-    let mut ckpt_meta = job.metadata.clone();
+    let mut ckpt_meta = metadata.clone();
     ckpt_meta.insert("spp_target".into(), opts.spp.to_string());
 
     let mut start = Film::cropped(opts.width, opts.height, opts.window(), LAYERS);
@@ -128,7 +142,7 @@ pub fn run(
     let mut last = Instant::now();
     let mut ckpt_error = None;
     let t0 = Instant::now();
-    let film = render_from(scene, accel, &todo, start, |film| {
+    let film = render_part_from(scene, accel, &todo, start, job.pilot.as_ref(), |film| {
         if stop.load(Ordering::Relaxed) {
             return false;
         }
@@ -147,7 +161,7 @@ pub fn run(
     let seconds = t0.elapsed().as_secs_f64();
     // A time limit ends the render by design, without the flag: that is not an interruption.
     let interrupted = stop.load(Ordering::Relaxed) && film.spp < opts.spp;
-    let mut out_meta = with_counts(&film, &job.metadata);
+    let mut out_meta = with_counts(&film, &metadata);
     if interrupted {
         out_meta.insert("partial".into(), "true".into());
         image_io::write_exr(&checkpoint, &film, &with_counts(&film, &ckpt_meta), true)?;
@@ -196,6 +210,48 @@ fn resume_from(checkpoint: &Path, want: &Metadata, like: &Film) -> Result<Option
     Ok(Some(film))
 }
 
+/// The merged pilot that a part of an adaptive render past it allocates its samples from
+/// (`RenderOptions::adaptive_part`): `path`'s film, refused unless it is the whole image's
+/// pilot of `opts`'s render, made with the settings `want` (this render's `metadata`).
+pub fn read_pilot(path: &Path, want: &Metadata, opts: &RenderOptions) -> Result<Film> {
+    let bad = |m: String| anyhow::Error::from(CheckpointError(format!("{}: {m}", path.display())));
+    let img = image_io::read_exr(path).map_err(|e| CheckpointError(format!("{e:#}")))?;
+    if !img.attributes.contains_key("radiant:adaptive_part") {
+        return Err(bad(
+            "not the merged pilot of a split adaptive render (render the pilot's parts with --adaptive --spp N --samples A..B, then merge them)".into(),
+        ));
+    }
+    for key in crate::film::merge::SAME_RENDER {
+        let k = key.strip_prefix("radiant:").unwrap_or(key);
+        let (got, want) = (img.attributes.get(key), want.get(k));
+        if got != want {
+            return Err(bad(format!(
+                "made with {k} = {}, this render has {}: not the pilot of this render",
+                got.map_or("nothing", |v| v.as_str()),
+                want.map_or("nothing", |v| v.as_str())
+            )));
+        }
+    }
+    let film = image_io::part_film(&img, LAYERS).map_err(bad)?;
+    let p = super::adaptive::pilot_spp(opts.spp, super::BLOCK);
+    if (film.width, film.height, film.window)
+        != (opts.width, opts.height, crate::film::Window::full(opts.width, opts.height))
+    {
+        return Err(bad(format!(
+            "holds window {} of a {}x{} image, not the whole {}x{} image (merge the pilot's parts into one file)",
+            film.window, film.width, film.height, opts.width, opts.height
+        )));
+    }
+    if film.spp != p || film.counts().is_some() || film.moments.is_empty() {
+        return Err(bad(format!(
+            "holds {} samples a pixel{}, not the whole pilot (samples 0..{p}) with its moments",
+            film.spp,
+            if film.moments.is_empty() { " and no pilot moments" } else { "" }
+        )));
+    }
+    Ok(film)
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -212,6 +268,7 @@ mod tests {
             resume,
             part: false,
             metadata: metadata(&scene, &opts, "bvh"),
+            pilot: None,
         }
     }
 

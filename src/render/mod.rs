@@ -5,7 +5,7 @@
 
 use crate::accel::Intersector;
 use crate::camera::{Camera, CameraDesc};
-use crate::film::{Film, TileSums, Window, MOMENTS};
+use crate::film::{Film, Moments, TileSums, Window, MOMENTS};
 use crate::geometry::{Hit, Ray};
 use crate::integrator::Layers;
 use crate::integrator::{Estimator, Integrator, PathTracer};
@@ -62,9 +62,16 @@ pub struct RenderOptions {
     /// How paths are scheduled: one at a time, or a tile's paths stage by stage.
     pub integrator: Integrator,
     /// Adaptive sampling: `spp` is the mean; a uniform pilot of a quarter of it, then each
-    /// pixel's count where it lowers the relative error most (`adaptive`). Whole images only
-    /// (no crop, sample range, resume or time limit).
+    /// pixel's count where it lowers the relative error most (`adaptive`). Whole images from
+    /// sample 0, unless it is a part (`adaptive_part`).
     pub adaptive: bool,
+    /// A part of an adaptive render split across machines: its share `A..B` of the mean's
+    /// samples `0..spp` (`first_sample` is then unused). Inside the pilot (B at most its end)
+    /// every pixel of the crop takes samples A..B, keeping its moments; past the pilot (A at
+    /// least its end) each pixel takes the share A..B of the way from the pilot to its own
+    /// count, allocated from the whole image's merged pilot (`render_part_from`'s `pilot`).
+    /// Parts whose shares tile 0..spp merge to the bits of the whole render (Sobol numbers).
+    pub adaptive_part: Option<(u32, u32)>,
 }
 
 impl RenderOptions {
@@ -115,6 +122,7 @@ impl Default for RenderOptions {
             crop: None,
             integrator: Integrator::default(),
             adaptive: false,
+            adaptive_part: None,
         }
     }
 }
@@ -139,6 +147,19 @@ pub fn render_from(
     film: Film,
     after_block: impl FnMut(&Film) -> bool + Send,
 ) -> anyhow::Result<Film> {
+    render_part_from(scene, accel, opts, film, None, after_block)
+}
+
+/// `render_from`, with the merged pilot of the whole image that a part of an adaptive render
+/// past the pilot allocates its samples from (`RenderOptions::adaptive_part`).
+pub fn render_part_from(
+    scene: &Scene,
+    accel: &dyn Intersector,
+    opts: &RenderOptions,
+    film: Film,
+    pilot: Option<&Film>,
+    after_block: impl FnMut(&Film) -> bool + Send,
+) -> anyhow::Result<Film> {
     anyhow::ensure!(
         opts.rr_depth.is_some() || opts.max_depth > 0,
         "without Russian roulette paths need a bound: give --max-depth D > 0"
@@ -151,13 +172,13 @@ pub fn render_from(
     match opts.integrator {
         Integrator::Scalar => {
             let shade = per_sample(|ray, hit, rng: &mut Sampler| tracer.li(scene, &lights, accel, ray, hit, rng));
-            render_shaded(&scene.camera, accel, opts, film, after_block, &shade)
+            render_shaded(&scene.camera, accel, opts, film, pilot, after_block, &shade)
         }
         Integrator::Wavefront => {
             let shade = |rays: &[Ray], hits: &[Option<Hit>], rng: &mut Lanes, out: &mut [Layers]| {
                 tracer.li_batch(scene, &lights, accel, rays, hits, rng, out)
             };
-            render_shaded(&scene.camera, accel, opts, film, after_block, &shade)
+            render_shaded(&scene.camera, accel, opts, film, pilot, after_block, &shade)
         }
     }
 }
@@ -196,6 +217,7 @@ pub fn render_shaded(
     accel: &dyn Intersector,
     opts: &RenderOptions,
     mut film: Film,
+    pilot_film: Option<&Film>,
     mut after_block: impl FnMut(&Film) -> bool + Send,
     shade: &Shader,
 ) -> anyhow::Result<Film> {
@@ -208,10 +230,69 @@ pub fn render_shaded(
         opts.height
     );
     anyhow::ensure!(film.window == window, "the film holds window {}, the render {window}", film.window);
-    anyhow::ensure!(
-        !opts.adaptive || (opts.first_sample == 0 && window == Window::full(opts.width, opts.height)),
-        "adaptive sampling renders whole images from sample 0: not a crop or a sample range"
-    );
+    let whole = Window::full(opts.width, opts.height);
+    // Where a part of an adaptive render lies: in the pilot, or past it (then with the pilot).
+    let part = match opts.adaptive_part {
+        None => {
+            anyhow::ensure!(
+                !opts.adaptive || (opts.first_sample == 0 && window == whole),
+                "adaptive sampling renders whole images from sample 0: give a crop or a sample range as a part (adaptive_part)"
+            );
+            None
+        }
+        Some((a, b)) => {
+            let p = adaptive::pilot_spp(opts.spp, BLOCK);
+            anyhow::ensure!(opts.adaptive, "a part of an adaptive render needs adaptive sampling");
+            anyhow::ensure!(
+                a < b && b <= opts.spp && opts.spp != u32::MAX,
+                "the part's samples {a}..{b} are not inside the mean's 0..{}",
+                opts.spp
+            );
+            anyhow::ensure!(
+                opts.time_limit.is_none() && film.spp == 0,
+                "a part of an adaptive render has no time limit and does not resume"
+            );
+            anyhow::ensure!(
+                b <= p || a >= p,
+                "samples {a}..{b} cross the end of the pilot (sample {p} of {}): split the render there",
+                opts.spp
+            );
+            if b <= p {
+                anyhow::ensure!(
+                    a % adaptive::GROUP == 0 && (b % adaptive::GROUP == 0 || b == p),
+                    "a part of the pilot starts and ends at multiples of {} (or its end, {p}): not {a}..{b}",
+                    adaptive::GROUP
+                );
+                anyhow::ensure!(pilot_film.is_none(), "a part of the pilot takes no pilot");
+            } else {
+                anyhow::ensure!(
+                    opts.sampler == SamplerKind::Sobol,
+                    "a part of an adaptive render past its pilot needs Sobol numbers (--sampler sobol): independent streams follow the whole render's passes"
+                );
+                let f = pilot_film.ok_or_else(|| {
+                    anyhow::anyhow!(
+                        "samples {a}..{b} lie past the pilot (0..{p}): they need the merged pilot (--pilot)"
+                    )
+                })?;
+                anyhow::ensure!(
+                    f.window == whole && (f.width, f.height) == (opts.width, opts.height),
+                    "the pilot holds window {} of a {}x{} image, not the whole {}x{} image: merge its parts first",
+                    f.window,
+                    f.width,
+                    f.height,
+                    opts.width,
+                    opts.height
+                );
+                anyhow::ensure!(
+                    f.spp == p && f.counts().is_none() && f.moments.len() as u64 == whole.area(),
+                    "the pilot holds {} samples a pixel{}, not the whole pilot of {p} with its moments",
+                    f.spp,
+                    if f.counts().is_some() { " (and its own counts)" } else { "" }
+                );
+            }
+            Some((a, b, p))
+        }
+    };
     anyhow::ensure!(
         !(opts.adaptive && opts.spp == u32::MAX && (film.spp > 0 || opts.time_limit.is_none())),
         "an adaptive render without a sample count needs a time limit, and cannot be resumed: give it a count"
@@ -257,11 +338,21 @@ pub fn render_shaded(
     // numbers of a sample do not depend on how many samples of its block are rendered; a range
     // that starts inside a block replays the block's earlier samples and keeps only its own.
     // Sobol: a sample's numbers depend on its pixel and index alone, so nothing is replayed.
-    let (first, end) = (opts.first_sample as u64, opts.first_sample as u64 + opts.spp as u64);
+    let (first, end) = match part {
+        // A part of the pilot is a uniform render of its samples; one past it starts there.
+        Some((a, b, p)) if b <= p => (a as u64, b as u64),
+        Some((_, _, p)) => (p as u64, opts.spp as u64),
+        None => (opts.first_sample as u64, opts.first_sample as u64 + opts.spp as u64),
+    };
     let replay = opts.sampler == SamplerKind::Independent;
     // Adaptive: a uniform pilot first (its noise estimated from its moments), then each
     // pixel's own count (`adaptive::allocate`), sample indices pilot..count.
-    let pilot_end = if opts.adaptive { first + adaptive::pilot_spp(opts.spp, BLOCK) as u64 } else { end };
+    let pilot_end = match part {
+        Some((_, b, p)) if b <= p => end,
+        Some(_) => first,
+        None if opts.adaptive => first + adaptive::pilot_spp(opts.spp, BLOCK) as u64,
+        None => end,
+    };
     // Block `block`'s samples lo..hi (of its BLOCK) that lie in first..end.
     let range = |block: u64, end: u64| {
         let b0 = block * BLOCK as u64;
@@ -391,7 +482,7 @@ pub fn render_shaded(
     // resumed film brings those of its blocks).
     if opts.adaptive && film.moments.is_empty() {
         anyhow::ensure!(film.spp == 0, "the film has samples but no pilot moments to continue an adaptive render from");
-        film.moments = vec![[0.0; MOMENTS]; window.area() as usize];
+        film.moments = vec![[0; MOMENTS]; window.area() as usize];
     }
     // Renders the blocks holding sample indices `from..to` of every pixel into `film`. A block's tiles run in parallel, then the film adds them in
     // order. Where an image has fewer than 8 tiles a thread, several blocks share one
@@ -443,17 +534,21 @@ pub fn render_shaded(
         }
         // A resumed adaptive film continues its pilot, or past it (with its counts) its passes;
         // a resumed uniform one is already past `first`.
-        let pilot = (pilot_end - first) as u32;
+        let pilot = part.map_or((pilot_end - first) as u32, |(_, _, p)| p);
         let pilot_from = match (opts.adaptive, film.counts().is_some()) {
             (false, _) => first,
             (true, true) => pilot_end,
             (true, false) => first + film.spp as u64,
         };
         if run(&mut film, &mut after_block, pilot_from.min(pilot_end), pilot_end) && pilot_end < end {
-            let v: Vec<f64> = film
-                .moments
+            // A part past the pilot allocates from the whole image's merged pilot.
+            let v: Vec<f64> = pilot_film
+                .map_or(&film.moments, |f| &f.moments)
                 .iter()
-                .map(|m| adaptive::relative_error([m[0], m[1], m[2]], [m[3], m[4], m[5]], pilot / adaptive::GROUP))
+                .map(|m| {
+                    let f = |k: usize| crate::film::from_fixed(m[k]);
+                    adaptive::relative_error([f(0), f(1), f(2)], [f(3), f(4), f(5)], pilot / adaptive::GROUP)
+                })
                 .collect();
             let cap = spp.saturating_mul(adaptive::CAP);
             let need = &adaptive::allocate(opts.width, opts.height, &v, pilot, spp, cap);
@@ -468,15 +563,18 @@ pub fn render_shaded(
             // runs of 64 tiles a thread, after each of which a stop is heard.
             // Without a time limit one pass takes every pixel to its count: the same samples,
             // and 8 passes ran 0.94x its rate on 2 threads (95% interval 0.90-1.03, 21 rounds).
-            let passes = adaptive::passes(opts);
+            // A part past the pilot takes its share a..b of the way, in one pass.
+            let (passes, share) = match part {
+                Some((a, b, p)) => (1, Some((a - p, b - p, opts.spp - p))),
+                None => (adaptive::passes(opts), None),
+            };
+            let count_after = |n: u32, q: u32| match share {
+                Some((x0, x1, of)) => adaptive::pass_count(pilot, n, if q == 0 { x0 } else { x1 }, of),
+                None => adaptive::pass_count(pilot, n, q, passes),
+            };
             'passes: for p in 1..=passes {
-                let from: Vec<u32> = need
-                    .iter()
-                    .zip(&done)
-                    .map(|(&n, &d)| adaptive::pass_count(pilot, n, p - 1, passes).max(d))
-                    .collect();
-                let to: Vec<u32> =
-                    need.iter().zip(&from).map(|(&n, &f)| adaptive::pass_count(pilot, n, p, passes).max(f)).collect();
+                let from: Vec<u32> = need.iter().zip(&done).map(|(&n, &d)| count_after(n, p - 1).max(d)).collect();
+                let to: Vec<u32> = need.iter().zip(&from).map(|(&n, &f)| count_after(n, p).max(f)).collect();
                 let (from, to) = (&from, &to);
                 let last = to.iter().copied().max().unwrap_or(0) as u64;
                 // A tile's (first index, end index, samples) in this pass.
@@ -534,13 +632,13 @@ pub fn render_shaded(
 }
 
 /// Adds a tile's pilot moments (if it kept them) to the window's.
-fn add_moments(moments: &mut [[f64; MOMENTS]], window: &Window, t: &TileSums) {
+fn add_moments(moments: &mut [Moments], window: &Window, t: &TileSums) {
     for (py, row) in (t.y0..t.y0 + t.h).zip(t.moments.chunks(t.w.max(1) as usize)) {
         for (px, m) in (t.x0..t.x0 + t.w).zip(row) {
             if window.holds(px, py) {
                 let d = &mut moments[((py - window.y0) * window.width() + px - window.x0) as usize];
                 for k in 0..MOMENTS {
-                    d[k] += m[k];
+                    d[k] = d[k].saturating_add(m[k]);
                 }
             }
         }

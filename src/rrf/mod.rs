@@ -763,5 +763,5 @@ pub fn render_checked(
         shade(scene, &tracer, &lights, accel, model, scale, ray, hit)
     });
     let film = crate::film::Film::cropped(opts.width, opts.height, opts.window(), crate::integrator::LAYERS);
-    crate::render::render_shaded(&scene.camera, accel, opts, film, |_| true, &shade)
+    crate::render::render_shaded(&scene.camera, accel, opts, film, None, |_| true, &shade)
 }
