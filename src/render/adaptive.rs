@@ -13,6 +13,10 @@
 //! its own samples, which keeps the bias of choosing the count from the samples being averaged
 //! small (tests/adaptive.rs checks the image's mean with a z-test).
 
+use super::{RenderOptions, BLOCK};
+use crate::film::{Film, Window};
+use crate::sampler::SamplerKind;
+
 /// The ε of the relative error: dark pixels count as if their value were at least 0.1.
 pub const EPSILON: f64 = 0.01;
 
@@ -40,7 +44,7 @@ pub fn spp_for_time(block: u32, spent: f64, limit: f64) -> u32 {
 }
 
 /// The passes of `opts`'s samples past the pilot: `PASSES` with a time limit, else one.
-pub fn passes(opts: &super::RenderOptions) -> u32 {
+pub fn passes(opts: &RenderOptions) -> u32 {
     if opts.time_limit.is_some() {
         PASSES
     } else {
@@ -152,6 +156,77 @@ pub fn allocate(width: u32, height: u32, v: &[f64], pilot: u32, spp: u32, cap: u
         }
     }
     counts
+}
+
+/// Where a part of an adaptive render (`RenderOptions::adaptive_part`) lies: `None` for a whole
+/// render, else its share `(a, b)` and the pilot's end `p`, with `b <= p` (a part of the pilot)
+/// or `a >= p` (past it, allocated from `pilot_film`, the whole image's merged pilot). Refuses a
+/// share across `p`, a resumed film (`resumed` samples) or a time limit, a part past the pilot
+/// without the whole pilot or with independent numbers, and a whole adaptive render that is
+/// not one (a crop or a sample range without a share).
+pub fn part(opts: &RenderOptions, resumed: u32, pilot_film: Option<&Film>) -> anyhow::Result<Option<(u32, u32, u32)>> {
+    let whole = Window::full(opts.width, opts.height);
+    Ok(match opts.adaptive_part {
+        None => {
+            anyhow::ensure!(
+                !opts.adaptive || (opts.first_sample == 0 && opts.window() == whole),
+                "adaptive sampling renders whole images from sample 0: give a crop or a sample range as a part (adaptive_part)"
+            );
+            None
+        }
+        Some((a, b)) => {
+            let p = pilot_spp(opts.spp, BLOCK);
+            anyhow::ensure!(opts.adaptive, "a part of an adaptive render needs adaptive sampling");
+            anyhow::ensure!(
+                a < b && b <= opts.spp && opts.spp != u32::MAX,
+                "the part's samples {a}..{b} are not inside the mean's 0..{}",
+                opts.spp
+            );
+            anyhow::ensure!(
+                opts.time_limit.is_none() && resumed == 0,
+                "a part of an adaptive render has no time limit and does not resume"
+            );
+            anyhow::ensure!(
+                b <= p || a >= p,
+                "samples {a}..{b} cross the end of the pilot (sample {p} of {}): split the render there",
+                opts.spp
+            );
+            if b <= p {
+                anyhow::ensure!(
+                    a % GROUP == 0 && (b % GROUP == 0 || b == p),
+                    "a part of the pilot starts and ends at multiples of {} (or its end, {p}): not {a}..{b}",
+                    GROUP
+                );
+                anyhow::ensure!(pilot_film.is_none(), "a part of the pilot takes no pilot");
+            } else {
+                anyhow::ensure!(
+                    opts.sampler == SamplerKind::Sobol,
+                    "a part of an adaptive render past its pilot needs Sobol numbers (--sampler sobol): independent streams follow the whole render's passes"
+                );
+                let f = pilot_film.ok_or_else(|| {
+                    anyhow::anyhow!(
+                        "samples {a}..{b} lie past the pilot (0..{p}): they need the merged pilot (--pilot)"
+                    )
+                })?;
+                anyhow::ensure!(
+                    f.window == whole && (f.width, f.height) == (opts.width, opts.height),
+                    "the pilot holds window {} of a {}x{} image, not the whole {}x{} image: merge its parts first",
+                    f.window,
+                    f.width,
+                    f.height,
+                    opts.width,
+                    opts.height
+                );
+                anyhow::ensure!(
+                    f.spp == p && f.counts().is_none() && f.moments.len() as u64 == whole.area(),
+                    "the pilot holds {} samples a pixel{}, not the whole pilot of {p} with its moments",
+                    f.spp,
+                    if f.counts().is_some() { " (and its own counts)" } else { "" }
+                );
+            }
+            Some((a, b, p))
+        }
+    })
 }
 
 #[cfg(test)]

@@ -230,69 +230,8 @@ pub fn render_shaded(
         opts.height
     );
     anyhow::ensure!(film.window == window, "the film holds window {}, the render {window}", film.window);
-    let whole = Window::full(opts.width, opts.height);
     // Where a part of an adaptive render lies: in the pilot, or past it (then with the pilot).
-    let part = match opts.adaptive_part {
-        None => {
-            anyhow::ensure!(
-                !opts.adaptive || (opts.first_sample == 0 && window == whole),
-                "adaptive sampling renders whole images from sample 0: give a crop or a sample range as a part (adaptive_part)"
-            );
-            None
-        }
-        Some((a, b)) => {
-            let p = adaptive::pilot_spp(opts.spp, BLOCK);
-            anyhow::ensure!(opts.adaptive, "a part of an adaptive render needs adaptive sampling");
-            anyhow::ensure!(
-                a < b && b <= opts.spp && opts.spp != u32::MAX,
-                "the part's samples {a}..{b} are not inside the mean's 0..{}",
-                opts.spp
-            );
-            anyhow::ensure!(
-                opts.time_limit.is_none() && film.spp == 0,
-                "a part of an adaptive render has no time limit and does not resume"
-            );
-            anyhow::ensure!(
-                b <= p || a >= p,
-                "samples {a}..{b} cross the end of the pilot (sample {p} of {}): split the render there",
-                opts.spp
-            );
-            if b <= p {
-                anyhow::ensure!(
-                    a % adaptive::GROUP == 0 && (b % adaptive::GROUP == 0 || b == p),
-                    "a part of the pilot starts and ends at multiples of {} (or its end, {p}): not {a}..{b}",
-                    adaptive::GROUP
-                );
-                anyhow::ensure!(pilot_film.is_none(), "a part of the pilot takes no pilot");
-            } else {
-                anyhow::ensure!(
-                    opts.sampler == SamplerKind::Sobol,
-                    "a part of an adaptive render past its pilot needs Sobol numbers (--sampler sobol): independent streams follow the whole render's passes"
-                );
-                let f = pilot_film.ok_or_else(|| {
-                    anyhow::anyhow!(
-                        "samples {a}..{b} lie past the pilot (0..{p}): they need the merged pilot (--pilot)"
-                    )
-                })?;
-                anyhow::ensure!(
-                    f.window == whole && (f.width, f.height) == (opts.width, opts.height),
-                    "the pilot holds window {} of a {}x{} image, not the whole {}x{} image: merge its parts first",
-                    f.window,
-                    f.width,
-                    f.height,
-                    opts.width,
-                    opts.height
-                );
-                anyhow::ensure!(
-                    f.spp == p && f.counts().is_none() && f.moments.len() as u64 == whole.area(),
-                    "the pilot holds {} samples a pixel{}, not the whole pilot of {p} with its moments",
-                    f.spp,
-                    if f.counts().is_some() { " (and its own counts)" } else { "" }
-                );
-            }
-            Some((a, b, p))
-        }
-    };
+    let part = adaptive::part(opts, film.spp, pilot_film)?;
     anyhow::ensure!(
         !(opts.adaptive && opts.spp == u32::MAX && (film.spp > 0 || opts.time_limit.is_none())),
         "an adaptive render without a sample count needs a time limit, and cannot be resumed: give it a count"
