@@ -238,6 +238,7 @@ fn adaptive_exr_holds_the_counts_and_refuses_parts_without_a_mean() {
     let (code, err) =
         radiant_cli(&["render", "--resolution", "32x32", "--spp", "32", "--adaptive", "--backend", "bvh", "-o", out_s]);
     assert_eq!(code, Some(0), "{err}");
+    assert!(err.contains(" samples a pixel, 32 on average"), "the counts' range is reported: {err}");
     let img = radiant::image_io::read_exr(&out).unwrap();
     assert_eq!(img.attributes.get("radiant:adaptive").map(String::as_str), Some("on"));
     let counts = &img.channels["samples.count"];

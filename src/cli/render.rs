@@ -305,6 +305,10 @@ pub fn run(args: RenderArgs) -> Result<()> {
             exr.display(),
             png.display()
         );
+        if let Some(c) = film.counts() {
+            let (lo, hi) = (c.iter().min().copied().unwrap_or(0), c.iter().max().copied().unwrap_or(0));
+            eprintln!("{}adaptive: {lo} to {hi} samples a pixel, {} on average", f.label(), film.spp);
+        }
         if film.discarded > 0 {
             eprintln!(
                 "warning: {}{} samples were NaN or infinite and were dropped (counted as black)",
