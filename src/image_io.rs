@@ -40,6 +40,16 @@ fn sum_channel(k: usize, w: usize) -> String {
     format!("radiant.sum.{k}.{w}")
 }
 
+/// 32-bit word `w` (0 = lowest) of an exact sum, as its channel stores it.
+fn word(x: i128, w: usize) -> u32 {
+    (x as u128 >> (32 * w)) as u32
+}
+
+/// `x` with word `w` of `word` set (its bits there zero before): the channels read back.
+fn with_word(x: i128, word: u32, w: usize) -> i128 {
+    (x as u128 | (word as u128) << (32 * w)) as i128
+}
+
 /// Channel of each pixel's sample count in a checkpoint of an adaptive render.
 const COUNT_CHANNEL: &str = "radiant.count";
 
@@ -60,7 +70,7 @@ pub fn write_exr(path: &Path, film: &Film, metadata: &Metadata, exact_sums: bool
     if exact_sums {
         for k in 0..crate::film::CHANNELS {
             for w in 0..4 {
-                let words = film.sums().iter().map(|s| (s[k] as u128 >> (32 * w)) as u32).collect();
+                let words = film.sums().iter().map(|s| word(s[k], w)).collect();
                 channels.push(AnyChannel::new(sum_channel(k, w).as_str(), FlatSamples::U32(words)));
             }
         }
@@ -71,7 +81,7 @@ pub fn write_exr(path: &Path, film: &Film, metadata: &Metadata, exact_sums: bool
         if !film.moments.is_empty() {
             for k in 0..MOMENTS {
                 for w in 0..4 {
-                    let words = film.moments.iter().map(|m| (m[k] as u128 >> (32 * w)) as u32).collect();
+                    let words = film.moments.iter().map(|m| word(m[k], w)).collect();
                     channels.push(AnyChannel::new(moment_channel(k, w).as_str(), FlatSamples::U32(words)));
                 }
             }
@@ -138,8 +148,8 @@ pub fn part_film(img: &ExrImage, names: [&str; LAYERS]) -> std::result::Result<F
     for (k, _) in sums[0].clone().iter().enumerate() {
         for w in 0..4 {
             let words = img.words.get(&sum_channel(k, w)).ok_or("has no exact sums (render it with --samples A..B)")?;
-            for (s, &word) in sums.iter_mut().zip(words) {
-                s[k] = (s[k] as u128 | (word as u128) << (32 * w)) as i128;
+            for (s, &bits) in sums.iter_mut().zip(words) {
+                s[k] = with_word(s[k], bits, w);
             }
         }
     }
@@ -173,8 +183,8 @@ pub fn part_film(img: &ExrImage, names: [&str; LAYERS]) -> std::result::Result<F
                         words.len()
                     ));
                 }
-                for (m, &word) in moments.iter_mut().zip(words) {
-                    m[k] = (m[k] as u128 | (word as u128) << (32 * w)) as i128;
+                for (m, &bits) in moments.iter_mut().zip(words) {
+                    m[k] = with_word(m[k], bits, w);
                 }
             }
         }

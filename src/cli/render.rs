@@ -126,8 +126,8 @@ pub struct RenderArgs {
     pub png: Option<PathBuf>,
 }
 
-/// A part of an adaptive render (`--adaptive --samples A..B`): its share of the mean, checked
-/// against where the pilot ends (`--pilot` past it, none inside it).
+/// A part of an adaptive render (`--adaptive --samples A..B`): its share of the mean (checked
+/// against the pilot's end, with the sampler, by `adaptive::check_share`).
 fn adaptive_part(args: &RenderArgs) -> Result<Option<(u32, u32)>, InputError> {
     let fail = |m: String| Err(InputError(m));
     match (args.adaptive, args.samples, args.spp) {
@@ -142,32 +142,7 @@ fn adaptive_part(args: &RenderArgs) -> Result<Option<(u32, u32)>, InputError> {
             "--adaptive --crop needs --samples A..B: the counts come from the whole image's pilot, so a crop is a part of a split render (README, \"Adaptive renders on a farm\")"
                 .into(),
         ),
-        (true, Some((a, b)), Some(n)) => {
-            let p = render::adaptive::pilot_spp(n, render::BLOCK);
-            if b > n {
-                return fail(format!("--samples {a}..{b} goes past the mean --spp {n}"));
-            }
-            if a < p && p < b {
-                return fail(format!(
-                    "--samples {a}..{b} crosses the end of the pilot (sample {p} of --spp {n}): split the render there, the parts past it need the merged pilot"
-                ));
-            }
-            if b <= p && args.pilot.is_some() {
-                return fail(format!("--samples {a}..{b} lies inside the pilot (0..{p}): it takes no --pilot"));
-            }
-            if a >= p && args.pilot.is_none() {
-                return fail(format!(
-                    "--samples {a}..{b} lies past the pilot (0..{p}): give the merged pilot with --pilot PILOT.exr"
-                ));
-            }
-            if b <= p && (a % render::adaptive::GROUP != 0 || (b % render::adaptive::GROUP != 0 && b != p)) {
-                return fail(format!(
-                    "--samples {a}..{b}: a part of the pilot starts and ends at multiples of {} (or at its end, {p})",
-                    render::adaptive::GROUP
-                ));
-            }
-            Ok(Some((a, b)))
-        }
+        (true, Some(share), Some(_)) => Ok(Some(share)),
         _ => Ok(None),
     }
 }
@@ -199,14 +174,8 @@ pub fn run(args: RenderArgs) -> Result<()> {
         adaptive: args.adaptive,
         adaptive_part,
     };
-    if let Some((a, b)) = adaptive_part {
-        if a >= render::adaptive::pilot_spp(opts.spp, render::BLOCK) && opts.sampler != SamplerKind::Sobol {
-            return Err(InputError(format!(
-                "--samples {a}..{b} past the pilot needs --sampler sobol (this render's is {}): independent streams follow the whole render's passes",
-                opts.sampler.name()
-            ))
-            .into());
-        }
+    if let Some(share) = adaptive_part {
+        render::adaptive::check_share(opts.spp, share, opts.sampler, args.pilot.is_some()).map_err(InputError)?;
     }
     if let Some(c) = args.crop {
         if c.x1 > width || c.y1 > height {

@@ -25,6 +25,11 @@ pub const SAME_RENDER: [&str; 10] = [
 /// from (`Film::moments_hash`): parts allocated from different pilots do not merge.
 pub const PILOT_HASH: &str = "radiant:pilot_hash";
 
+/// `PILOT_HASH`'s value for the pilot `film`.
+pub fn pilot_hash(film: &Film) -> String {
+    format!("{:016x}", film.moments_hash())
+}
+
 /// One part: its film (exact sums), the sample indices `range.0..range.1` it holds, the header
 /// attributes that say how it was made (as in its file: `radiant:seed`, ...), and a name for
 /// messages (its file).
@@ -175,7 +180,7 @@ pub fn merge(parts: Vec<Part>) -> Result<Merged, MergeError> {
     }
     // The whole pilot merged with parts past it must be the pilot they were allocated from.
     if let (Some((a, want)), true) = (&allocated, film.window == Window::full(film.width, film.height)) {
-        let hash = format!("{:016x}", film.moments_hash());
+        let hash = pilot_hash(&film);
         if !film.moments.is_empty() && *want != hash {
             return err(format!(
                 "{a} was allocated from another pilot ({PILOT_HASH} {want}) than the one merged with it ({hash})"

@@ -158,75 +158,90 @@ pub fn allocate(width: u32, height: u32, v: &[f64], pilot: u32, spp: u32, cap: u
     counts
 }
 
+/// Where a share `a..b` of an adaptive render of mean `spp` lies: the pilot's end `p`, with
+/// `b <= p` (a part of the pilot: every pixel takes samples a..b) or `a >= p` (past it, with
+/// the merged pilot, `has_pilot`). Refuses a share across `p`, a part of the pilot that splits
+/// a group of `GROUP` samples, a part past it without the pilot or with independent numbers
+/// (their streams follow the whole render's passes), and a pilot given to a part of the pilot.
+/// The messages name the command line's flags, which are how a user gives these.
+pub fn check_share(spp: u32, (a, b): (u32, u32), sampler: SamplerKind, has_pilot: bool) -> Result<u32, String> {
+    let p = pilot_spp(spp, BLOCK);
+    if a >= b || b > spp || spp == u32::MAX {
+        return Err(format!("--samples {a}..{b} is not a share of the mean --spp {spp}'s samples 0..{spp}"));
+    }
+    if a < p && p < b {
+        return Err(format!(
+            "--samples {a}..{b} crosses the end of the pilot (sample {p} of --spp {spp}): split the render there, the parts past it need the merged pilot"
+        ));
+    }
+    if b <= p {
+        if has_pilot {
+            return Err(format!("--samples {a}..{b} lies inside the pilot (0..{p}): it takes no --pilot"));
+        }
+        if a % GROUP != 0 || (b % GROUP != 0 && b != p) {
+            return Err(format!(
+                "--samples {a}..{b}: a part of the pilot starts and ends at multiples of {GROUP} (or at its end, {p})"
+            ));
+        }
+    } else {
+        if !has_pilot {
+            return Err(format!(
+                "--samples {a}..{b} lies past the pilot (0..{p}): parts past it need the merged pilot; give the merged pilot with --pilot PILOT.exr"
+            ));
+        }
+        if sampler != SamplerKind::Sobol {
+            return Err(format!(
+                "--samples {a}..{b} past the pilot needs --sampler sobol (this render's is {}): independent streams follow the whole render's passes",
+                sampler.name()
+            ));
+        }
+    }
+    Ok(p)
+}
+
+/// Whether `film` is the whole pilot an adaptive render `opts` allocates from: the whole
+/// image, samples 0..`pilot_spp` of every pixel, with its moments.
+pub fn check_pilot(opts: &RenderOptions, film: &Film) -> Result<(), String> {
+    let p = pilot_spp(opts.spp, BLOCK);
+    if (film.width, film.height, film.window) != (opts.width, opts.height, Window::full(opts.width, opts.height)) {
+        return Err(format!(
+            "holds window {} of a {}x{} image, not the whole {}x{} image (merge the pilot's parts into one file)",
+            film.window, film.width, film.height, opts.width, opts.height
+        ));
+    }
+    if film.spp != p || film.counts().is_some() || film.moments.len() != film.sums().len() {
+        return Err(format!(
+            "holds {} samples a pixel{}, not the whole pilot (samples 0..{p}) with its moments",
+            film.spp,
+            if film.moments.is_empty() { " and no pilot moments" } else { "" }
+        ));
+    }
+    Ok(())
+}
+
 /// Where a part of an adaptive render (`RenderOptions::adaptive_part`) lies: `None` for a whole
-/// render, else its share `(a, b)` and the pilot's end `p`, with `b <= p` (a part of the pilot)
-/// or `a >= p` (past it, allocated from `pilot_film`, the whole image's merged pilot). Refuses a
-/// share across `p`, a resumed film (`resumed` samples) or a time limit, a part past the pilot
-/// without the whole pilot or with independent numbers, and a whole adaptive render that is
-/// not one (a crop or a sample range without a share).
+/// render, else its share `(a, b)` and the pilot's end `p` (`check_share`), a part past the
+/// pilot allocated from `pilot_film`, the whole image's merged pilot (`check_pilot`). Also
+/// refuses a part with a time limit or a resumed film (`resumed` samples), and a whole
+/// adaptive render that is not one (a crop or a sample range without a share).
 pub fn part(opts: &RenderOptions, resumed: u32, pilot_film: Option<&Film>) -> anyhow::Result<Option<(u32, u32, u32)>> {
-    let whole = Window::full(opts.width, opts.height);
-    Ok(match opts.adaptive_part {
-        None => {
-            anyhow::ensure!(
-                !opts.adaptive || (opts.first_sample == 0 && opts.window() == whole),
-                "adaptive sampling renders whole images from sample 0: give a crop or a sample range as a part (adaptive_part)"
-            );
-            None
-        }
-        Some((a, b)) => {
-            let p = pilot_spp(opts.spp, BLOCK);
-            anyhow::ensure!(opts.adaptive, "a part of an adaptive render needs adaptive sampling");
-            anyhow::ensure!(
-                a < b && b <= opts.spp && opts.spp != u32::MAX,
-                "the part's samples {a}..{b} are not inside the mean's 0..{}",
-                opts.spp
-            );
-            anyhow::ensure!(
-                opts.time_limit.is_none() && resumed == 0,
-                "a part of an adaptive render has no time limit and does not resume"
-            );
-            anyhow::ensure!(
-                b <= p || a >= p,
-                "samples {a}..{b} cross the end of the pilot (sample {p} of {}): split the render there",
-                opts.spp
-            );
-            if b <= p {
-                anyhow::ensure!(
-                    a % GROUP == 0 && (b % GROUP == 0 || b == p),
-                    "a part of the pilot starts and ends at multiples of {} (or its end, {p}): not {a}..{b}",
-                    GROUP
-                );
-                anyhow::ensure!(pilot_film.is_none(), "a part of the pilot takes no pilot");
-            } else {
-                anyhow::ensure!(
-                    opts.sampler == SamplerKind::Sobol,
-                    "a part of an adaptive render past its pilot needs Sobol numbers (--sampler sobol): independent streams follow the whole render's passes"
-                );
-                let f = pilot_film.ok_or_else(|| {
-                    anyhow::anyhow!(
-                        "samples {a}..{b} lie past the pilot (0..{p}): they need the merged pilot (--pilot)"
-                    )
-                })?;
-                anyhow::ensure!(
-                    f.window == whole && (f.width, f.height) == (opts.width, opts.height),
-                    "the pilot holds window {} of a {}x{} image, not the whole {}x{} image: merge its parts first",
-                    f.window,
-                    f.width,
-                    f.height,
-                    opts.width,
-                    opts.height
-                );
-                anyhow::ensure!(
-                    f.spp == p && f.counts().is_none() && f.moments.len() as u64 == whole.area(),
-                    "the pilot holds {} samples a pixel{}, not the whole pilot of {p} with its moments",
-                    f.spp,
-                    if f.counts().is_some() { " (and its own counts)" } else { "" }
-                );
-            }
-            Some((a, b, p))
-        }
-    })
+    let Some((a, b)) = opts.adaptive_part else {
+        anyhow::ensure!(
+            !opts.adaptive || (opts.first_sample == 0 && opts.window() == Window::full(opts.width, opts.height)),
+            "adaptive sampling renders whole images from sample 0: give a crop or a sample range as a part (adaptive_part)"
+        );
+        return Ok(None);
+    };
+    anyhow::ensure!(opts.adaptive, "a part of an adaptive render needs adaptive sampling");
+    anyhow::ensure!(
+        opts.time_limit.is_none() && resumed == 0,
+        "a part of an adaptive render has no time limit and does not resume"
+    );
+    let p = check_share(opts.spp, (a, b), opts.sampler, pilot_film.is_some()).map_err(anyhow::Error::msg)?;
+    if let Some(f) = pilot_film {
+        check_pilot(opts, f).map_err(|m| anyhow::anyhow!("the pilot {m}"))?;
+    }
+    Ok(Some((a, b, p)))
 }
 
 #[cfg(test)]

@@ -103,7 +103,8 @@ pub fn run(
     let samples = |film: &Film| opts.adaptive_part.unwrap_or((opts.first_sample, opts.first_sample + film.spp));
     let mut metadata = job.metadata.clone();
     if let Some(p) = &job.pilot {
-        metadata.insert("pilot_hash".into(), format!("{:016x}", p.moments_hash()));
+        let key = crate::film::merge::PILOT_HASH.trim_start_matches("radiant:");
+        metadata.insert(key.into(), crate::film::merge::pilot_hash(p));
     }
     let with_counts = |film: &Film, meta: &Metadata| {
         let mut m = meta.clone();
@@ -191,13 +192,10 @@ fn resume_from(checkpoint: &Path, want: &Metadata, like: &Film) -> Result<Option
         if key == "scene" || key == "backend" {
             continue; // a moved file or another backend renders the same image
         }
-        let (got, want) = (img.attributes.get(&format!("radiant:{key}")), want.get(key));
-        if got != want {
+        if let Some((got, want)) = differs(&img.attributes, want, key) {
             return Err(CheckpointError(format!(
-                "{}: made with {key} = {}, this render has {}; refusing to mix (delete it or drop --resume)",
-                checkpoint.display(),
-                got.map_or("nothing", |v| v.as_str()),
-                want.map_or("nothing", |v| v.as_str())
+                "{}: made with {key} = {got}, this render has {want}; refusing to mix (delete it or drop --resume)",
+                checkpoint.display()
             ))
             .into());
         }
@@ -208,6 +206,14 @@ fn resume_from(checkpoint: &Path, want: &Metadata, like: &Film) -> Result<Option
         return Err(CheckpointError(format!("{}: another image size", checkpoint.display())).into());
     }
     Ok(Some(film))
+}
+
+/// Setting `key` as a file's header (`attributes`, keys `radiant:<key>`) and this render's
+/// `want` give it, where they differ ("nothing" for a missing one).
+fn differs(attributes: &Metadata, want: &Metadata, key: &str) -> Option<(String, String)> {
+    let (got, want) = (attributes.get(&format!("radiant:{key}")), want.get(key));
+    let text = |v: Option<&String>| v.map_or("nothing".to_string(), String::clone);
+    (got != want).then(|| (text(got), text(want)))
 }
 
 /// The merged pilot that a part of an adaptive render past it allocates its samples from
@@ -223,32 +229,12 @@ pub fn read_pilot(path: &Path, want: &Metadata, opts: &RenderOptions) -> Result<
     }
     for key in crate::film::merge::SAME_RENDER {
         let k = key.strip_prefix("radiant:").unwrap_or(key);
-        let (got, want) = (img.attributes.get(key), want.get(k));
-        if got != want {
-            return Err(bad(format!(
-                "made with {k} = {}, this render has {}: not the pilot of this render",
-                got.map_or("nothing", |v| v.as_str()),
-                want.map_or("nothing", |v| v.as_str())
-            )));
+        if let Some((got, want)) = differs(&img.attributes, want, k) {
+            return Err(bad(format!("made with {k} = {got}, this render has {want}: not the pilot of this render")));
         }
     }
     let film = image_io::part_film(&img, LAYERS).map_err(bad)?;
-    let p = super::adaptive::pilot_spp(opts.spp, super::BLOCK);
-    if (film.width, film.height, film.window)
-        != (opts.width, opts.height, crate::film::Window::full(opts.width, opts.height))
-    {
-        return Err(bad(format!(
-            "holds window {} of a {}x{} image, not the whole {}x{} image (merge the pilot's parts into one file)",
-            film.window, film.width, film.height, opts.width, opts.height
-        )));
-    }
-    if film.spp != p || film.counts().is_some() || film.moments.is_empty() {
-        return Err(bad(format!(
-            "holds {} samples a pixel{}, not the whole pilot (samples 0..{p}) with its moments",
-            film.spp,
-            if film.moments.is_empty() { " and no pilot moments" } else { "" }
-        )));
-    }
+    super::adaptive::check_pilot(opts, &film).map_err(bad)?;
     Ok(film)
 }
 
