@@ -225,6 +225,57 @@ fn adaptive_sampling_lowers_the_error_and_keeps_the_mean() {
     }
 }
 
+#[test]
+fn a_target_relmse_is_met_where_bright_outliers_hide_from_a_pixels_own_mean() {
+    // The glossy box lit by a point light: its indirect light comes in rare bright samples,
+    // and a pixel's own mean rises with them, so errors relative to it come out low. At this
+    // size and target, the chosen means (64–128 spp) reached 0.85–1.01 of the target against
+    // an 8192-spp reference (4 seeds); errors relative to each pixel's own mean reached 1.24–1.40.
+    let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("scenes/cornell_glossy_point.toml");
+    let scene = Scene::load(&path).unwrap();
+    let backend = Backend::default_available();
+    let (w, h, target) = (32, 32, 5e-3);
+    // Its own relMSE, about 1/40 of the target's (the error at 64 spp × 64/4096), is in every
+    // measurement below, so the test errs strict.
+    let reference = ExrImage::from_film(&render_opts(
+        &scene,
+        backend,
+        &RenderOptions { width: w, height: h, spp: 4096, seed: 9, ..Default::default() },
+    ));
+    let opts = RenderOptions {
+        width: w,
+        height: h,
+        spp: u32::MAX,
+        adaptive: true,
+        target_relmse: Some(target),
+        ..Default::default()
+    };
+    let (acc, _) = accel::build(&scene, &BuildOptions::new(backend)).expect("accelerator");
+    let seeds = 4;
+    let mut measured = 0.0;
+    for seed in 1..=seeds {
+        let film = render(&scene, acc.as_ref(), &RenderOptions { seed, ..opts }).unwrap();
+        let est = film.estimated_relmse.expect("a render with a target reports its estimate");
+        assert!(est <= target && film.counts().is_some(), "seed {seed}: estimated {est:.3e} at {} spp", film.spp);
+        let d = compare(&ExrImage::from_film(&film), &reference).unwrap();
+        measured += d.iter().find(|l| l.layer == "beauty").unwrap().rel_mse / seeds as f64;
+    }
+    // The seeds are fixed, so the test is deterministic; 1.1 leaves room for their noise, and
+    // the own-mean errors (1.33 of the target on average) fail it.
+    assert!(
+        measured <= 1.1 * target && measured >= 0.5 * target,
+        "mean relMSE {measured:.3e} against the target {target:.1e}"
+    );
+    // Without a count, resumed or as a part: refused (the count comes from the first samples).
+    let mut started = Film::cropped(w, h, radiant::film::Window::full(w, h), radiant::integrator::LAYERS);
+    started.spp = 16;
+    let e = radiant::render::render_part_from(&scene, acc.as_ref(), &opts, started, None, |_| true).unwrap_err();
+    assert!(format!("{e}").contains("cannot be resumed"), "{e}");
+    let part = RenderOptions { spp: 64, adaptive_part: Some((0, 16)), ..opts };
+    let e = render(&scene, acc.as_ref(), &part).unwrap_err();
+    assert!(format!("{e}").contains("not a part or a resumed one"), "{e}");
+}
+
 fn radiant_cli(args: &[&str]) -> (Option<i32>, String) {
     let o = Command::new(env!("CARGO_BIN_EXE_radiant")).args(args).output().unwrap();
     (o.status.code(), String::from_utf8_lossy(&o.stderr).into_owned())
@@ -269,6 +320,36 @@ fn adaptive_exr_holds_the_counts_and_refuses_parts_without_a_mean() {
         let (code, err) = radiant_cli(&args);
         assert_eq!(code, Some(2), "{extra:?}: {err}");
         assert!(err.contains("--adaptive") && err.contains(extra[0]), "{extra:?}: {err}");
+    }
+}
+
+#[test]
+fn target_relmse_on_the_command_line_records_its_estimate_and_says_what_capped_it() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("t.exr");
+    let base = ["render", "--resolution", "16x16", "--backend", "bvh", "-o", out.to_str().unwrap()];
+    // A target no 32 spp reach: the cap holds, and the note says so.
+    let (code, err) = radiant_cli(&[&base[..], &["--target-relmse", "1e-9", "--spp", "32"]].concat());
+    assert_eq!(code, Some(0), "{err}");
+    assert!(err.contains("target relMSE 1.000e-9: estimated ") && err.contains("at a mean of 32 spp"), "{err}");
+    assert!(err.contains("the target needs more samples: --spp 32 caps the mean"), "{err}");
+    let img = radiant::image_io::read_exr(&out).unwrap();
+    assert_eq!(img.attributes.get("radiant:adaptive").map(String::as_str), Some("on"), "implies --adaptive");
+    assert_eq!(img.attributes.get("radiant:target_relmse").map(String::as_str), Some("1e-9"));
+    let est: f64 = img.attributes["radiant:estimated_relmse"].parse().unwrap();
+    assert!(est > 1e-9 && est.is_finite(), "{est}");
+    assert_eq!(img.channels["samples.count"].iter().map(|&c| c as u64).sum::<u64>(), 32 * 16 * 16);
+    assert!(!dir.path().join("t.exr.checkpoint").exists(), "not resumable, so no checkpoint");
+    // A reachable one: no note.
+    let (code, err) = radiant_cli(&[&base[..], &["--target-relmse", "0.05"]].concat());
+    assert_eq!(code, Some(0), "{err}");
+    assert!(err.contains("target relMSE 5.000e-2: estimated ") && !err.contains("note:"), "{err}");
+    // Not resumed, not a part, not a crop; a positive number.
+    for extra in [&["--resume"][..], &["--samples", "0..16"], &["--crop", "0,0,8,8"], &[]] {
+        let value = if extra.is_empty() { "0" } else { "1e-3" };
+        let (code, err) = radiant_cli(&[&base[..], &["--target-relmse", value], extra].concat());
+        assert_eq!(code, Some(2), "{extra:?}: {err}");
+        assert!(err.contains("--target-relmse"), "{extra:?}: {err}");
     }
 }
 

@@ -53,6 +53,11 @@ pub struct RenderArgs {
     /// where it lowers the image's relative error most (README, Command line, `--adaptive`).
     #[arg(long)]
     pub adaptive: bool,
+    /// Choose the mean sample count to reach this relative MSE (as `radiant compare` reports
+    /// it), predicted from the render's own samples: an adaptive render (implies --adaptive),
+    /// for which --spp is then the most it takes (README, Command line, `--target-relmse`).
+    #[arg(long, value_name = "E", value_parser = parse_relmse, conflicts_with_all = ["samples", "resume", "crop"])]
+    pub target_relmse: Option<f64>,
     /// The merged pilot of an adaptive render split across machines (README, "Adaptive
     /// renders on a farm"), from which a part past the pilot (--samples) takes its counts.
     #[arg(long, value_name = "PILOT.exr", requires_all = ["adaptive", "samples"])]
@@ -147,7 +152,16 @@ fn adaptive_part(args: &RenderArgs) -> Result<Option<(u32, u32)>, InputError> {
     }
 }
 
-pub fn run(args: RenderArgs) -> Result<()> {
+fn parse_relmse(s: &str) -> Result<f64, String> {
+    match s.trim().parse::<f64>() {
+        Ok(e) if e.is_finite() && e > 0.0 => Ok(e),
+        _ => Err(format!("'{s}' is not a positive relative MSE (e.g. 1e-3)")),
+    }
+}
+
+pub fn run(mut args: RenderArgs) -> Result<()> {
+    // A target error is met by choosing where the samples go, as well as how many.
+    args.adaptive |= args.target_relmse.is_some();
     let scene = move_light(load_scene(args.scene.as_deref())?, args.light)?;
     let s = scene.settings;
     let (width, height) = args.resolution.unwrap_or((s.width, s.height));
@@ -173,7 +187,12 @@ pub fn run(args: RenderArgs) -> Result<()> {
         integrator: args.integrator,
         adaptive: args.adaptive,
         adaptive_part,
+        target_relmse: args.target_relmse,
     };
+    if args.target_relmse.is_some() {
+        // The target chooses the count; --spp (not the scene's) caps it.
+        opts.spp = args.spp.unwrap_or(u32::MAX);
+    }
     if let Some(share) = adaptive_part {
         render::adaptive::check_share(opts.spp, share, opts.sampler, args.pilot.is_some()).map_err(InputError)?;
     }
@@ -232,7 +251,10 @@ pub fn run(args: RenderArgs) -> Result<()> {
             opts,
             exr: exr.clone(),
             png: png.clone(),
-            checkpoint_every: (args.checkpoint > 0.0 && args.samples.is_none()).then_some(args.checkpoint),
+            // A render with a target chooses its count from its first samples, which a
+            // checkpoint does not keep apart: it is not resumed, so it writes none.
+            checkpoint_every: (args.checkpoint > 0.0 && args.samples.is_none() && args.target_relmse.is_none())
+                .then_some(args.checkpoint),
             resume: args.resume,
             part: args.samples.is_some() || args.crop.is_some(),
             metadata,
@@ -241,18 +263,27 @@ pub fn run(args: RenderArgs) -> Result<()> {
         let report = job::run(&scene, accel.as_ref(), &job, &stop, |n| eprintln!("note: {n}"))?;
         let (film, secs, done) = (&report.film, report.seconds, report.resumed);
         if report.interrupted {
+            // Without a count (a time limit or a target chose it) there is no "of N".
+            let of = if opts.spp == u32::MAX { String::new() } else { format!(" of {}", opts.spp) };
+            let then = match args.target_relmse {
+                Some(_) => "; a render with --target-relmse is not resumed: render it again".to_string(),
+                None => format!(" and the checkpoint {} (continue with --resume)", report.checkpoint.display()),
+            };
             return Err(Interrupted(format!(
-                "{}interrupted at {} of {} spp{}: wrote the partial image {} and the checkpoint {} (continue with --resume)",
+                "{}interrupted at {}{of} spp{}: wrote the partial image {}{then}",
                 f.label(),
                 film.spp,
-                opts.spp,
                 if args.adaptive { " (the mean)" } else { "" },
                 exr.display(),
-                report.checkpoint.display()
             ))
             .into());
         }
-        if args.adaptive && args.spp.is_some() && film.counts().is_none() && film.spp < opts.spp {
+        if args.adaptive
+            && args.spp.is_some()
+            && args.target_relmse.is_none()
+            && film.counts().is_none()
+            && film.spp < opts.spp
+        {
             let pilot = render::adaptive::pilot_spp(opts.spp, render::BLOCK);
             eprintln!(
                 "note: {}the time limit ended the pilot at {} of its {pilot} spp: the image is uniform; a smaller --spp (the pilot is a quarter of it) leaves time to adapt",
@@ -277,6 +308,17 @@ pub fn run(args: RenderArgs) -> Result<()> {
         if let Some(c) = film.counts() {
             let (lo, hi) = (c.iter().min().copied().unwrap_or(0), c.iter().max().copied().unwrap_or(0));
             eprintln!("{}adaptive: {lo} to {hi} samples a pixel, {} on average", f.label(), film.spp);
+        }
+        if let (Some(target), Some(est)) = (args.target_relmse, film.estimated_relmse) {
+            eprintln!("{}target relMSE {target:.3e}: estimated {est:.3e} at a mean of {} spp", f.label(), film.spp);
+            if est > target {
+                let why = match (args.spp, args.time_limit) {
+                    (Some(n), _) if film.spp >= n => format!("--spp {n} caps the mean"),
+                    (_, Some(t)) => format!("the time limit of {t} s ended it"),
+                    _ => format!("the most a render chooses is a mean of {} spp", render::adaptive::MOST_SPP),
+                };
+                eprintln!("note: {}the target needs more samples: {why}", f.label());
+            }
         }
         if film.discarded > 0 {
             eprintln!(

@@ -128,6 +128,9 @@ pub struct Film {
     /// which its error and the allocation follow; empty for other renders. Kept in the film so
     /// that a checkpoint resumes, and a split pilot merges to, the same allocation.
     pub moments: Vec<Moments>,
+    /// An adaptive render with a target error: the relative MSE its own samples predict for
+    /// it (`render::adaptive::predicted_relmse`).
+    pub estimated_relmse: Option<f64>,
 }
 
 /// One tile's sums for one sample block, merged into the film afterwards.
@@ -240,6 +243,7 @@ impl Film {
             counts: None,
             counted: 0,
             moments: Vec::new(),
+            estimated_relmse: None,
         }
     }
 
@@ -265,6 +269,7 @@ impl Film {
             counts: None,
             counted: 0,
             moments: Vec::new(),
+            estimated_relmse: None,
         })
     }
 

@@ -14,7 +14,7 @@
 //! small (tests/adaptive.rs checks the image's mean with a z-test).
 
 use super::{RenderOptions, BLOCK};
-use crate::film::{Film, Window};
+use crate::film::{from_fixed, Film, Moments, Window};
 use crate::sampler::SamplerKind;
 
 /// The ε of the relative error: dark pixels count as if their value were at least 0.1.
@@ -91,21 +91,7 @@ pub fn allocate(width: u32, height: u32, v: &[f64], pilot: u32, spp: u32, cap: u
     assert_eq!(v.len(), w * h, "one variance per pixel");
     let cap = cap.max(spp);
     let budget = spp as u64 * v.len() as u64;
-    // √v averaged over the 3×3 neighbourhood (clipped at the image's edges).
-    let root: Vec<f64> = v.iter().map(|x| if x.is_finite() { x.max(0.0).sqrt() } else { 0.0 }).collect();
-    let mut smooth = vec![0.0f64; v.len()];
-    for y in 0..h {
-        for x in 0..w {
-            let (mut s, mut k) = (0.0, 0.0);
-            for yy in y.saturating_sub(1)..(y + 2).min(h) {
-                for xx in x.saturating_sub(1)..(x + 2).min(w) {
-                    s += root[yy * w + xx];
-                    k += 1.0;
-                }
-            }
-            smooth[y * w + x] = s / k;
-        }
-    }
+    let smooth = smooth_roots(w, h, v);
     let want =
         |lambda: f64| -> Vec<f64> { smooth.iter().map(|r| (lambda * r).clamp(pilot as f64, cap as f64)).collect() };
     // The sum of `want(λ)` without building it: the bisection asks for it 100 times.
@@ -156,6 +142,160 @@ pub fn allocate(width: u32, height: u32, v: &[f64], pilot: u32, spp: u32, cap: u
         }
     }
     counts
+}
+
+/// √v averaged over each pixel's 3×3 neighbourhood (clipped at the image's edges): the counts
+/// of `allocate` are in proportion to it, between the pilot and the cap.
+fn smooth_roots(w: usize, h: usize, v: &[f64]) -> Vec<f64> {
+    let root: Vec<f64> = v.iter().map(|x| if x.is_finite() { x.max(0.0).sqrt() } else { 0.0 }).collect();
+    let mut smooth = vec![0.0f64; v.len()];
+    for y in 0..h {
+        for x in 0..w {
+            let (mut s, mut k) = (0.0, 0.0);
+            for yy in y.saturating_sub(1)..(y + 2).min(h) {
+                for xx in x.saturating_sub(1)..(x + 2).min(w) {
+                    s += root[yy * w + xx];
+                    k += 1.0;
+                }
+            }
+            smooth[y * w + x] = s / k;
+        }
+    }
+    smooth
+}
+
+/// The most mean samples per pixel a render with a target error chooses (as `spp_for_time`).
+pub const MOST_SPP: u32 = 1 << 20;
+
+/// Each pixel's error as `relative_error` gives it (the squared relative error of its mean of
+/// `groups` group means), from a `width` × `height` image's pilot `moments`, but relative to
+/// its neighbours' means (3×3, itself left out) rather than its own. For predicting the image's
+/// error, not for the allocation: a pixel's own mean rises with its own outliers, which hides
+/// them from its error. On `cornell_glossy_point.toml` (128×128, 16 spp) the own-mean errors
+/// added up to 0.68 of the image's relMSE and these to 1.15 (docs/performance.md).
+pub fn prediction_errors(width: u32, height: u32, moments: &[Moments], groups: u32) -> Vec<f64> {
+    let (w, h) = (width as usize, height as usize);
+    assert_eq!(moments.len(), w * h, "moments for every pixel");
+    if groups < 2 {
+        return vec![0.0; w * h];
+    }
+    let n = groups as f64;
+    let mean = |i: usize, c: usize| from_fixed(moments[i][c]) / n;
+    let mut out = vec![0.0; w * h];
+    for y in 0..h {
+        for x in 0..w {
+            let i = y * w + x;
+            let mut near = [0.0f64; 3];
+            let mut k = 0.0;
+            for yy in y.saturating_sub(1)..(y + 2).min(h) {
+                for xx in x.saturating_sub(1)..(x + 2).min(w) {
+                    if (xx, yy) != (x, y) {
+                        (0..3).for_each(|c| near[c] += mean(yy * w + xx, c));
+                        k += 1.0;
+                    }
+                }
+            }
+            out[i] = (0..3)
+                .map(|c| {
+                    let (s1, s2) = (from_fixed(moments[i][c]), from_fixed(moments[i][c + 3]));
+                    let var = ((s2 - s1 * s1 / n) / (n - 1.0)).max(0.0);
+                    // A pixel alone in its image (1×1) has only its own mean.
+                    let r = if k > 0.0 { near[c] / k } else { mean(i, c) };
+                    var / n / (r * r + EPSILON)
+                })
+                .sum();
+        }
+    }
+    out
+}
+
+/// The relative MSE (`radiant compare`'s: a mean over pixels and channels) of an image whose
+/// pixel i, after `measured` samples, had the error `v[i]` (`prediction_errors`) and now has
+/// `counts[i]` samples: a mean's error falls as one over its count.
+pub fn predicted_relmse(v: &[f64], measured: u32, counts: &[u32]) -> f64 {
+    let sum: f64 = v.iter().zip(counts).map(|(e, &n)| e * measured as f64 / n.max(1) as f64).sum();
+    sum / (3 * v.len().max(1)) as f64
+}
+
+/// The least mean count, in whole blocks of `BLOCK` and at most `most`, whose allocation
+/// (`allocate` from the errors `alloc_v`, after a pilot of `pilot_of(mean)`) the errors `v`,
+/// measured after `measured` samples, predict to reach relMSE `target` (`predicted_relmse`);
+/// `most` if none does. Found by bisection, as the predicted error falls with the count.
+/// The allocation's counts before rounding stand in for its whole ones (they differ by less
+/// than a sample a pixel), with the pixels sorted by their smoothed root and prefix sums, so
+/// each trial costs a binary search rather than a pass over the image.
+#[allow(clippy::too_many_arguments)]
+pub fn spp_for_error(
+    width: u32,
+    height: u32,
+    alloc_v: &[f64],
+    v: &[f64],
+    measured: u32,
+    pilot_of: impl Fn(u32) -> u32,
+    target: f64,
+    most: u32,
+) -> u32 {
+    let smooth = smooth_roots(width as usize, height as usize, alloc_v);
+    let mut order: Vec<usize> = (0..smooth.len()).collect();
+    order.sort_by(|&a, &b| smooth[a].total_cmp(&smooth[b]));
+    // Prefix sums over the sorted pixels: of r, of v, and of v / r (r > 0 wherever it is used).
+    let prefix = |f: &dyn Fn(usize) -> f64| -> Vec<f64> {
+        std::iter::once(0.0)
+            .chain(order.iter().scan(0.0, |acc, &i| {
+                *acc += f(i);
+                Some(*acc)
+            }))
+            .collect()
+    };
+    let sorted: Vec<f64> = order.iter().map(|&i| smooth[i]).collect();
+    let (sr, sv) = (prefix(&|i| smooth[i]), prefix(&|i| v[i]));
+    let svr = prefix(&|i| if smooth[i] > 0.0 { v[i] / smooth[i] } else { 0.0 });
+    let px = smooth.len();
+    let all_quiet = smooth.iter().all(|&r| r == 0.0);
+    let relmse = |spp: u32| -> f64 {
+        let (pilot, cap) = (pilot_of(spp) as f64, spp.saturating_mul(CAP) as f64);
+        if all_quiet || pilot >= spp as f64 {
+            return sv[px] * measured as f64 / spp as f64 / (3 * px) as f64;
+        }
+        // The pixels below the pilot, and those up to the cap, at multiplier λ.
+        let cut = |lambda: f64| {
+            (sorted.partition_point(|&r| lambda * r < pilot), sorted.partition_point(|&r| lambda * r <= cap))
+        };
+        let total = |lambda: f64| {
+            let (a, b) = cut(lambda);
+            a as f64 * pilot + lambda * (sr[b] - sr[a]) + (px - b) as f64 * cap
+        };
+        let goal = spp as f64 * px as f64;
+        let (mut lo, mut hi) = (0.0f64, 1.0f64);
+        while total(hi) < goal && hi < 1e30 {
+            hi *= 2.0;
+        }
+        for _ in 0..100 {
+            let mid = 0.5 * (lo + hi);
+            if total(mid) <= goal {
+                lo = mid;
+            } else {
+                hi = mid;
+            }
+        }
+        let (a, b) = cut(lo);
+        let sum = sv[a] / pilot + (svr[b] - svr[a]) / lo.max(f64::MIN_POSITIVE) + (sv[px] - sv[b]) / cap;
+        sum * measured as f64 / (3 * px) as f64
+    };
+    let blocks = (most / BLOCK).max(1);
+    let (mut lo, mut hi) = (1u32, blocks);
+    if relmse(hi * BLOCK) > target {
+        return most;
+    }
+    while lo < hi {
+        let mid = lo + (hi - lo) / 2;
+        if relmse(mid * BLOCK) <= target {
+            hi = mid;
+        } else {
+            lo = mid + 1;
+        }
+    }
+    (lo * BLOCK).min(most)
 }
 
 /// Where a share `a..b` of an adaptive render of mean `spp` lies: the pilot's end `p`, with
@@ -293,6 +433,48 @@ mod tests {
         assert_eq!(allocate(4, 3, &[0.0; 12], 16, 64, 1024), vec![64; 12]);
         // NaN variances (never produced, but guarded) count as noiseless.
         assert_eq!(allocate(2, 1, &[f64::NAN, 0.0], 16, 64, 1024), vec![64; 2]);
+    }
+
+    #[test]
+    fn predicted_error_falls_as_one_over_each_pixels_count() {
+        let v = [0.3, 0.6];
+        // Pixel errors after 16 samples, now at 64 and 32: (0.3/4 + 0.6/2) / (3 channels × 2).
+        let e = predicted_relmse(&v, 16, &[64, 32]);
+        assert!((e - (0.075 + 0.3) / 6.0).abs() < 1e-15, "{e}");
+    }
+
+    #[test]
+    fn prediction_errors_weigh_a_pixel_by_its_neighbours_means() {
+        // 3×1: group means (2 groups) 0 and 2 in the middle pixel (mean 1, variance 2, error of
+        // the mean 1), 3 and 3 beside it (mean 3, no variance).
+        let fixed = |x: f64| (x * (crate::film::FRAC_BITS as f64).exp2()) as i128;
+        let m = |s1: f64, s2: f64| -> Moments { [s1, s1, s1, s2, s2, s2].map(fixed) };
+        let moments = [m(6.0, 18.0), m(2.0, 4.0), m(6.0, 18.0)];
+        let e = prediction_errors(3, 1, &moments, 2);
+        assert!((e[1] - 3.0 / (9.0 + EPSILON)).abs() < 1e-9, "{e:?}"); // not 3 / (1 + ε)
+        assert_eq!((e[0], e[2]), (0.0, 0.0));
+        assert_eq!(prediction_errors(1, 1, &[m(2.0, 4.0)], 2)[0], relative_error([2.0; 3], [4.0; 3], 2));
+    }
+
+    #[test]
+    fn spp_for_error_is_the_count_whose_allocation_meets_the_target() {
+        // A 16×16 image whose noise varies 100-fold: for each mean N, the target its own
+        // allocation is predicted to reach (a hair above) gives back N.
+        let (w, h) = (16u32, 16u32);
+        let v: Vec<f64> = (0..w * h).map(|i| 0.001 * (1.0 + 99.0 * ((i * 37 % 101) as f64 / 100.0))).collect();
+        let pilot_of = |n: u32| pilot_spp(n, BLOCK);
+        for n in [32u32, 64, 256, 1024] {
+            let counts = allocate(w, h, &v, pilot_of(n), n, n * CAP);
+            let target = predicted_relmse(&v, 16, &counts) * 1.01;
+            assert_eq!(spp_for_error(w, h, &v, &v, 16, pilot_of, target, MOST_SPP), n, "mean {n}");
+        }
+        // The uniform case (a pilot as large as the count): error × 16 / N.
+        let flat = vec![0.03; 64];
+        assert_eq!(spp_for_error(8, 8, &flat, &flat, 16, |n| n, 0.01 * 16.0 / 48.0 * 1.001, 1024), 48);
+        // Unreachable within `most`: `most`.
+        assert_eq!(spp_for_error(w, h, &v, &v, 16, pilot_of, 1e-12, 4096), 4096);
+        // Already met by the first block: one block.
+        assert_eq!(spp_for_error(w, h, &v, &v, 16, pilot_of, 1.0, 4096), BLOCK);
     }
 
     #[test]

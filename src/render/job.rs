@@ -75,6 +75,9 @@ pub fn metadata(scene: &Scene, opts: &RenderOptions, backend: &str) -> Metadata 
         // passes decide the independent sampler's streams, so a resume must keep them.
         meta.insert("adaptive".into(), "on".into());
         meta.insert("adaptive_passes".into(), super::adaptive::passes(opts).to_string());
+        if let Some(t) = opts.target_relmse {
+            meta.insert("target_relmse".into(), format!("{t:e}"));
+        }
         if let Some((a, b)) = opts.adaptive_part {
             meta.insert("adaptive_part".into(), format!("{a}..{b}"));
             meta.insert("adaptive_spp".into(), opts.spp.to_string());
@@ -112,6 +115,9 @@ pub fn run(
         let (a, b) = samples(film);
         m.insert("samples".into(), format!("{a}..{b}"));
         m.insert("discarded_samples".into(), film.discarded.to_string());
+        if let Some(e) = film.estimated_relmse {
+            m.insert("estimated_relmse".into(), format!("{e:.4e}"));
+        }
         m
     };
     let checkpoint = checkpoint_path(&job.exr);
@@ -165,7 +171,11 @@ pub fn run(
     let mut out_meta = with_counts(&film, &metadata);
     if interrupted {
         out_meta.insert("partial".into(), "true".into());
-        image_io::write_exr(&checkpoint, &film, &with_counts(&film, &ckpt_meta), true)?;
+        // A render with a target error is not resumed (it chose its count from its first
+        // samples), so it leaves no checkpoint.
+        if opts.target_relmse.is_none() {
+            image_io::write_exr(&checkpoint, &film, &with_counts(&film, &ckpt_meta), true)?;
+        }
     }
     // A part of a split render carries its exact sums so `merge` can add them bit for bit.
     image_io::write_exr(&job.exr, &film, &out_meta, job.part)?;

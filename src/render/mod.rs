@@ -72,6 +72,11 @@ pub struct RenderOptions {
     /// count, allocated from the whole image's merged pilot (`render_part_from`'s `pilot`).
     /// Parts whose shares tile 0..spp merge to the bits of the whole render (Sobol numbers).
     pub adaptive_part: Option<(u32, u32)>,
+    /// An adaptive render that chooses its mean count to reach this relative MSE, as its own
+    /// samples predict it (`adaptive::spp_for_error`): from its first block, then again from
+    /// its whole pilot. `spp` is then the most it may take (`u32::MAX`: no bound but
+    /// `adaptive::MOST_SPP`), and a time limit may lower it. Whole images only, not resumed.
+    pub target_relmse: Option<f64>,
 }
 
 impl RenderOptions {
@@ -123,6 +128,7 @@ impl Default for RenderOptions {
             integrator: Integrator::default(),
             adaptive: false,
             adaptive_part: None,
+            target_relmse: None,
         }
     }
 }
@@ -233,9 +239,18 @@ pub fn render_shaded(
     // Where a part of an adaptive render lies: in the pilot, or past it (then with the pilot).
     let part = adaptive::part(opts, film.spp, pilot_film)?;
     anyhow::ensure!(
-        !(opts.adaptive && opts.spp == u32::MAX && (film.spp > 0 || opts.time_limit.is_none())),
-        "an adaptive render without a sample count needs a time limit, and cannot be resumed: give it a count"
+        !(opts.adaptive
+            && opts.spp == u32::MAX
+            && (film.spp > 0 || (opts.time_limit.is_none() && opts.target_relmse.is_none()))),
+        "an adaptive render without a sample count needs a time limit or a target error, and cannot be resumed: give it a count"
     );
+    if let Some(t) = opts.target_relmse {
+        anyhow::ensure!(t.is_finite() && t > 0.0, "a target relative MSE is a positive number, not {t}");
+        anyhow::ensure!(
+            opts.adaptive && part.is_none() && film.spp == 0,
+            "a target error chooses an adaptive render's count from its own first samples: a whole adaptive render from sample 0, not a part or a resumed one"
+        );
+    }
     check_limits(opts).map_err(anyhow::Error::msg)?;
     let start = std::time::Instant::now();
     // FTZ/DAZ on every rendering thread, as Embree recommends (and for the BVH too, so both
@@ -255,8 +270,8 @@ pub fn render_shaded(
         .collect();
     let total = window.area() * opts.spp as u64;
     let bar = if opts.progress {
-        // A time-limited render does not know its sample count in advance.
-        let len = if opts.time_limit.is_some() { None } else { Some(total) };
+        // A render with a time limit or a target does not know its sample count in advance.
+        let len = if opts.time_limit.is_some() || opts.target_relmse.is_some() { None } else { Some(total) };
         ProgressBar::with_draw_target(len, ProgressDrawTarget::stderr())
     } else {
         ProgressBar::hidden()
@@ -459,15 +474,39 @@ pub fn render_shaded(
     };
     // The whole schedule runs on the pool's threads (FTZ/DAZ set), merges included.
     pool.install(|| {
-        // An adaptive render with a time limit and no count (`spp` = u32::MAX) aims at the mean
-        // the limit allows, from the speed of its first block; a quarter of it is the pilot.
+        // An adaptive render with no count (`spp` = u32::MAX) or a target error chooses its mean
+        // after its first block: the most a time limit allows at that block's speed (or the
+        // count given), and with a target, the least that its noise predicts to reach the
+        // target. A quarter of the mean is the pilot.
         let (mut spp, mut end, mut pilot_end) = (opts.spp, end, pilot_end);
-        if opts.adaptive && opts.spp == u32::MAX {
+        let mut most = opts.spp;
+        let pilot_errors = |film: &Film, groups: u32| -> Vec<f64> {
+            film.moments
+                .iter()
+                .map(|m| {
+                    let f = |k: usize| crate::film::from_fixed(m[k]);
+                    adaptive::relative_error([f(0), f(1), f(2)], [f(3), f(4), f(5)], groups)
+                })
+                .collect()
+        };
+        if opts.adaptive && (opts.spp == u32::MAX || opts.target_relmse.is_some()) {
             if !run(&mut film, &mut after_block, first, first + BLOCK as u64) {
                 return;
             }
-            let (limit, spent) = (opts.time_limit.unwrap_or(0.0), start.elapsed().as_secs_f64().max(1e-9));
-            spp = adaptive::spp_for_time(BLOCK, spent, limit);
+            if opts.spp == u32::MAX {
+                let spent = start.elapsed().as_secs_f64().max(1e-9);
+                most = opts.time_limit.map_or(adaptive::MOST_SPP, |limit| adaptive::spp_for_time(BLOCK, spent, limit));
+            }
+            spp = match opts.target_relmse {
+                Some(target) => {
+                    let groups = BLOCK / adaptive::GROUP;
+                    let v = adaptive::prediction_errors(opts.width, opts.height, &film.moments, groups);
+                    let (w, h) = (opts.width, opts.height);
+                    let pilot_of = |n: u32| adaptive::pilot_spp(n, BLOCK);
+                    adaptive::spp_for_error(w, h, &pilot_errors(&film, groups), &v, BLOCK, pilot_of, target, most)
+                }
+                None => most,
+            };
             end = first + spp as u64;
             pilot_end = first + adaptive::pilot_spp(spp, BLOCK) as u64;
         }
@@ -481,14 +520,14 @@ pub fn render_shaded(
         };
         if run(&mut film, &mut after_block, pilot_from.min(pilot_end), pilot_end) && pilot_end < end {
             // A part past the pilot allocates from the whole image's merged pilot.
-            let v: Vec<f64> = pilot_film
-                .map_or(&film.moments, |f| &f.moments)
-                .iter()
-                .map(|m| {
-                    let f = |k: usize| crate::film::from_fixed(m[k]);
-                    adaptive::relative_error([f(0), f(1), f(2)], [f(3), f(4), f(5)], pilot / adaptive::GROUP)
-                })
-                .collect();
+            let v = pilot_errors(pilot_film.unwrap_or(&film), pilot / adaptive::GROUP);
+            // With a target, the whole pilot (more samples than the first block, so more of the
+            // rare bright ones) sets the mean again.
+            if let Some(target) = opts.target_relmse {
+                let pv = adaptive::prediction_errors(opts.width, opts.height, &film.moments, pilot / adaptive::GROUP);
+                let (w, h) = (opts.width, opts.height);
+                spp = adaptive::spp_for_error(w, h, &v, &pv, pilot, |_| pilot, target, most).max(pilot);
+            }
             let cap = spp.saturating_mul(adaptive::CAP);
             let need = &adaptive::allocate(opts.width, opts.height, &v, pilot, spp, cap);
             // Each pixel's count so far: the pilot's, or a resumed film's own.
@@ -564,6 +603,14 @@ pub fn render_shaded(
                     }
                 }
             }
+        }
+        // What the render's own samples predict its error to be: the pilot's (or what of it
+        // there is) at each pixel's count.
+        if opts.target_relmse.is_some() {
+            let measured = if film.counts().is_some() { pilot } else { film.spp };
+            let v = adaptive::prediction_errors(opts.width, opts.height, &film.moments, measured / adaptive::GROUP);
+            let counts = film.counts().map_or_else(|| vec![film.spp; v.len()], <[u32]>::to_vec);
+            film.estimated_relmse = Some(adaptive::predicted_relmse(&v, measured, &counts));
         }
     });
     bar.finish_and_clear();
