@@ -100,20 +100,7 @@ pub fn allocate(width: u32, height: u32, v: &[f64], pilot: u32, spp: u32, cap: u
     let counts_f = if smooth.iter().all(|&r| r == 0.0) || pilot >= spp {
         vec![spp as f64; v.len()]
     } else {
-        // The largest λ whose counts fit the budget: bisection on a monotone sum.
-        let (mut lo, mut hi) = (0.0f64, 1.0f64);
-        while total(hi) < goal && hi < 1e30 {
-            hi *= 2.0;
-        }
-        for _ in 0..100 {
-            let mid = 0.5 * (lo + hi);
-            if total(mid) <= goal {
-                lo = mid;
-            } else {
-                hi = mid;
-            }
-        }
-        want(lo)
+        want(largest_fitting(total, goal))
     };
     // Whole samples: the floors, then the rest one at a time to the largest remainders (ties
     // to the first pixel); what is still left (every noisy pixel at the cap) goes to the
@@ -142,6 +129,24 @@ pub fn allocate(width: u32, height: u32, v: &[f64], pilot: u32, spp: u32, cap: u
         }
     }
     counts
+}
+
+/// The largest multiplier λ whose counts `total(λ)` (a sum that grows with λ) fit `goal`:
+/// bisection, from [0, 1] widened until it holds the goal.
+fn largest_fitting(total: impl Fn(f64) -> f64, goal: f64) -> f64 {
+    let (mut lo, mut hi) = (0.0f64, 1.0f64);
+    while total(hi) < goal && hi < 1e30 {
+        hi *= 2.0;
+    }
+    for _ in 0..100 {
+        let mid = 0.5 * (lo + hi);
+        if total(mid) <= goal {
+            lo = mid;
+        } else {
+            hi = mid;
+        }
+    }
+    lo
 }
 
 /// √v averaged over each pixel's 3×3 neighbourhood (clipped at the image's edges): the counts
@@ -265,19 +270,7 @@ pub fn spp_for_error(
             let (a, b) = cut(lambda);
             a as f64 * pilot + lambda * (sr[b] - sr[a]) + (px - b) as f64 * cap
         };
-        let goal = spp as f64 * px as f64;
-        let (mut lo, mut hi) = (0.0f64, 1.0f64);
-        while total(hi) < goal && hi < 1e30 {
-            hi *= 2.0;
-        }
-        for _ in 0..100 {
-            let mid = 0.5 * (lo + hi);
-            if total(mid) <= goal {
-                lo = mid;
-            } else {
-                hi = mid;
-            }
-        }
+        let lo = largest_fitting(total, spp as f64 * px as f64);
         let (a, b) = cut(lo);
         let sum = sv[a] / pilot + (svr[b] - svr[a]) / lo.max(f64::MIN_POSITIVE) + (sv[px] - sv[b]) / cap;
         sum * measured as f64 / (3 * px) as f64
