@@ -289,9 +289,11 @@ fn adaptive_exr_holds_the_counts_and_refuses_parts_without_a_mean() {
     let (code, err) =
         radiant_cli(&["render", "--resolution", "32x32", "--spp", "32", "--adaptive", "--backend", "bvh", "-o", out_s]);
     assert_eq!(code, Some(0), "{err}");
-    assert!(err.contains(" samples a pixel, 32 on average"), "the counts' range is reported: {err}");
+    assert!(err.contains(" samples a pixel, 32 on average; estimated relMSE "), "the counts' range is reported: {err}");
     let img = radiant::image_io::read_exr(&out).unwrap();
     assert_eq!(img.attributes.get("radiant:adaptive").map(String::as_str), Some("on"));
+    let est: f64 = img.attributes["radiant:estimated_relmse"].parse().unwrap();
+    assert!(est > 0.0 && est < 1.0, "{est}");
     let counts = &img.channels["samples.count"];
     assert_eq!(counts.iter().map(|&c| c as u64).sum::<u64>(), 32 * 32 * 32);
     assert!(counts.iter().all(|&c| c >= 16.0 && c.fract() == 0.0));

@@ -307,7 +307,12 @@ pub fn run(mut args: RenderArgs) -> Result<()> {
         );
         if let Some(c) = film.counts() {
             let (lo, hi) = (c.iter().min().copied().unwrap_or(0), c.iter().max().copied().unwrap_or(0));
-            eprintln!("{}adaptive: {lo} to {hi} samples a pixel, {} on average", f.label(), film.spp);
+            // A target's line below carries the estimate.
+            let est = match film.estimated_relmse {
+                Some(e) if args.target_relmse.is_none() => format!("; estimated relMSE {e:.3e}"),
+                _ => String::new(),
+            };
+            eprintln!("{}adaptive: {lo} to {hi} samples a pixel, {} on average{est}", f.label(), film.spp);
         }
         if let (Some(target), Some(est)) = (args.target_relmse, film.estimated_relmse) {
             eprintln!("{}target relMSE {target:.3e}: estimated {est:.3e} at a mean of {} spp", f.label(), film.spp);

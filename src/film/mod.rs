@@ -128,8 +128,8 @@ pub struct Film {
     /// which its error and the allocation follow; empty for other renders. Kept in the film so
     /// that a checkpoint resumes, and a split pilot merges to, the same allocation.
     pub moments: Vec<Moments>,
-    /// An adaptive render with a target error: the relative MSE its own samples predict for
-    /// it (`render::adaptive::predicted_relmse`).
+    /// A whole adaptive render's relative MSE as its own samples predict it
+    /// (`render::adaptive::predicted_relmse`; 0.96–1.6× the measured error, docs/performance.md).
     pub estimated_relmse: Option<f64>,
 }
 

@@ -604,9 +604,10 @@ pub fn render_shaded(
                 }
             }
         }
-        // What the render's own samples predict its error to be: the pilot's (or what of it
-        // there is) at each pixel's count.
-        if opts.target_relmse.is_some() {
+        // What the render's own samples predict its error to be (for any whole adaptive
+        // render, with or without a target): the pilot's (or what of it there is) at each
+        // pixel's count.
+        if opts.adaptive && part.is_none() && !film.moments.is_empty() {
             let measured = if film.counts().is_some() { pilot } else { film.spp };
             let v = adaptive::prediction_errors(opts.width, opts.height, &film.moments, measured / adaptive::GROUP);
             let counts = film.counts().map_or_else(|| vec![film.spp; v.len()], <[u32]>::to_vec);
