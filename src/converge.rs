@@ -50,6 +50,8 @@ pub struct Point {
     pub seconds: f64,
     pub samples_per_s: f64,
     pub layers: Vec<LayerDiff>,
+    /// An adaptive render's own prediction of its beauty's relMSE (`Film::estimated_relmse`).
+    pub estimated_relmse: Option<f64>,
 }
 
 impl Point {
@@ -94,7 +96,9 @@ pub fn measure(
                 let seconds = t.elapsed().as_secs_f64();
                 let layers = compare(&ExrImage::from_film(&film), reference)?;
                 let samples = opts.width as f64 * opts.height as f64 * spp as f64;
-                let p = Point { config: ci, spp, run, seconds, samples_per_s: samples / seconds, layers };
+                let estimated_relmse = film.estimated_relmse;
+                let p =
+                    Point { config: ci, spp, run, seconds, samples_per_s: samples / seconds, layers, estimated_relmse };
                 progress(&p, c);
                 points.push(p);
             }
@@ -138,13 +142,18 @@ pub fn time_to(target: f64, fit: (f64, f64)) -> f64 {
 
 pub fn write_csv(path: &Path, points: &[Point], configs: &[Config]) -> Result<()> {
     let mut out = String::from(
-        "config,backend,estimator,sampler,packet,spp,run,seconds,samples_per_s,layer,rmse,relmse,adaptive\n",
+        "config,backend,estimator,sampler,packet,spp,run,seconds,samples_per_s,layer,rmse,relmse,adaptive,estimated_relmse\n",
     );
     for p in points {
         let c = &configs[p.config];
         for l in &p.layers {
+            // The render's own estimate is of its beauty: beside the measured one, to check it.
+            let est = match p.estimated_relmse {
+                Some(e) if l.layer == "beauty" => format!("{e:.6e}"),
+                _ => String::new(),
+            };
             out += &format!(
-                "{},{:?},{:?},{},{},{},{},{:.6},{:.1},{},{:.6e},{:.6e},{}\n",
+                "{},{:?},{:?},{},{},{},{},{:.6},{:.1},{},{:.6e},{:.6e},{},{est}\n",
                 c.label(),
                 c.backend,
                 c.estimator,

@@ -128,8 +128,13 @@ fn converge_writes_csv_and_chart() {
     let text = std::fs::read_to_string(&csv).unwrap();
     let rows: Vec<&str> = text.lines().skip(1).collect();
     assert_eq!(rows.len(), 2 * 4, "{text}");
-    assert!(rows[..4].iter().all(|r| r.starts_with("bvh/mis/sobol,") && r.ends_with(",off")), "{text}");
-    assert!(rows[4..].iter().all(|r| r.starts_with("bvh/mis/sobol/adaptive,") && r.ends_with(",on")), "{text}");
+    assert!(rows[..4].iter().all(|r| r.starts_with("bvh/mis/sobol,") && r.ends_with(",off,")), "{text}");
+    assert!(rows[4..].iter().all(|r| r.starts_with("bvh/mis/sobol/adaptive,") && r.contains(",on,")), "{text}");
+    // The adaptive render's own estimate of its beauty's relMSE, beside the measured one.
+    let beauty = rows[4..].iter().find(|r| r.contains(",beauty,")).expect("a beauty row");
+    let est: f64 = beauty.rsplit(',').next().unwrap().parse().expect("an estimate");
+    assert!(est > 0.0 && est.is_finite(), "{beauty}");
+    assert!(rows[4..].iter().filter(|r| !r.contains(",beauty,")).all(|r| r.ends_with(",on,")), "{text}");
     // A missing reference is bad input: exit code 2, one line.
     let o = Command::new(bin).args(["converge", "--reference", "nope.exr", "--spp", "1"]).output().unwrap();
     assert_eq!(o.status.code(), Some(2));
