@@ -129,7 +129,7 @@ pub struct Film {
     /// that a checkpoint resumes, and a split pilot merges to, the same allocation.
     pub moments: Vec<Moments>,
     /// A whole adaptive render's relative MSE as its own samples predict it
-    /// (`render::adaptive::predicted_relmse`; 0.96–1.6× the measured error, docs/performance.md).
+    /// (`render::adaptive::predicted_relmse`; 0.93–1.6× the measured error, docs/performance.md).
     pub estimated_relmse: Option<f64>,
 }
 
