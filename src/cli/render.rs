@@ -316,12 +316,17 @@ pub fn run(mut args: RenderArgs) -> Result<()> {
         }
         if let (Some(target), Some(est)) = (args.target_relmse, film.estimated_relmse) {
             eprintln!("{}target relMSE {target:.3e}: estimated {est:.3e} at a mean of {} spp", f.label(), film.spp);
-            if est > target {
-                let why = match (args.spp, args.time_limit) {
-                    (Some(n), _) if film.spp >= n => format!("--spp {n} caps the mean"),
-                    (_, Some(t)) => format!("the time limit of {t} s ended it"),
-                    _ => format!("the most a render chooses is a mean of {} spp", render::adaptive::MOST_SPP),
-                };
+            // Past the target only by the rounding of the counts to whole samples, nothing
+            // stopped it: no note.
+            let why = match (args.spp, args.time_limit) {
+                (Some(n), _) if film.spp >= n => Some(format!("--spp {n} caps the mean")),
+                (_, Some(t)) if secs >= t => Some(format!("the time limit of {t} s ended it")),
+                _ if film.spp >= render::adaptive::MOST_SPP => {
+                    Some(format!("the most a render chooses is a mean of {} spp", render::adaptive::MOST_SPP))
+                }
+                _ => None,
+            };
+            if let Some(why) = why.filter(|_| est > target) {
                 eprintln!("note: {}the target needs more samples: {why}", f.label());
             }
         }
