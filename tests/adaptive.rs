@@ -266,6 +266,11 @@ fn a_target_relmse_is_met_where_bright_outliers_hide_from_a_pixels_own_mean() {
         measured <= 1.1 * target && measured >= 0.5 * target,
         "mean relMSE {measured:.3e} against the target {target:.1e}"
     );
+    // The count is chosen from exact sums, so the image is bit-identical for any thread count.
+    let [one, two] =
+        [1, 2].map(|threads| render(&scene, acc.as_ref(), &RenderOptions { seed: 1, threads, ..opts }).unwrap());
+    assert_eq!((one.spp, one.counts()), (two.spp, two.counts()), "the same counts on 1 and 2 threads");
+    assert!(one.sums() == two.sums(), "the same sums on 1 and 2 threads");
     // Without a count, resumed or as a part: refused (the count comes from the first samples).
     let mut started = Film::cropped(w, h, radiant::film::Window::full(w, h), radiant::integrator::LAYERS);
     started.spp = 16;
