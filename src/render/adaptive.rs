@@ -76,10 +76,26 @@ pub fn relative_error(sum: [f64; 3], squares: [f64; 3], groups: u32) -> f64 {
     (0..3)
         .map(|c| {
             let mean = sum[c] / n;
-            let var = ((squares[c] - sum[c] * mean) / (n - 1.0)).max(0.0);
-            var / n / (mean * mean + EPSILON)
+            error_of_mean(sum[c], squares[c], n) / (mean * mean + EPSILON)
         })
         .sum()
+}
+
+/// The variance of the mean of `n` (≥ 2) group means from their sum and sum of squares.
+fn error_of_mean(sum: f64, squares: f64, n: f64) -> f64 {
+    ((squares - sum * (sum / n)) / (n - 1.0)).max(0.0) / n
+}
+
+/// Each pixel's `relative_error` from an image's pilot `moments` of `groups` group means:
+/// what the allocation sets the counts by.
+pub fn pilot_errors(moments: &[Moments], groups: u32) -> Vec<f64> {
+    moments
+        .iter()
+        .map(|m| {
+            let f = |k: usize| from_fixed(m[k]);
+            relative_error([f(0), f(1), f(2)], [f(3), f(4), f(5)], groups)
+        })
+        .collect()
 }
 
 /// Samples per pixel of a `width` × `height` image (rows from the top) whose pixels have
@@ -203,10 +219,9 @@ pub fn prediction_errors(width: u32, height: u32, moments: &[Moments], groups: u
             out[i] = (0..3)
                 .map(|c| {
                     let (s1, s2) = (from_fixed(moments[i][c]), from_fixed(moments[i][c + 3]));
-                    let var = ((s2 - s1 * s1 / n) / (n - 1.0)).max(0.0);
                     // A pixel alone in its image (1×1) has only its own mean.
                     let r = if k > 0.0 { near[c] / k } else { mean(i, c) };
-                    var / n / (r * r + EPSILON)
+                    error_of_mean(s1, s2, n) / (r * r + EPSILON)
                 })
                 .sum();
         }

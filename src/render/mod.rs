@@ -480,15 +480,7 @@ pub fn render_shaded(
         // target. A quarter of the mean is the pilot.
         let (mut spp, mut end, mut pilot_end) = (opts.spp, end, pilot_end);
         let mut most = opts.spp;
-        let pilot_errors = |film: &Film, groups: u32| -> Vec<f64> {
-            film.moments
-                .iter()
-                .map(|m| {
-                    let f = |k: usize| crate::film::from_fixed(m[k]);
-                    adaptive::relative_error([f(0), f(1), f(2)], [f(3), f(4), f(5)], groups)
-                })
-                .collect()
-        };
+        let (w, h) = (opts.width, opts.height);
         if opts.adaptive && (opts.spp == u32::MAX || opts.target_relmse.is_some()) {
             if !run(&mut film, &mut after_block, first, first + BLOCK as u64) {
                 return;
@@ -500,10 +492,10 @@ pub fn render_shaded(
             spp = match opts.target_relmse {
                 Some(target) => {
                     let groups = BLOCK / adaptive::GROUP;
-                    let v = adaptive::prediction_errors(opts.width, opts.height, &film.moments, groups);
-                    let (w, h) = (opts.width, opts.height);
+                    let v = adaptive::prediction_errors(w, h, &film.moments, groups);
+                    let alloc_v = adaptive::pilot_errors(&film.moments, groups);
                     let pilot_of = |n: u32| adaptive::pilot_spp(n, BLOCK);
-                    adaptive::spp_for_error(w, h, &pilot_errors(&film, groups), &v, BLOCK, pilot_of, target, most)
+                    adaptive::spp_for_error(w, h, &alloc_v, &v, BLOCK, pilot_of, target, most)
                 }
                 None => most,
             };
@@ -520,12 +512,11 @@ pub fn render_shaded(
         };
         if run(&mut film, &mut after_block, pilot_from.min(pilot_end), pilot_end) && pilot_end < end {
             // A part past the pilot allocates from the whole image's merged pilot.
-            let v = pilot_errors(pilot_film.unwrap_or(&film), pilot / adaptive::GROUP);
+            let v = adaptive::pilot_errors(&pilot_film.unwrap_or(&film).moments, pilot / adaptive::GROUP);
             // With a target, the whole pilot (more samples than the first block, so more of the
             // rare bright ones) sets the mean again.
             if let Some(target) = opts.target_relmse {
-                let pv = adaptive::prediction_errors(opts.width, opts.height, &film.moments, pilot / adaptive::GROUP);
-                let (w, h) = (opts.width, opts.height);
+                let pv = adaptive::prediction_errors(w, h, &film.moments, pilot / adaptive::GROUP);
                 spp = adaptive::spp_for_error(w, h, &v, &pv, pilot, |_| pilot, target, most).max(pilot);
             }
             let cap = spp.saturating_mul(adaptive::CAP);
@@ -609,7 +600,7 @@ pub fn render_shaded(
         // pixel's count.
         if opts.adaptive && part.is_none() && !film.moments.is_empty() {
             let measured = if film.counts().is_some() { pilot } else { film.spp };
-            let v = adaptive::prediction_errors(opts.width, opts.height, &film.moments, measured / adaptive::GROUP);
+            let v = adaptive::prediction_errors(w, h, &film.moments, measured / adaptive::GROUP);
             let counts = film.counts().map_or_else(|| vec![film.spp; v.len()], <[u32]>::to_vec);
             film.estimated_relmse = Some(adaptive::predicted_relmse(&v, measured, &counts));
         }
