@@ -174,6 +174,11 @@ pub fn part_film(img: &ExrImage, names: [&str; LAYERS]) -> std::result::Result<F
     if img.words.contains_key(&moment_channel(0, 0)) {
         let mut moments = vec![[0i128; MOMENTS]; n];
         for k in 0..MOMENTS {
+            // A pilot from a radiant before the sums of its first half (k ≥ 6) reads as having
+            // none: its error estimate is then not scaled (`adaptive::stratification`).
+            if k >= 6 && !img.words.contains_key(&moment_channel(k, 0)) {
+                continue;
+            }
             for w in 0..4 {
                 let words = img.words.get(&moment_channel(k, w)).ok_or(format!("has no {}", moment_channel(k, w)))?;
                 if words.len() != n {

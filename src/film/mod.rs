@@ -100,7 +100,7 @@ impl std::fmt::Display for Window {
 }
 
 /// Pilot moments a pixel of an adaptive render keeps (`Film::moments`).
-pub const MOMENTS: usize = 6;
+pub const MOMENTS: usize = 9;
 /// A pixel's pilot moments, fixed-point like the sums: parts of a pilot split across machines
 /// add them exactly, so every machine makes the allocation one render makes.
 pub type Moments = [i128; MOMENTS];
@@ -124,9 +124,12 @@ pub struct Film {
     /// The sum of `counts`.
     counted: u64,
     /// An adaptive render's pilot so far: per pixel, the sums of its group means and of their
-    /// squares (R, G, B, R², G², B²; each rounded to fixed point, so the sums are exact), from
-    /// which its error and the allocation follow; empty for other renders. Kept in the film so
-    /// that a checkpoint resumes, and a split pilot merges to, the same allocation.
+    /// squares (R, G, B, R², G², B²), then the sums of the group means of the pilot's first
+    /// half alone (R, G, B: the two halves' means show how much the groups' spread overstates
+    /// the error of a stratified mean, `render::adaptive::prediction_errors`), each rounded to
+    /// fixed point, so the sums are exact; from them its error and the allocation follow;
+    /// empty for other renders. Kept in the film so that a checkpoint resumes, and a split
+    /// pilot merges to, the same allocation.
     pub moments: Vec<Moments>,
     /// A whole adaptive render's relative MSE as its own samples predict it
     /// (`render::adaptive::predicted_relmse`; 0.93–1.6× the measured error, docs/performance.md).
@@ -142,9 +145,9 @@ pub struct TileSums {
     pub sums: Vec<Sums>,
     pub discarded: u64,
     /// Per pixel, the means of the beauty over groups of consecutive samples: their sum and
-    /// sum of squares per channel (as `Film::moments`), kept only by `with_moments` (an
-    /// adaptive render's pilot estimates its error); `group` is the group being summed (R, G,
-    /// B) in f64.
+    /// sum of squares per channel, and the sum over the pilot's first half (as `Film::moments`),
+    /// kept only by `with_moments` (an adaptive render's pilot estimates its error); `group`
+    /// is the group being summed (R, G, B) in f64.
     pub moments: Vec<Moments>,
     pub group: Vec<[f64; 3]>,
     /// Per pixel, the samples added (dropped ones too), kept only by `with_counts`: a pass of
@@ -185,13 +188,17 @@ impl TileSums {
         self
     }
 
-    /// Closes pixel `i`'s group of `n` samples (see `moments`).
-    pub fn end_group(&mut self, i: usize, n: u32) {
+    /// Closes pixel `i`'s group of `n` samples (see `moments`), one of the pilot's first half
+    /// if `first_half`.
+    pub fn end_group(&mut self, i: usize, n: u32, first_half: bool) {
         if let (Some(m), Some(g)) = (self.moments.get_mut(i), self.group.get_mut(i)) {
             for c in 0..3 {
                 let mean = g[c] / n as f64;
                 m[c] = m[c].saturating_add(f64_to_fixed(mean));
                 m[3 + c] = m[3 + c].saturating_add(f64_to_fixed(mean * mean));
+                if first_half {
+                    m[6 + c] = m[6 + c].saturating_add(f64_to_fixed(mean));
+                }
                 g[c] = 0.0;
             }
         }

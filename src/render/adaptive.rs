@@ -190,19 +190,25 @@ pub const MOST_SPP: u32 = 1 << 20;
 
 /// Each pixel's error as `relative_error` gives it (the squared relative error of its mean of
 /// `groups` group means), from a `width` × `height` image's pilot `moments`, but relative to
-/// its neighbours' means (3×3, itself left out) rather than its own. For predicting the image's
-/// error, not for the allocation: a pixel's own mean rises with its own outliers, which hides
-/// them from its error. On `cornell_glossy_point.toml` (128×128, 16 spp) the own-mean errors
-/// added up to 0.68 of the image's relMSE and these to 1.15 (docs/performance.md).
-pub fn prediction_errors(width: u32, height: u32, moments: &[Moments], groups: u32) -> Vec<f64> {
+/// its neighbours' means (3×3, itself left out) rather than its own, and, where the moments
+/// hold the first half of these groups (`halves`), scaled by `stratification`. For predicting
+/// the image's error, not for the allocation: a pixel's own mean rises with its own outliers,
+/// which hides them from its error. On `cornell_glossy_point.toml` (128×128, 16 spp) the
+/// own-mean errors added up to 0.68 of the image's relMSE and these, unscaled, to 1.15
+/// (docs/performance.md).
+pub fn prediction_errors(width: u32, height: u32, moments: &[Moments], groups: u32, halves: bool) -> Vec<f64> {
     let (w, h) = (width as usize, height as usize);
     assert_eq!(moments.len(), w * h, "moments for every pixel");
     if groups < 2 {
         return vec![0.0; w * h];
     }
     let n = groups as f64;
+    // A pilot from a radiant before the halves' sums has none (all zero, as otherwise only a
+    // black image's are).
+    let halves = halves && groups.is_multiple_of(2) && moments.iter().any(|m| m[6..].iter().any(|&x| x != 0));
     let mean = |i: usize, c: usize| from_fixed(moments[i][c]) / n;
     let mut out = vec![0.0; w * h];
+    let (mut groups_spread, mut halves_spread) = (0.0, 0.0);
     for y in 0..h {
         for x in 0..w {
             let i = y * w + x;
@@ -216,17 +222,66 @@ pub fn prediction_errors(width: u32, height: u32, moments: &[Moments], groups: u
                     }
                 }
             }
-            out[i] = (0..3)
-                .map(|c| {
-                    let (s1, s2) = (from_fixed(moments[i][c]), from_fixed(moments[i][c + 3]));
-                    // A pixel alone in its image (1×1) has only its own mean.
-                    let r = if k > 0.0 { near[c] / k } else { mean(i, c) };
-                    error_of_mean(s1, s2, n) / (r * r + EPSILON)
-                })
-                .sum();
+            for c in 0..3 {
+                let (s1, s2) = (from_fixed(moments[i][c]), from_fixed(moments[i][c + 3]));
+                // A pixel alone in its image (1×1) has only its own mean.
+                let r = if k > 0.0 { near[c] / k } else { mean(i, c) };
+                let e = error_of_mean(s1, s2, n) / (r * r + EPSILON);
+                out[i] += e;
+                groups_spread += e;
+                if halves {
+                    // The two halves' means, as two groups of groups / 2.
+                    let (a, b) =
+                        (from_fixed(moments[i][c + 6]) / (n / 2.0), (s1 - from_fixed(moments[i][c + 6])) / (n / 2.0));
+                    halves_spread += error_of_mean(a + b, a * a + b * b, 2.0) / (r * r + EPSILON);
+                }
+            }
         }
     }
+    if halves {
+        let scale = stratification(groups_spread, halves_spread, groups);
+        out.iter_mut().for_each(|e| *e *= scale);
+    }
     out
+}
+
+/// What to scale the errors of a pilot's `groups` group means by, given how their spread and
+/// that of the pilot's two halves' means add up over the image (`groups_spread`,
+/// `halves_spread`): at most 1.
+///
+/// Within one Owen-scrambled Sobol sequence the groups of a pilot are stratified against one
+/// another, so the spread of their means, taken as independent, overstates the error of the
+/// pilot's mean. If a mean of m samples has a variance falling as m^−α, the spread of k groups
+/// overstates it by (k^α − 1) / (k − 1): 1.3–1.7× on the boxes at 64–256 samples
+/// (docs/performance.md). The halves (k = 2) overstate it by 2^α − 1, so the ratio of the two
+/// spreads gives α (at most 2, so the error is never put below a third of what the halves
+/// alone give), and α the scale (k − 1) / (k^α − 1). That α is the rate's mean over the
+/// pilot's scales; the rate falls as the scale grows (so the scale errs low, by up to 7% on
+/// the boxes), and past the pilot the prediction takes it as 1 (which errs high).
+/// Independent numbers (α = 1) have a ratio of 1, and are not scaled.
+pub fn stratification(groups_spread: f64, halves_spread: f64, groups: u32) -> f64 {
+    let over = |k: f64, a: f64| (k.powf(a) - 1.0) / (k - 1.0);
+    let k = groups as f64;
+    // Two groups are the halves; halves that agree exactly (a spread of 0) say nothing.
+    if groups <= 2 || !(halves_spread > 0.0 && groups_spread > halves_spread) {
+        return 1.0;
+    }
+    let ratio = groups_spread / halves_spread;
+    // The ratio the model gives, over(k, α) / over(2, α), grows with α.
+    let model = |a: f64| over(k, a) / over(2.0, a);
+    let (mut lo, mut hi) = (1.0f64, 2.0f64);
+    if model(hi) <= ratio {
+        lo = hi;
+    }
+    for _ in 0..60 {
+        let mid = 0.5 * (lo + hi);
+        if model(mid) <= ratio {
+            lo = mid;
+        } else {
+            hi = mid;
+        }
+    }
+    1.0 / over(k, lo)
 }
 
 /// The relative MSE (`radiant compare`'s: a mean over pixels and channels) of an image whose
@@ -456,12 +511,50 @@ mod tests {
         // 3×1: group means (2 groups) 0 and 2 in the middle pixel (mean 1, variance 2, error of
         // the mean 1), 3 and 3 beside it (mean 3, no variance).
         let fixed = |x: f64| (x * (crate::film::FRAC_BITS as f64).exp2()) as i128;
-        let m = |s1: f64, s2: f64| -> Moments { [s1, s1, s1, s2, s2, s2].map(fixed) };
+        let m = |s1: f64, s2: f64| -> Moments { [s1, s1, s1, s2, s2, s2, 0.0, 0.0, 0.0].map(fixed) };
         let moments = [m(6.0, 18.0), m(2.0, 4.0), m(6.0, 18.0)];
-        let e = prediction_errors(3, 1, &moments, 2);
+        let e = prediction_errors(3, 1, &moments, 2, false);
         assert!((e[1] - 3.0 / (9.0 + EPSILON)).abs() < 1e-9, "{e:?}"); // not 3 / (1 + ε)
         assert_eq!((e[0], e[2]), (0.0, 0.0));
-        assert_eq!(prediction_errors(1, 1, &[m(2.0, 4.0)], 2)[0], relative_error([2.0; 3], [4.0; 3], 2));
+        assert_eq!(prediction_errors(1, 1, &[m(2.0, 4.0)], 2, false)[0], relative_error([2.0; 3], [4.0; 3], 2));
+    }
+
+    #[test]
+    fn stratification_undoes_the_overstatement_of_a_stratified_mean() {
+        // The spreads of k groups and of the 2 halves of a pilot whose means' variance falls as
+        // m^-α, for a pilot-mean variance of 1: the scale gives 1 back.
+        let over = |k: f64, a: f64| (k.powf(a) - 1.0) / (k - 1.0);
+        for (k, a) in [(16u32, 1.05), (16, 1.12), (84, 1.1), (4, 1.5)] {
+            let s = stratification(over(k as f64, a), over(2.0, a), k);
+            assert!((s * over(k as f64, a) - 1.0).abs() < 1e-9, "{k} groups, α {a}: {s}");
+        }
+        // Independent numbers (the spreads agree, or the halves' is larger), two groups, or
+        // halves that agree exactly: no scale.
+        assert_eq!(stratification(2.0, 2.0, 16), 1.0);
+        assert_eq!(stratification(1.9, 2.0, 16), 1.0);
+        assert_eq!(stratification(2.0, 1.0, 2), 1.0);
+        assert_eq!(stratification(2.0, 0.0, 16), 1.0);
+        // Halves far closer than any rate up to 2 makes them: the scale of α = 2.
+        assert!((stratification(1e6, 1.0, 16) * over(16.0, 2.0) - 1.0).abs() < 1e-12);
+    }
+
+    #[test]
+    fn prediction_errors_scale_stratified_groups_by_their_halves() {
+        // 1×1, 8 groups with means 0, 1, 0, 2 | 2, 0, 2, 1: halves 0.75 and 1.25, closer than
+        // the groups' spread makes independent halves, so the error is scaled down.
+        let fixed = |x: f64| (x * (crate::film::FRAC_BITS as f64).exp2()) as i128;
+        let g = [0.0, 1.0, 0.0, 2.0, 2.0, 0.0, 2.0, 1.0f64];
+        let (s1, s2) = (g.iter().sum::<f64>(), g.iter().map(|x| x * x).sum::<f64>());
+        let m = |first: f64| -> Moments { [s1, s1, s1, s2, s2, s2, first, first, first].map(fixed) };
+        let groups = relative_error([s1; 3], [s2; 3], 8);
+        let halves = 3.0 * error_of_mean(2.0, 0.75f64.powi(2) + 1.25f64.powi(2), 2.0) / (1.0 + EPSILON);
+        let want = groups * stratification(groups, halves, 8);
+        let e = prediction_errors(1, 1, &[m(3.0)], 8, true)[0];
+        assert!(e < groups && (e - want).abs() < 1e-12, "{e} against {want} (groups {groups})");
+        // Not asked for (independent numbers, or a pilot not yet whole): the groups' error; so
+        // too for a pilot without the halves' sums (all zero: from a radiant before them).
+        assert_eq!(prediction_errors(1, 1, &[m(3.0)], 8, false)[0], groups);
+        assert_eq!(prediction_errors(1, 1, &[m(0.0)], 8, true)[0], groups);
     }
 
     #[test]

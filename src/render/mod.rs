@@ -319,7 +319,8 @@ pub fn render_shaded(
                       (ti, x0, y0): (u32, u32, u32),
                       end: u64,
                       span: Option<(&[u32], &[u32])>,
-                      pass: u32| {
+                      pass: u32,
+                      half: u64| {
         let b0 = blocks.start * BLOCK as u64;
         debug_assert_eq!(b0 / sampler::SEQUENCE, (blocks.end * BLOCK as u64 - 1) / sampler::SEQUENCE);
         let (w, h) = (TILE.min(opts.width - x0), TILE.min(opts.height - y0));
@@ -418,7 +419,7 @@ pub fn render_shaded(
                 if keep {
                     sums.add(i, l);
                     if pilot && (index + 1) % adaptive::GROUP as u64 == 0 {
-                        sums.end_group(i, adaptive::GROUP);
+                        sums.end_group(i, adaptive::GROUP, index < half);
                     }
                 }
             }
@@ -443,7 +444,8 @@ pub fn render_shaded(
     // parallel pass, so threads do not idle at the end of every block waiting for its last
     // tile; the film still adds them block by block, tile by tile, so the bits do not change.
     // False: stopped (by `after_block`, or the time limit).
-    let run = |film: &mut Film, after_block: &mut dyn FnMut(&Film) -> bool, from: u64, to: u64| -> bool {
+    // `half`: where the pilot's first half ends (its groups' sums are kept apart).
+    let run = |film: &mut Film, after_block: &mut dyn FnMut(&Film) -> bool, from: u64, to: u64, half: u64| -> bool {
         let blocks: Vec<u64> = (from / BLOCK as u64..to.div_ceil(BLOCK as u64)).collect();
         let group = (8 * pool.current_num_threads()).div_ceil(tiles.len().max(1)).clamp(1, MAX_GROUP);
         let mut done = 0;
@@ -455,7 +457,7 @@ pub fn render_shaded(
             let work: Vec<(u64, (u32, u32, u32))> =
                 pass.iter().flat_map(|&b| tiles.iter().map(move |&t| (b, t))).collect();
             let parts: Vec<TileSums> =
-                pool.install(|| work.par_iter().map(|&(b, t)| trace_tile(b..b + 1, t, to, None, 0)).collect());
+                pool.install(|| work.par_iter().map(|&(b, t)| trace_tile(b..b + 1, t, to, None, 0, half)).collect());
             let mut parts = work.iter().zip(&parts).peekable();
             for &block in pass {
                 while let Some((_, p)) = parts.next_if(|((b, _), _)| *b == block) {
@@ -481,8 +483,12 @@ pub fn render_shaded(
         let (mut spp, mut end, mut pilot_end) = (opts.spp, end, pilot_end);
         let mut most = opts.spp;
         let (w, h) = (opts.width, opts.height);
+        // Stratified numbers: the pilot's groups understate its mean's error, which the spread of
+        // its halves' means corrects (`adaptive::stratification`); independent ones do not.
+        let halves = opts.sampler == SamplerKind::Sobol;
         if opts.adaptive && (opts.spp == u32::MAX || opts.target_relmse.is_some()) {
-            if !run(&mut film, &mut after_block, first, first + BLOCK as u64) {
+            // The first block lies in the pilot's first half, unless the pilot is that block.
+            if !run(&mut film, &mut after_block, first, first + BLOCK as u64, first + BLOCK as u64) {
                 return;
             }
             if opts.spp == u32::MAX {
@@ -492,7 +498,7 @@ pub fn render_shaded(
             spp = match opts.target_relmse {
                 Some(target) => {
                     let groups = BLOCK / adaptive::GROUP;
-                    let v = adaptive::prediction_errors(w, h, &film.moments, groups);
+                    let v = adaptive::prediction_errors(w, h, &film.moments, groups, false);
                     let alloc_v = adaptive::pilot_errors(&film.moments, groups);
                     let pilot_of = |n: u32| adaptive::pilot_spp(n, BLOCK);
                     adaptive::spp_for_error(w, h, &alloc_v, &v, BLOCK, pilot_of, target, most)
@@ -501,6 +507,10 @@ pub fn render_shaded(
             };
             end = first + spp as u64;
             pilot_end = first + adaptive::pilot_spp(spp, BLOCK) as u64;
+            // A pilot of one block has its half inside the block, which was summed whole.
+            if pilot_end - first < 2 * BLOCK as u64 {
+                film.moments.iter_mut().for_each(|m| m[6..].fill(0));
+            }
         }
         // A resumed adaptive film continues its pilot, or past it (with its counts) its passes;
         // a resumed uniform one is already past `first`.
@@ -510,13 +520,14 @@ pub fn render_shaded(
             (true, true) => pilot_end,
             (true, false) => first + film.spp as u64,
         };
-        if run(&mut film, &mut after_block, pilot_from.min(pilot_end), pilot_end) && pilot_end < end {
+        let half = part.map_or(first, |_| 0) + pilot as u64 / 2;
+        if run(&mut film, &mut after_block, pilot_from.min(pilot_end), pilot_end, half) && pilot_end < end {
             // A part past the pilot allocates from the whole image's merged pilot.
             let v = adaptive::pilot_errors(&pilot_film.unwrap_or(&film).moments, pilot / adaptive::GROUP);
             // With a target, the whole pilot (more samples than the first block, so more of the
             // rare bright ones) sets the mean again.
             if let Some(target) = opts.target_relmse {
-                let pv = adaptive::prediction_errors(w, h, &film.moments, pilot / adaptive::GROUP);
+                let pv = adaptive::prediction_errors(w, h, &film.moments, pilot / adaptive::GROUP, halves);
                 spp = adaptive::spp_for_error(w, h, &v, &pv, pilot, |_| pilot, target, most).max(pilot);
             }
             let cap = spp.saturating_mul(adaptive::CAP);
@@ -578,7 +589,7 @@ pub fn render_shaded(
                                 let (b0, b1) = (lo / BLOCK as u64, hi.div_ceil(BLOCK as u64));
                                 let mut sums = (b0 / run..b1.div_ceil(run)).map(|r| {
                                     let blocks = (r * run).max(b0)..((r + 1) * run).min(b1);
-                                    trace_tile(blocks, t, last, Some((from, to)), p - 1)
+                                    trace_tile(blocks, t, last, Some((from, to)), p - 1, 0)
                                 });
                                 let mut all = sums.next().expect("a busy tile has a block to trace");
                                 sums.for_each(|s| all.absorb(&s));
@@ -600,7 +611,8 @@ pub fn render_shaded(
         // pixel's count.
         if opts.adaptive && part.is_none() && !film.moments.is_empty() {
             let measured = if film.counts().is_some() { pilot } else { film.spp };
-            let v = adaptive::prediction_errors(w, h, &film.moments, measured / adaptive::GROUP);
+            let whole = halves && measured == pilot;
+            let v = adaptive::prediction_errors(w, h, &film.moments, measured / adaptive::GROUP, whole);
             let counts = film.counts().map_or_else(|| vec![film.spp; v.len()], <[u32]>::to_vec);
             film.estimated_relmse = Some(adaptive::predicted_relmse(&v, measured, &counts));
         }
