@@ -225,20 +225,14 @@ fn adaptive_sampling_lowers_the_error_and_keeps_the_mean() {
     }
 }
 
-#[test]
-fn a_target_relmse_is_met_where_bright_outliers_hide_from_a_pixels_own_mean() {
-    // The glossy box lit by a point light: its indirect light comes in rare bright samples,
-    // and a pixel's own mean rises with them, so errors relative to it come out low. At this
-    // size and target, the chosen means (64–128 spp) reached 0.85–1.01 of the target against
-    // an 8192-spp reference (4 seeds); errors relative to each pixel's own mean reached 1.24–1.40.
-    let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("scenes/cornell_glossy_point.toml");
-    let scene = Scene::load(&path).unwrap();
+/// The mean over seeds 1..=`seeds` of the relMSE that `--target-relmse target` renders of
+/// `scene` at `w` × `h` reach against a 4096-spp reference, over the target; each render's
+/// estimate is checked to be at most the target. The reference's own error is in every
+/// measurement, so this errs high.
+fn target_reached(scene: &Scene, w: u32, h: u32, target: f64, seeds: u64) -> f64 {
     let backend = Backend::default_available();
-    let (w, h, target) = (32, 32, 5e-3);
-    // Its own relMSE, about 1/40 of the target's (the error at 64 spp × 64/4096), is in every
-    // measurement below, so the test errs strict.
     let reference = ExrImage::from_film(&render_opts(
-        &scene,
+        scene,
         backend,
         &RenderOptions { width: w, height: h, spp: 4096, seed: 9, ..Default::default() },
     ));
@@ -250,22 +244,41 @@ fn a_target_relmse_is_met_where_bright_outliers_hide_from_a_pixels_own_mean() {
         target_relmse: Some(target),
         ..Default::default()
     };
-    let (acc, _) = accel::build(&scene, &BuildOptions::new(backend)).expect("accelerator");
-    let seeds = 4;
+    let (acc, _) = accel::build(scene, &BuildOptions::new(backend)).expect("accelerator");
     let mut measured = 0.0;
     for seed in 1..=seeds {
-        let film = render(&scene, acc.as_ref(), &RenderOptions { seed, ..opts }).unwrap();
+        let film = render(scene, acc.as_ref(), &RenderOptions { seed, ..opts }).unwrap();
         let est = film.estimated_relmse.expect("a render with a target reports its estimate");
         assert!(est <= target && film.counts().is_some(), "seed {seed}: estimated {est:.3e} at {} spp", film.spp);
         let d = compare(&ExrImage::from_film(&film), &reference).unwrap();
         measured += d.iter().find(|l| l.layer == "beauty").unwrap().rel_mse / seeds as f64;
     }
+    eprintln!("--target-relmse {target:e} at {w}x{h}: the renders reached {:.3} of it", measured / target);
+    measured / target
+}
+
+#[test]
+fn a_target_relmse_is_met_where_bright_outliers_hide_from_a_pixels_own_mean() {
+    // The glossy box lit by a point light: its indirect light comes in rare bright samples,
+    // and a pixel's own mean rises with them, so errors relative to it come out low. At this
+    // size and target, the chosen means (64–128 spp) reached 0.85–1.01 of the target against
+    // an 8192-spp reference (4 seeds); errors relative to each pixel's own mean reached 1.24–1.40.
+    let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("scenes/cornell_glossy_point.toml");
+    let scene = Scene::load(&path).unwrap();
+    let (w, h, target) = (32, 32, 5e-3);
     // The seeds are fixed, so the test is deterministic; 1.1 leaves room for their noise, and
     // the own-mean errors (1.33 of the target on average) fail it.
-    assert!(
-        measured <= 1.1 * target && measured >= 0.5 * target,
-        "mean relMSE {measured:.3e} against the target {target:.1e}"
-    );
+    let reached = target_reached(&scene, w, h, target, 4);
+    assert!((0.5..=1.1).contains(&reached), "mean relMSE {reached:.3} of the target {target:.1e}");
+    let opts = RenderOptions {
+        width: w,
+        height: h,
+        spp: u32::MAX,
+        adaptive: true,
+        target_relmse: Some(target),
+        ..Default::default()
+    };
+    let (acc, _) = accel::build(&scene, &BuildOptions::new(Backend::default_available())).expect("accelerator");
     // The count is chosen from exact sums, so the image is bit-identical for any thread count.
     let [one, two] =
         [1, 2].map(|threads| render(&scene, acc.as_ref(), &RenderOptions { seed: 1, threads, ..opts }).unwrap());
@@ -279,6 +292,16 @@ fn a_target_relmse_is_met_where_bright_outliers_hide_from_a_pixels_own_mean() {
     let part = RenderOptions { spp: 64, adaptive_part: Some((0, 16)), ..opts };
     let e = render(&scene, acc.as_ref(), &part).unwrap_err();
     assert!(format!("{e}").contains("not a part or a resumed one"), "{e}");
+}
+
+#[test]
+fn a_target_relmse_with_sobol_points_is_met_without_samples_to_spare() {
+    // The built-in box, whose Sobol means' error falls faster than one over the count: its
+    // pilot's 4-sample groups, taken as independent, overstate its error 1.4–1.7×. With the
+    // halves' scale (`adaptive::stratification`) switched off these renders reached 0.646 of
+    // the target, with it 0.966.
+    let reached = target_reached(&Scene::cornell_box(), 48, 48, 5e-4, 4);
+    assert!((0.75..=1.1).contains(&reached), "mean relMSE {reached:.3} of the target 5e-4");
 }
 
 fn radiant_cli(args: &[&str]) -> (Option<i32>, String) {

@@ -208,7 +208,7 @@ pub fn prediction_errors(width: u32, height: u32, moments: &[Moments], groups: u
     let halves = halves && groups.is_multiple_of(2) && moments.iter().any(|m| m[6..].iter().any(|&x| x != 0));
     let mean = |i: usize, c: usize| from_fixed(moments[i][c]) / n;
     let mut out = vec![0.0; w * h];
-    let (mut groups_spread, mut halves_spread) = (0.0, 0.0);
+    let (mut groups_spread, mut halves_spread, mut halves_squares) = (0.0, 0.0, 0.0);
     for y in 0..h {
         for x in 0..w {
             let i = y * w + x;
@@ -233,13 +233,20 @@ pub fn prediction_errors(width: u32, height: u32, moments: &[Moments], groups: u
                     // The two halves' means, as two groups of groups / 2.
                     let (a, b) =
                         (from_fixed(moments[i][c + 6]) / (n / 2.0), (s1 - from_fixed(moments[i][c + 6])) / (n / 2.0));
-                    halves_spread += error_of_mean(a + b, a * a + b * b, 2.0) / (r * r + EPSILON);
+                    let t = error_of_mean(a + b, a * a + b * b, 2.0) / (r * r + EPSILON);
+                    halves_spread += t;
+                    halves_squares += t * t;
                 }
             }
         }
     }
     if halves {
-        let scale = stratification(groups_spread, halves_spread, groups);
+        // The halves' spread has one degree of freedom a pixel and channel, so on a small image
+        // it is noisy: it is taken at one standard error above its sum (its terms taken as
+        // independent), which errs high by as much as it is uncertain.
+        let terms = (3 * w * h) as f64;
+        let standard_error = (halves_squares - halves_spread * halves_spread / terms).max(0.0).sqrt();
+        let scale = stratification(groups_spread, halves_spread + standard_error, groups);
         out.iter_mut().for_each(|e| *e *= scale);
     }
     out
