@@ -299,7 +299,7 @@ fn a_target_relmse_with_sobol_points_is_met_without_samples_to_spare() {
     // The built-in box, whose Sobol means' error falls faster than one over the count: its
     // pilot's 4-sample groups, taken as independent, overstate its error 1.4–1.7×. With the
     // halves' scale (`adaptive::stratification`) switched off these renders reached 0.646 of
-    // the target, with it 0.966.
+    // the target, with it 0.904.
     let reached = target_reached(&Scene::cornell_box(), 48, 48, 5e-4, 4);
     assert!((0.75..=1.1).contains(&reached), "mean relMSE {reached:.3} of the target 5e-4");
 }

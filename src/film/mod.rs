@@ -132,7 +132,8 @@ pub struct Film {
     /// pilot merges to, the same allocation.
     pub moments: Vec<Moments>,
     /// A whole adaptive render's relative MSE as its own samples predict it
-    /// (`render::adaptive::predicted_relmse`; 0.93–1.6× the measured error, docs/performance.md).
+    /// (`render::adaptive::predicted_relmse`; 1.01–1.22× the measured error on Mitsuba's box,
+    /// docs/performance.md).
     pub estimated_relmse: Option<f64>,
 }
 

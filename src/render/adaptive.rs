@@ -261,10 +261,11 @@ pub fn prediction_errors(width: u32, height: u32, moments: &[Moments], groups: u
 /// pilot's mean. If a mean of m samples has a variance falling as m^−α, the spread of k groups
 /// overstates it by (k^α − 1) / (k − 1): 1.3–1.7× on the boxes at 64–256 samples
 /// (docs/performance.md). The halves (k = 2) overstate it by 2^α − 1, so the ratio of the two
-/// spreads gives α (at most 2, so the error is never put below a third of what the halves
-/// alone give), and α the scale (k − 1) / (k^α − 1). That α is the rate's mean over the
-/// pilot's scales; the rate falls as the scale grows (so the scale errs low, by up to 7% on
-/// the boxes), and past the pilot the prediction takes it as 1 (which errs high).
+/// spreads gives α (at most 2). But the rate falls as the scale grows: on Mitsuba's box it
+/// was 1.12 from 4 to 64 samples, 1.06–1.08 from 64 to 256 and 1.05 from 256 to 1024, so the
+/// α fitted across the pilot is above the halves' own, and taking it for them put the error
+/// 5–7% low. So the halves' overstatement is taken at the rate halfway between 1 and α,
+/// which erred high by at most 11% there; the error is the halves' spread over it.
 /// Independent numbers (α = 1) have a ratio of 1, and are not scaled.
 pub fn stratification(groups_spread: f64, halves_spread: f64, groups: u32) -> f64 {
     let over = |k: f64, a: f64| (k.powf(a) - 1.0) / (k - 1.0);
@@ -288,7 +289,7 @@ pub fn stratification(groups_spread: f64, halves_spread: f64, groups: u32) -> f6
             hi = mid;
         }
     }
-    1.0 / over(k, lo)
+    (1.0 / (ratio * over(2.0, 0.5 * (1.0 + lo)))).min(1.0)
 }
 
 /// The relative MSE (`radiant compare`'s: a mean over pixels and channels) of an image whose
@@ -529,11 +530,13 @@ mod tests {
     #[test]
     fn stratification_undoes_the_overstatement_of_a_stratified_mean() {
         // The spreads of k groups and of the 2 halves of a pilot whose means' variance falls as
-        // m^-α, for a pilot-mean variance of 1: the scale gives 1 back.
+        // m^-α, for a pilot-mean variance of 1: the scale gives back the halves' spread over
+        // their overstatement at the rate halfway to 1, slightly above 1 (erring high).
         let over = |k: f64, a: f64| (k.powf(a) - 1.0) / (k - 1.0);
         for (k, a) in [(16u32, 1.05), (16, 1.12), (84, 1.1), (4, 1.5)] {
             let s = stratification(over(k as f64, a), over(2.0, a), k);
-            assert!((s * over(k as f64, a) - 1.0).abs() < 1e-9, "{k} groups, α {a}: {s}");
+            let want = over(2.0, a) / over(2.0, 0.5 * (1.0 + a));
+            assert!((s * over(k as f64, a) - want).abs() < 1e-9 && want > 1.0, "{k} groups, α {a}: {s}");
         }
         // Independent numbers (the spreads agree, or the halves' is larger), two groups, or
         // halves that agree exactly: no scale.
@@ -541,8 +544,9 @@ mod tests {
         assert_eq!(stratification(1.9, 2.0, 16), 1.0);
         assert_eq!(stratification(2.0, 1.0, 2), 1.0);
         assert_eq!(stratification(2.0, 0.0, 16), 1.0);
-        // Halves far closer than any rate up to 2 makes them: the scale of α = 2.
-        assert!((stratification(1e6, 1.0, 16) * over(16.0, 2.0) - 1.0).abs() < 1e-12);
+        // Halves far closer than any rate up to 2 makes them: the halves' spread over their
+        // overstatement at α = 1.5.
+        assert!((stratification(1e6, 1.0, 16) - 1e-6 / over(2.0, 1.5)).abs() < 1e-15);
     }
 
     #[test]
