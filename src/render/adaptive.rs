@@ -262,7 +262,7 @@ pub fn prediction_errors(width: u32, height: u32, moments: &[Moments], groups: u
 /// overstates it by (k^α − 1) / (k − 1): 1.3–1.7× on the boxes at 64–256 samples
 /// (docs/performance.md). The halves (k = 2) overstate it by 2^α − 1, so the ratio of the two
 /// spreads gives α (at most 2). But the rate falls as the scale grows: on Mitsuba's box it
-/// was 1.12 from 4 to 64 samples, 1.06–1.08 from 64 to 256 and 1.05 from 256 to 1024, so the
+/// was 1.12 from 4 to 64 samples, 1.06–1.09 from 64 to 256 and 1.05 from 256 to 1024, so the
 /// α fitted across the pilot is above the halves' own, and taking it for them put the error
 /// 5–7% low. So the halves' overstatement is taken at the rate halfway between 1 and α,
 /// which erred high by at most 11% there; the error is the halves' spread over it.
@@ -528,7 +528,7 @@ mod tests {
     }
 
     #[test]
-    fn stratification_undoes_the_overstatement_of_a_stratified_mean() {
+    fn stratification_scales_to_the_halves_spread_at_the_halfway_rate() {
         // The spreads of k groups and of the 2 halves of a pilot whose means' variance falls as
         // m^-α, for a pilot-mean variance of 1: the scale gives back the halves' spread over
         // their overstatement at the rate halfway to 1, slightly above 1 (erring high).

@@ -89,16 +89,24 @@ impl RenderOptions {
 /// Bytes of film per pixel: 3 layers × RGB as i128 sums.
 pub const FILM_BYTES_PER_PIXEL: u64 = (crate::film::CHANNELS * std::mem::size_of::<i128>()) as u64;
 
+/// Bytes an adaptive render's film adds a pixel: its pilot moments (i128) and its count.
+pub const ADAPTIVE_BYTES_PER_PIXEL: u64 =
+    (crate::film::MOMENTS * std::mem::size_of::<i128>() + std::mem::size_of::<u32>()) as u64;
+
 /// Refuses requests that cannot be served before anything is allocated: a film larger than
 /// half the available memory.
 pub fn check_limits(opts: &RenderOptions) -> Result<(), String> {
     let pixels = opts.window().area();
-    let need = pixels.saturating_mul(FILM_BYTES_PER_PIXEL);
+    let (per, what) = match opts.adaptive {
+        true => (FILM_BYTES_PER_PIXEL + ADAPTIVE_BYTES_PER_PIXEL, ", and the adaptive pilot's moments and counts"),
+        false => (FILM_BYTES_PER_PIXEL, ""),
+    };
+    let need = pixels.saturating_mul(per);
     let avail = crate::system::available_memory();
     if need > avail / 2 {
         let gb = |b: u64| b as f64 / 1e9;
         return Err(format!(
-            "{}x{} needs {:.1} GB for the film ({FILM_BYTES_PER_PIXEL} bytes a pixel: three layers of RGB as exact 128-bit sums), more than half of the {:.1} GB this machine has available",
+            "{}x{} needs {:.1} GB for the film ({per} bytes a pixel: three layers of RGB as exact 128-bit sums{what}), more than half of the {:.1} GB this machine has available",
             opts.width,
             opts.height,
             gb(need),
@@ -637,6 +645,18 @@ fn add_moments(moments: &mut [Moments], window: &Window, t: &TileSums) {
 
 #[cfg(test)]
 mod tests {
+    #[test]
+    fn an_adaptive_films_moments_count_against_the_memory_limit() {
+        // An image whose uniform film fits half the available memory and whose adaptive one
+        // (with its pilot moments and counts, 292 bytes a pixel against 144) does not.
+        let pixels = crate::system::available_memory() / 2 / 200;
+        let side = (pixels as f64).sqrt() as u32;
+        let opts = super::RenderOptions { width: side, height: side, ..Default::default() };
+        assert_eq!(super::check_limits(&opts), Ok(()));
+        let err = super::check_limits(&super::RenderOptions { adaptive: true, ..opts }).unwrap_err();
+        assert!(err.contains("292 bytes a pixel") && err.contains("adaptive pilot's moments"), "{err}");
+    }
+
     #[test]
     fn rates_read_in_millions_or_ones() {
         assert_eq!(super::rate_text(3_178_966.253), "3.18 M samples/s");
