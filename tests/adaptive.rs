@@ -225,6 +225,18 @@ fn adaptive_sampling_lowers_the_error_and_keeps_the_mean() {
     }
 }
 
+/// A whole render of `w` × `h` with a target error (and no cap).
+fn target_opts(w: u32, h: u32, target: f64) -> RenderOptions {
+    RenderOptions {
+        width: w,
+        height: h,
+        spp: u32::MAX,
+        adaptive: true,
+        target_relmse: Some(target),
+        ..Default::default()
+    }
+}
+
 /// The mean over seeds 1..=`seeds` of the relMSE that `--target-relmse target` renders of
 /// `scene` at `w` × `h` reach against a 4096-spp reference, over the target; each render's
 /// estimate is checked to be at most the target. The reference's own error is in every
@@ -236,14 +248,7 @@ fn target_reached(scene: &Scene, w: u32, h: u32, target: f64, seeds: u64) -> f64
         backend,
         &RenderOptions { width: w, height: h, spp: 4096, seed: 9, ..Default::default() },
     ));
-    let opts = RenderOptions {
-        width: w,
-        height: h,
-        spp: u32::MAX,
-        adaptive: true,
-        target_relmse: Some(target),
-        ..Default::default()
-    };
+    let opts = target_opts(w, h, target);
     let (acc, _) = accel::build(scene, &BuildOptions::new(backend)).expect("accelerator");
     let mut measured = 0.0;
     for seed in 1..=seeds {
@@ -270,14 +275,7 @@ fn a_target_relmse_is_met_where_bright_outliers_hide_from_a_pixels_own_mean() {
     // the own-mean errors (1.33 of the target on average) fail it.
     let reached = target_reached(&scene, w, h, target, 4);
     assert!((0.5..=1.1).contains(&reached), "mean relMSE {reached:.3} of the target {target:.1e}");
-    let opts = RenderOptions {
-        width: w,
-        height: h,
-        spp: u32::MAX,
-        adaptive: true,
-        target_relmse: Some(target),
-        ..Default::default()
-    };
+    let opts = target_opts(w, h, target);
     let (acc, _) = accel::build(&scene, &BuildOptions::new(Backend::default_available())).expect("accelerator");
     // The count is chosen from exact sums, so the image is bit-identical for any thread count.
     let [one, two] =

@@ -275,21 +275,14 @@ pub fn stratification(groups_spread: f64, halves_spread: f64, groups: u32) -> f6
         return 1.0;
     }
     let ratio = groups_spread / halves_spread;
-    // The ratio the model gives, over(k, α) / over(2, α), grows with α.
-    let model = |a: f64| over(k, a) / over(2.0, a);
-    let (mut lo, mut hi) = (1.0f64, 2.0f64);
-    if model(hi) <= ratio {
-        lo = hi;
-    }
-    for _ in 0..60 {
-        let mid = 0.5 * (lo + hi);
-        if model(mid) <= ratio {
-            lo = mid;
-        } else {
-            hi = mid;
-        }
-    }
-    (1.0 / (ratio * over(2.0, 0.5 * (1.0 + lo)))).min(1.0)
+    // The ratio the model gives, over(k, α) / over(2, α), grows with α: the largest α − 1 (up
+    // to 1) whose ratio is at most the measured one.
+    let model = |excess: f64| {
+        let a = 1.0 + excess.min(1.0);
+        over(k, a) / over(2.0, a)
+    };
+    let alpha = 1.0 + largest_fitting(model, ratio).min(1.0);
+    (1.0 / (ratio * over(2.0, 0.5 * (1.0 + alpha)))).min(1.0)
 }
 
 /// The relative MSE (`radiant compare`'s: a mean over pixels and channels) of an image whose
