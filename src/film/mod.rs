@@ -195,10 +195,11 @@ impl TileSums {
         if let (Some(m), Some(g)) = (self.moments.get_mut(i), self.group.get_mut(i)) {
             for c in 0..3 {
                 let mean = g[c] / n as f64;
-                m[c] = m[c].saturating_add(f64_to_fixed(mean));
+                let fixed = f64_to_fixed(mean);
+                m[c] = m[c].saturating_add(fixed);
                 m[3 + c] = m[3 + c].saturating_add(f64_to_fixed(mean * mean));
                 if first_half {
-                    m[6 + c] = m[6 + c].saturating_add(f64_to_fixed(mean));
+                    m[6 + c] = m[6 + c].saturating_add(fixed);
                 }
                 g[c] = 0.0;
             }

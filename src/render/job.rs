@@ -320,6 +320,9 @@ mod tests {
                 assert_eq!(stops, 2 + passes - 1, "{sampler:?} {time_limit:?}");
                 assert_eq!(last.film.counts(), whole.counts(), "{sampler:?} {time_limit:?}");
                 assert!(last.film.sums() == whole.sums(), "{sampler:?} {time_limit:?}: the sums differ");
+                // The pilot's moments, its first half's sums among them, survive the checkpoints.
+                assert_eq!(last.film.estimated_relmse, whole.estimated_relmse, "{sampler:?} {time_limit:?}");
+                assert!(whole.estimated_relmse.is_some_and(|e| e > 0.0));
                 assert!(!last.checkpoint.exists());
             }
         }

@@ -491,9 +491,12 @@ pub fn render_shaded(
         let (mut spp, mut end, mut pilot_end) = (opts.spp, end, pilot_end);
         let mut most = opts.spp;
         let (w, h) = (opts.width, opts.height);
-        // Stratified numbers: the pilot's groups understate its mean's error, which the spread of
-        // its halves' means corrects (`adaptive::stratification`); independent ones do not.
-        let halves = opts.sampler == SamplerKind::Sobol;
+        // Stratified numbers: the pilot's groups overstate its mean's error, which the spread of
+        // its halves' means corrects (`adaptive::stratification`); independent ones do not. A
+        // film resumed from a radiant before the halves' sums has none for its first samples
+        // (all zero, where any pilot's first group is in its first half), so it is not scaled.
+        let old_film = film.spp > 0 && film.moments.iter().all(|m| m[6..].iter().all(|&x| x == 0));
+        let halves = opts.sampler == SamplerKind::Sobol && !old_film;
         if opts.adaptive && (opts.spp == u32::MAX || opts.target_relmse.is_some()) {
             // The first block lies in the pilot's first half, unless the pilot is that block.
             if !run(&mut film, &mut after_block, first, first + BLOCK as u64, first + BLOCK as u64) {
