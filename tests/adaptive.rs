@@ -238,15 +238,15 @@ fn target_opts(w: u32, h: u32, target: f64) -> RenderOptions {
 }
 
 /// The mean over seeds 1..=`seeds` of the relMSE that `--target-relmse target` renders of
-/// `scene` at `w` × `h` reach against a 4096-spp reference, over the target; each render's
-/// estimate is checked to be at most the target. The reference's own error is in every
-/// measurement, so this errs high.
-fn target_reached(scene: &Scene, w: u32, h: u32, target: f64, seeds: u64) -> f64 {
+/// `scene` at `w` × `h` reach against a `reference_spp` reference, over the target; each
+/// render's estimate is checked to be at most the target. The reference's own error is in
+/// every measurement, so this errs high.
+fn target_reached(scene: &Scene, (w, h): (u32, u32), target: f64, seeds: u64, reference_spp: u32) -> f64 {
     let backend = Backend::default_available();
     let reference = ExrImage::from_film(&render_opts(
         scene,
         backend,
-        &RenderOptions { width: w, height: h, spp: 4096, seed: 9, ..Default::default() },
+        &RenderOptions { width: w, height: h, spp: reference_spp, seed: 9, ..Default::default() },
     ));
     let opts = target_opts(w, h, target);
     let (acc, _) = accel::build(scene, &BuildOptions::new(backend)).expect("accelerator");
@@ -273,7 +273,7 @@ fn a_target_relmse_is_met_where_bright_outliers_hide_from_a_pixels_own_mean() {
     let (w, h, target) = (32, 32, 5e-3);
     // The seeds are fixed, so the test is deterministic; 1.1 leaves room for their noise, and
     // the own-mean errors (1.33 of the target on average) fail it.
-    let reached = target_reached(&scene, w, h, target, 4);
+    let reached = target_reached(&scene, (w, h), target, 4, 4096);
     assert!((0.5..=1.1).contains(&reached), "mean relMSE {reached:.3} of the target {target:.1e}");
     let opts = target_opts(w, h, target);
     let (acc, _) = accel::build(&scene, &BuildOptions::new(Backend::default_available())).expect("accelerator");
@@ -298,8 +298,38 @@ fn a_target_relmse_with_sobol_points_is_met_without_samples_to_spare() {
     // pilot's 4-sample groups, taken as independent, overstate its error 1.4–1.7×. With the
     // halves' scale (`adaptive::stratification`) switched off these renders reached 0.646 of
     // the target, with it 0.904.
-    let reached = target_reached(&Scene::cornell_box(), 48, 48, 5e-4, 4);
+    let reached = target_reached(&Scene::cornell_box(), (48, 48), 5e-4, 4, 4096);
     assert!((0.75..=1.1).contains(&reached), "mean relMSE {reached:.3} of the target 5e-4");
+}
+
+#[test]
+fn a_pilot_of_one_block_scales_its_estimate_by_its_halves() {
+    // A target that a few dozen samples reach gives a pilot of one 16-sample block. Its two
+    // halves of 8 samples scale its estimate as a longer pilot's halves do
+    // (`adaptive::stratification`); before, the block was summed as one half (its count was
+    // not known yet) and its estimate was not scaled.
+    use radiant::render::adaptive::{predicted_relmse, prediction_errors, GROUP};
+    let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("scenes/mitsuba_cornell_box.toml");
+    let scene = Scene::load(&path).unwrap();
+    let (acc, _) = accel::build(&scene, &BuildOptions::new(Backend::default_available())).expect("accelerator");
+    let (w, h) = (64, 64);
+    let film = render(&scene, acc.as_ref(), &target_opts(w, h, 4.5e-3)).unwrap();
+    assert!(film.spp < 128, "a pilot of one block: {} spp", film.spp);
+    let counts = film.counts().expect("adaptive counts").to_vec();
+    let estimate = |halves| predicted_relmse(&prediction_errors(w, h, &film.moments, 16 / GROUP, halves), 16, &counts);
+    let (scaled, unscaled) = (estimate(true), estimate(false));
+    assert_eq!(film.estimated_relmse, Some(scaled));
+    assert!(scaled < 0.98 * unscaled, "the halves scale the estimate: {scaled:.4e} against {unscaled:.4e}");
+}
+
+#[test]
+fn a_loose_target_relmse_is_met_from_a_pilot_of_one_block() {
+    // A target a few dozen samples reach has a one-block pilot, whose estimate the halves
+    // scale (above): it must still be met. These renders chose 48 spp and reached 0.722 of
+    // the target (the reference's own error is about 2% of it).
+    let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("scenes/mitsuba_cornell_box.toml");
+    let reached = target_reached(&Scene::load(&path).unwrap(), (128, 128), 4.5e-3, 4, 2048);
+    assert!((0.6..=1.1).contains(&reached), "mean relMSE {reached:.3} of the target 4.5e-3");
 }
 
 fn radiant_cli(args: &[&str]) -> (Option<i32>, String) {

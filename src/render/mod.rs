@@ -498,8 +498,9 @@ pub fn render_shaded(
         let old_film = film.spp > 0 && film.moments.iter().all(|m| m[6..].iter().all(|&x| x == 0));
         let halves = opts.sampler == SamplerKind::Sobol && !old_film;
         if opts.adaptive && (opts.spp == u32::MAX || opts.target_relmse.is_some()) {
-            // The first block lies in the pilot's first half, unless the pilot is that block.
-            if !run(&mut film, &mut after_block, first, first + BLOCK as u64, first + BLOCK as u64) {
+            // The first block keeps its own halves' sums: they are the pilot's if the pilot is
+            // this block, and a longer pilot's first half holds the whole block (below).
+            if !run(&mut film, &mut after_block, first, first + BLOCK as u64, first + BLOCK as u64 / 2) {
                 return;
             }
             if opts.spp == u32::MAX {
@@ -509,6 +510,9 @@ pub fn render_shaded(
             spp = match opts.target_relmse {
                 Some(target) => {
                     let groups = BLOCK / adaptive::GROUP;
+                    // Unscaled: a count that errs high gives a longer pilot, whose own estimate
+                    // (scaled, below) sets the count again and is the surer for its length
+                    // (scaled here, the 48x48 target test reached 0.84 of its target, not 0.90).
                     let v = adaptive::prediction_errors(w, h, &film.moments, groups, false);
                     let alloc_v = adaptive::pilot_errors(&film.moments, groups);
                     let pilot_of = |n: u32| adaptive::pilot_spp(n, BLOCK);
@@ -518,9 +522,13 @@ pub fn render_shaded(
             };
             end = first + spp as u64;
             pilot_end = first + adaptive::pilot_spp(spp, BLOCK) as u64;
-            // A pilot of one block has its half inside the block, which was summed whole.
-            if pilot_end - first < 2 * BLOCK as u64 {
-                film.moments.iter_mut().for_each(|m| m[6..].fill(0));
+            // A longer pilot's first half holds the whole first block: its halves' sums become
+            // the block's sums (the same fixed-point group means, so the same as if summed so).
+            if pilot_end - first >= 2 * BLOCK as u64 {
+                film.moments.iter_mut().for_each(|m| {
+                    let (all, half) = m.split_at_mut(6);
+                    half.copy_from_slice(&all[..3]);
+                });
             }
         }
         // A resumed adaptive film continues its pilot, or past it (with its counts) its passes;
