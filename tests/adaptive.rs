@@ -297,7 +297,7 @@ fn a_target_relmse_with_sobol_points_is_met_without_samples_to_spare() {
     // The built-in box, whose Sobol means' error falls faster than one over the count: its
     // pilot's 4-sample groups, taken as independent, overstate its error 1.4–1.7×. With the
     // halves' scale (`adaptive::stratification`) switched off these renders reached 0.646 of
-    // the target, with it 0.904.
+    // the target, with it 0.904, and 0.924 with the mean chosen to the sample.
     let reached = target_reached(&Scene::cornell_box(), (48, 48), 5e-4, 4, 4096);
     assert!((0.75..=1.1).contains(&reached), "mean relMSE {reached:.3} of the target 5e-4");
 }
@@ -325,8 +325,9 @@ fn a_pilot_of_one_block_scales_its_estimate_by_its_halves() {
 #[test]
 fn a_loose_target_relmse_is_met_from_a_pilot_of_one_block() {
     // A target a few dozen samples reach has a one-block pilot, whose estimate the halves
-    // scale (above): it must still be met. These renders chose 48 spp and reached 0.722 of
-    // the target (the reference's own error is about 2% of it).
+    // scale (above): it must still be met. These renders chose 45-47 spp and reached 0.811 of
+    // the target (the reference's own error is about 2% of it; 48 spp and 0.722 with the mean
+    // in whole blocks).
     let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("scenes/mitsuba_cornell_box.toml");
     let reached = target_reached(&Scene::load(&path).unwrap(), (128, 128), 4.5e-3, 4, 2048);
     assert!((0.6..=1.1).contains(&reached), "mean relMSE {reached:.3} of the target 4.5e-3");

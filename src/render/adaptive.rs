@@ -293,7 +293,7 @@ pub fn predicted_relmse(v: &[f64], measured: u32, counts: &[u32]) -> f64 {
     sum / (3 * v.len().max(1)) as f64
 }
 
-/// The least mean count, in whole blocks of `BLOCK` and at most `most`, whose allocation
+/// The least mean count, a multiple of `step` and at most `most`, whose allocation
 /// (`allocate` from the errors `alloc_v`, after a pilot of `pilot_of(mean)`) the errors `v`,
 /// measured after `measured` samples, predict to reach relMSE `target` (`predicted_relmse`);
 /// `most` if none does. Found by bisection, as the predicted error falls with the count.
@@ -310,6 +310,7 @@ pub fn spp_for_error(
     pilot_of: impl Fn(u32) -> u32,
     target: f64,
     most: u32,
+    step: u32,
 ) -> u32 {
     let smooth = smooth_roots(width as usize, height as usize, alloc_v);
     let mut order: Vec<usize> = (0..smooth.len()).collect();
@@ -346,20 +347,20 @@ pub fn spp_for_error(
         let sum = sv[a] / pilot + (svr[b] - svr[a]) / lo.max(f64::MIN_POSITIVE) + (sv[px] - sv[b]) / cap;
         sum * measured as f64 / (3 * px) as f64
     };
-    let blocks = (most / BLOCK).max(1);
-    let (mut lo, mut hi) = (1u32, blocks);
-    if relmse(hi * BLOCK) > target {
+    let step = step.max(1);
+    let (mut lo, mut hi) = (1u32, (most / step).max(1));
+    if relmse(hi * step) > target {
         return most;
     }
     while lo < hi {
         let mid = lo + (hi - lo) / 2;
-        if relmse(mid * BLOCK) <= target {
+        if relmse(mid * step) <= target {
             hi = mid;
         } else {
             lo = mid + 1;
         }
     }
-    (lo * BLOCK).min(most)
+    (lo * step).min(most)
 }
 
 /// Where a share `a..b` of an adaptive render of mean `spp` lies: the pilot's end `p`, with
@@ -571,15 +572,17 @@ mod tests {
         for n in [32u32, 64, 256, 1024] {
             let counts = allocate(w, h, &v, pilot_of(n), n, n * CAP);
             let target = predicted_relmse(&v, 16, &counts) * 1.01;
-            assert_eq!(spp_for_error(w, h, &v, &v, 16, pilot_of, target, MOST_SPP), n, "mean {n}");
+            assert_eq!(spp_for_error(w, h, &v, &v, 16, pilot_of, target, MOST_SPP, BLOCK), n, "mean {n}");
         }
         // The uniform case (a pilot as large as the count): error × 16 / N.
         let flat = vec![0.03; 64];
-        assert_eq!(spp_for_error(8, 8, &flat, &flat, 16, |n| n, 0.01 * 16.0 / 48.0 * 1.001, 1024), 48);
+        assert_eq!(spp_for_error(8, 8, &flat, &flat, 16, |n| n, 0.01 * 16.0 / 48.0 * 1.001, 1024, BLOCK), 48);
+        // In steps of one sample: the least count itself (16 / 37 of the error at 37).
+        assert_eq!(spp_for_error(8, 8, &flat, &flat, 16, |n| n, 0.01 * 16.0 / 37.0 * 1.001, 1024, 1), 37);
         // Unreachable within `most`: `most`.
-        assert_eq!(spp_for_error(w, h, &v, &v, 16, pilot_of, 1e-12, 4096), 4096);
+        assert_eq!(spp_for_error(w, h, &v, &v, 16, pilot_of, 1e-12, 4096, BLOCK), 4096);
         // Already met by the first block: one block.
-        assert_eq!(spp_for_error(w, h, &v, &v, 16, pilot_of, 1.0, 4096), BLOCK);
+        assert_eq!(spp_for_error(w, h, &v, &v, 16, pilot_of, 1.0, 4096, BLOCK), BLOCK);
     }
 
     #[test]

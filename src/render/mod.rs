@@ -516,7 +516,7 @@ pub fn render_shaded(
                     let v = adaptive::prediction_errors(w, h, &film.moments, groups, false);
                     let alloc_v = adaptive::pilot_errors(&film.moments, groups);
                     let pilot_of = |n: u32| adaptive::pilot_spp(n, BLOCK);
-                    adaptive::spp_for_error(w, h, &alloc_v, &v, BLOCK, pilot_of, target, most)
+                    adaptive::spp_for_error(w, h, &alloc_v, &v, BLOCK, pilot_of, target, most, BLOCK)
                 }
                 None => most,
             };
@@ -544,10 +544,12 @@ pub fn render_shaded(
             // A part past the pilot allocates from the whole image's merged pilot.
             let v = adaptive::pilot_errors(&pilot_film.unwrap_or(&film).moments, pilot / adaptive::GROUP);
             // With a target, the whole pilot (more samples than the first block, so more of the
-            // rare bright ones) sets the mean again.
+            // rare bright ones) sets the mean again, to the sample: the pixels' counts past the
+            // pilot need no whole blocks, and a mean of 48 in blocks of 16 could overshoot by a
+            // third.
             if let Some(target) = opts.target_relmse {
                 let pv = adaptive::prediction_errors(w, h, &film.moments, pilot / adaptive::GROUP, halves);
-                spp = adaptive::spp_for_error(w, h, &v, &pv, pilot, |_| pilot, target, most).max(pilot);
+                spp = adaptive::spp_for_error(w, h, &v, &pv, pilot, |_| pilot, target, most, 1).max(pilot);
             }
             let cap = spp.saturating_mul(adaptive::CAP);
             let need = &adaptive::allocate(opts.width, opts.height, &v, pilot, spp, cap);
