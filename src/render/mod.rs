@@ -544,12 +544,15 @@ pub fn render_shaded(
             // A part past the pilot allocates from the whole image's merged pilot.
             let v = adaptive::pilot_errors(&pilot_film.unwrap_or(&film).moments, pilot / adaptive::GROUP);
             // With a target, the whole pilot (more samples than the first block, so more of the
-            // rare bright ones) sets the mean again, to the sample: the pixels' counts past the
-            // pilot need no whole blocks, and a mean of 48 in blocks of 16 could overshoot by a
-            // third.
+            // rare bright ones) sets the mean again. With Sobol numbers to the sample: the
+            // pixels' counts past the pilot need no whole blocks, and a mean of 48 in blocks of
+            // 16 could overshoot by a third. Independent numbers keep whole blocks: their
+            // estimate has no margin (it came out 2-6% low on Mitsuba's box at 128x128), and to
+            // the sample they went over by as much.
             if let Some(target) = opts.target_relmse {
                 let pv = adaptive::prediction_errors(w, h, &film.moments, pilot / adaptive::GROUP, halves);
-                spp = adaptive::spp_for_error(w, h, &v, &pv, pilot, |_| pilot, target, most, 1).max(pilot);
+                let step = if opts.sampler == SamplerKind::Sobol { 1 } else { BLOCK };
+                spp = adaptive::spp_for_error(w, h, &v, &pv, pilot, |_| pilot, target, most, step).max(pilot);
             }
             let cap = spp.saturating_mul(adaptive::CAP);
             let need = &adaptive::allocate(opts.width, opts.height, &v, pilot, spp, cap);
