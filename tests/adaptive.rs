@@ -9,6 +9,7 @@ use radiant::accel::{self, Backend, BuildOptions};
 use radiant::film::Film;
 use radiant::image_io::{compare, ExrImage};
 use radiant::render::{render, RenderOptions};
+use radiant::sampler::SamplerKind;
 use radiant::scene::Scene;
 use std::process::Command;
 
@@ -237,29 +238,36 @@ fn target_opts(w: u32, h: u32, target: f64) -> RenderOptions {
     }
 }
 
-/// The mean over seeds 1..=`seeds` of the relMSE that `--target-relmse target` renders of
-/// `scene` at `w` × `h` reach against a `reference_spp` reference, over the target; each
-/// render's estimate is checked to be at most the target. The reference's own error is in
-/// every measurement, so this errs high.
-fn target_reached(scene: &Scene, (w, h): (u32, u32), target: f64, seeds: u64, reference_spp: u32) -> f64 {
+/// The relMSE that `--target-relmse` renders `opts` of `scene` with seeds 1..=`seeds` reach
+/// against a `reference_spp` reference, over the target, one a seed; each render's estimate
+/// is checked to be at most the target. The reference's own error is in every measurement,
+/// so this errs high.
+fn target_renders(scene: &Scene, opts: &RenderOptions, seeds: u64, reference_spp: u32) -> Vec<f64> {
     let backend = Backend::default_available();
+    let (w, h, target) = (opts.width, opts.height, opts.target_relmse.expect("a target"));
     let reference = ExrImage::from_film(&render_opts(
         scene,
         backend,
         &RenderOptions { width: w, height: h, spp: reference_spp, seed: 9, ..Default::default() },
     ));
-    let opts = target_opts(w, h, target);
     let (acc, _) = accel::build(scene, &BuildOptions::new(backend)).expect("accelerator");
-    let mut measured = 0.0;
-    for seed in 1..=seeds {
-        let film = render(scene, acc.as_ref(), &RenderOptions { seed, ..opts }).unwrap();
-        let est = film.estimated_relmse.expect("a render with a target reports its estimate");
-        assert!(est <= target && film.counts().is_some(), "seed {seed}: estimated {est:.3e} at {} spp", film.spp);
-        let d = compare(&ExrImage::from_film(&film), &reference).unwrap();
-        measured += d.iter().find(|l| l.layer == "beauty").unwrap().rel_mse / seeds as f64;
-    }
-    eprintln!("--target-relmse {target:e} at {w}x{h}: the renders reached {:.3} of it", measured / target);
-    measured / target
+    let reached: Vec<f64> = (1..=seeds)
+        .map(|seed| {
+            let film = render(scene, acc.as_ref(), &RenderOptions { seed, ..*opts }).unwrap();
+            let est = film.estimated_relmse.expect("a render with a target reports its estimate");
+            assert!(est <= target && film.counts().is_some(), "seed {seed}: estimated {est:.3e} at {} spp", film.spp);
+            let d = compare(&ExrImage::from_film(&film), &reference).unwrap();
+            d.iter().find(|l| l.layer == "beauty").unwrap().rel_mse / target
+        })
+        .collect();
+    eprintln!("--target-relmse {target:e} at {w}x{h} ({:?}): the renders reached {reached:.3?} of it", opts.sampler);
+    reached
+}
+
+/// The mean of `target_renders` of `scene` at `w` × `h` with the default sampler.
+fn target_reached(scene: &Scene, (w, h): (u32, u32), target: f64, seeds: u64, reference_spp: u32) -> f64 {
+    let reached = target_renders(scene, &target_opts(w, h, target), seeds, reference_spp);
+    reached.iter().sum::<f64>() / reached.len() as f64
 }
 
 #[test]
@@ -268,6 +276,8 @@ fn a_target_relmse_is_met_where_bright_outliers_hide_from_a_pixels_own_mean() {
     // and a pixel's own mean rises with them, so errors relative to it come out low. At this
     // size and target, the chosen means (64–128 spp) reached 0.85–1.01 of the target against
     // an 8192-spp reference (4 seeds); errors relative to each pixel's own mean reached 1.24–1.40.
+    // With the prediction at counts without each pixel's own error (`adaptive::spp_for_error`)
+    // these 4 seeds reach 0.798 on average, 0.968 before.
     let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("scenes/cornell_glossy_point.toml");
     let scene = Scene::load(&path).unwrap();
     let (w, h, target) = (32, 32, 5e-3);
@@ -297,9 +307,25 @@ fn a_target_relmse_with_sobol_points_is_met_without_samples_to_spare() {
     // The built-in box, whose Sobol means' error falls faster than one over the count: its
     // pilot's 4-sample groups, taken as independent, overstate its error 1.4–1.7×. With the
     // halves' scale (`adaptive::stratification`) switched off these renders reached 0.646 of
-    // the target, with it 0.904, and 0.924 with the mean chosen to the sample.
+    // the target, with it 0.904, 0.924 with the mean chosen to the sample, and 0.930 with the
+    // prediction at counts without each pixel's own error.
     let reached = target_reached(&Scene::cornell_box(), (48, 48), 5e-4, 4, 4096);
     assert!((0.75..=1.1).contains(&reached), "mean relMSE {reached:.3} of the target 5e-4");
+}
+
+#[test]
+fn a_target_relmse_with_independent_numbers_is_met_by_every_render() {
+    // Independent numbers have no stratification to spare, so the estimate must not err low.
+    // Predicted at each render's own counts, it did: a pixel whose pilot error came out low
+    // got fewer samples, and its low error then predicted its share too. So 2 of these 4
+    // seeds went over the target (1.078 and 1.063), and with a pixel's own error weighing 4
+    // in its count (`adaptive::OWN_WEIGHT`) 3 did (up to 1.035). Predicted at counts that
+    // leave each pixel's own error out: 0.875-0.956.
+    let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("scenes/mitsuba_cornell_box.toml");
+    let opts = RenderOptions { sampler: SamplerKind::Independent, ..target_opts(64, 64, 4e-3) };
+    for (seed, reached) in target_renders(&Scene::load(&path).unwrap(), &opts, 4, 4096).iter().enumerate() {
+        assert!(*reached <= 1.0, "seed {}: relMSE {reached:.3} of the target 4e-3", seed + 1);
+    }
 }
 
 #[test]
@@ -308,14 +334,15 @@ fn a_pilot_of_one_block_scales_its_estimate_by_its_halves() {
     // halves of 8 samples scale its estimate as a longer pilot's halves do
     // (`adaptive::stratification`); before, the block was summed as one half (its count was
     // not known yet) and its estimate was not scaled.
-    use radiant::render::adaptive::{predicted_relmse, prediction_errors, GROUP};
+    use radiant::render::adaptive::{pilot_errors, predicted_relmse, prediction_counts, prediction_errors, GROUP};
     let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("scenes/mitsuba_cornell_box.toml");
     let scene = Scene::load(&path).unwrap();
     let (acc, _) = accel::build(&scene, &BuildOptions::new(Backend::default_available())).expect("accelerator");
     let (w, h) = (64, 64);
     let film = render(&scene, acc.as_ref(), &target_opts(w, h, 4.5e-3)).unwrap();
     assert!(film.spp < 128, "a pilot of one block: {} spp", film.spp);
-    let counts = film.counts().expect("adaptive counts").to_vec();
+    let counts = film.counts().expect("adaptive counts");
+    let counts = prediction_counts(w, h, &pilot_errors(&film.moments, 16 / GROUP), 16, film.spp, counts);
     let estimate = |halves| predicted_relmse(&prediction_errors(w, h, &film.moments, 16 / GROUP, halves), 16, &counts);
     let (scaled, unscaled) = (estimate(true), estimate(false));
     assert_eq!(film.estimated_relmse, Some(scaled));
@@ -327,7 +354,7 @@ fn a_loose_target_relmse_is_met_from_a_pilot_of_one_block() {
     // A target a few dozen samples reach has a one-block pilot, whose estimate the halves
     // scale (above): it must still be met. These renders chose 45-47 spp and reached 0.811 of
     // the target (the reference's own error is about 2% of it; 48 spp and 0.722 with the mean
-    // in whole blocks).
+    // in whole blocks), and 0.740 since the own weight of 4 and the prediction without it.
     let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("scenes/mitsuba_cornell_box.toml");
     let reached = target_reached(&Scene::load(&path).unwrap(), (128, 128), 4.5e-3, 4, 2048);
     assert!((0.6..=1.1).contains(&reached), "mean relMSE {reached:.3} of the target 4.5e-3");

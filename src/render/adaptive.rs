@@ -8,10 +8,11 @@
 //! multiplier), with every pixel keeping at least its pilot. e is estimated from the spread of
 //! the means of groups of 4 consecutive samples (a Sobol group is stratified, so this is the
 //! stratified estimator's own error, not the per-sample variance; on Mitsuba's box both gave
-//! the same image error), and √e is averaged over each pixel's 3×3 neighbourhood: a pixel's
-//! pilot of 16 samples is too noisy to trust alone, and its count then depends only a ninth on
-//! its own samples, which keeps the bias of choosing the count from the samples being averaged
-//! small (tests/adaptive.rs checks the image's mean with a z-test).
+//! the same image error), and √e is averaged over each pixel's 3×3 neighbourhood, its own
+//! weighing `OWN_WEIGHT` times a neighbour's: a pixel's pilot of 16 samples is too noisy to
+//! trust alone, and its count then depends only a third on its own samples, which keeps the
+//! bias of choosing the count from the samples being averaged small (tests/adaptive.rs checks
+//! the image's mean with a z-test).
 
 use super::{RenderOptions, BLOCK};
 use crate::film::{from_fixed, Film, Moments, Window};
@@ -22,6 +23,12 @@ pub const EPSILON: f64 = 0.01;
 
 /// No pixel gets more than this many times the mean count.
 pub const CAP: u32 = 8;
+
+/// How much a pixel's own √e weighs in its 3×3 average, against 1 for each neighbour. Measured
+/// against 1 (docs/performance.md, "A pixel's own error in its count"): 1.6–3.5% lower
+/// relMSE at equal samples on four scenes at 64–256 spp; 8 and 16 gained less, and the
+/// pixel's own √e alone (no neighbours) lost 5–10%.
+pub const OWN_WEIGHT: f64 = 4.0;
 
 /// The pilot's samples per pixel for a budget of `spp`: a quarter, in whole blocks of
 /// `block`, at least one block (so `spp` ≤ `block` is a uniform render).
@@ -101,13 +108,16 @@ pub fn pilot_errors(moments: &[Moments], groups: u32) -> Vec<f64> {
 /// Samples per pixel of a `width` × `height` image (rows from the top) whose pixels have
 /// relative variances `v` after a pilot of `pilot` samples each, for a mean of `spp` a pixel:
 /// every count is at least `pilot` and at most `cap`, and they add up to `spp` × pixels
-/// exactly (unless every pixel is at `cap`). Deterministic: the same `v`, the same counts.
-pub fn allocate(width: u32, height: u32, v: &[f64], pilot: u32, spp: u32, cap: u32) -> Vec<u32> {
+/// exactly (unless every pixel is at `cap`), in proportion to √v averaged over 3×3 pixels
+/// with a pixel's own weighing `own` (`OWN_WEIGHT` for a render's counts, 0 for the counts a
+/// prediction stands in for them: `spp_for_error`). Deterministic: the same `v`, the same
+/// counts.
+pub fn allocate(width: u32, height: u32, v: &[f64], pilot: u32, spp: u32, cap: u32, own: f64) -> Vec<u32> {
     let (w, h) = (width as usize, height as usize);
     assert_eq!(v.len(), w * h, "one variance per pixel");
     let cap = cap.max(spp);
     let budget = spp as u64 * v.len() as u64;
-    let smooth = smooth_roots(w, h, v);
+    let smooth = smooth_roots(w, h, v, own);
     let want =
         |lambda: f64| -> Vec<f64> { smooth.iter().map(|r| (lambda * r).clamp(pilot as f64, cap as f64)).collect() };
     // The sum of `want(λ)` without building it: the bisection asks for it 100 times.
@@ -165,18 +175,21 @@ fn largest_fitting(total: impl Fn(f64) -> f64, goal: f64) -> f64 {
     lo
 }
 
-/// √v averaged over each pixel's 3×3 neighbourhood (clipped at the image's edges): the counts
-/// of `allocate` are in proportion to it, between the pilot and the cap.
-fn smooth_roots(w: usize, h: usize, v: &[f64]) -> Vec<f64> {
+/// √v averaged over each pixel's 3×3 neighbourhood (clipped at the image's edges), the
+/// pixel's own weighing `own` and each neighbour 1 (a pixel alone in its image weighs 1): the
+/// counts of `allocate` are in proportion to it, between the pilot and the cap.
+fn smooth_roots(w: usize, h: usize, v: &[f64], own: f64) -> Vec<f64> {
     let root: Vec<f64> = v.iter().map(|x| if x.is_finite() { x.max(0.0).sqrt() } else { 0.0 }).collect();
+    let own = if w * h == 1 { 1.0 } else { own };
     let mut smooth = vec![0.0f64; v.len()];
     for y in 0..h {
         for x in 0..w {
             let (mut s, mut k) = (0.0, 0.0);
             for yy in y.saturating_sub(1)..(y + 2).min(h) {
                 for xx in x.saturating_sub(1)..(x + 2).min(w) {
-                    s += root[yy * w + xx];
-                    k += 1.0;
+                    let weight = if (xx, yy) == (x, y) { own } else { 1.0 };
+                    s += weight * root[yy * w + xx];
+                    k += weight;
                 }
             }
             smooth[y * w + x] = s / k;
@@ -261,11 +274,14 @@ pub fn prediction_errors(width: u32, height: u32, moments: &[Moments], groups: u
 /// pilot's mean. If a mean of m samples has a variance falling as m^−α, the spread of k groups
 /// overstates it by (k^α − 1) / (k − 1): 1.3–1.7× on the boxes at 64–256 samples
 /// (docs/performance.md). The halves (k = 2) overstate it by 2^α − 1, so the ratio of the two
-/// spreads gives α (at most 2). But the rate falls as the scale grows: on Mitsuba's box it
-/// was 1.12 from 4 to 64 samples, 1.06–1.09 from 64 to 256 and 1.05 from 256 to 1024, so the
-/// α fitted across the pilot is above the halves' own, and taking it for them put the error
-/// 5–7% low. So the halves' overstatement is taken at the rate halfway between 1 and α,
-/// which erred high by at most 11% there; the error is the halves' spread over it.
+/// spreads gives α (at most 2), and the error is the halves' spread over 2^α − 1.
+///
+/// The rate falls as the scale grows (on Mitsuba's box 1.12 from 4 to 64 samples, 1.06–1.09
+/// from 64 to 256, 1.05 from 256 to 1024), so the α fitted across the pilot is above the
+/// halves' own and the scale errs low: with the render's own counts, whose bias was low too
+/// (`spp_for_error`), the estimate came out 5–7% low, and the halves' overstatement was taken
+/// at the rate halfway between 1 and α. Predicted at counts that leave each pixel's own error
+/// out, the fitted α reached 0.75–0.90 of the targets there (docs/performance.md).
 /// Independent numbers (α = 1) have a ratio of 1, and are not scaled.
 pub fn stratification(groups_spread: f64, halves_spread: f64, groups: u32) -> f64 {
     let over = |k: f64, a: f64| (k.powf(a) - 1.0) / (k - 1.0);
@@ -282,7 +298,22 @@ pub fn stratification(groups_spread: f64, halves_spread: f64, groups: u32) -> f6
         over(k, a) / over(2.0, a)
     };
     let alpha = 1.0 + largest_fitting(model, ratio).min(1.0);
-    (1.0 / (ratio * over(2.0, 0.5 * (1.0 + alpha)))).min(1.0)
+    (1.0 / (ratio * over(2.0, alpha))).min(1.0)
+}
+
+/// The counts that predict the error of a render whose pixels, after a pilot of `pilot` from
+/// which `alloc_v` came, have reached `counts` on their way to an allocation of mean `spp`:
+/// the allocation with each pixel's own error left out (`spp_for_error` says why), as far
+/// along from the pilot to its counts as the render's total is along from the pilot to its
+/// budget (a time limit stops every pixel at the same share of its samples past the pilot).
+pub fn prediction_counts(width: u32, height: u32, alloc_v: &[f64], pilot: u32, spp: u32, counts: &[u32]) -> Vec<u32> {
+    let px = counts.len() as f64;
+    let ahead = counts.iter().map(|&c| c as f64).sum::<f64>() - pilot as f64 * px;
+    let share = if spp > pilot { (ahead / ((spp - pilot) as f64 * px)).clamp(0.0, 1.0) } else { 1.0 };
+    allocate(width, height, alloc_v, pilot, spp, spp.saturating_mul(CAP), 0.0)
+        .iter()
+        .map(|&n| pilot + (share * n.saturating_sub(pilot) as f64).round() as u32)
+        .collect()
 }
 
 /// The relative MSE (`radiant compare`'s: a mean over pixels and channels) of an image whose
@@ -293,13 +324,22 @@ pub fn predicted_relmse(v: &[f64], measured: u32, counts: &[u32]) -> f64 {
     sum / (3 * v.len().max(1)) as f64
 }
 
-/// The least mean count, a multiple of `step` and at most `most`, whose allocation
-/// (`allocate` from the errors `alloc_v`, after a pilot of `pilot_of(mean)`) the errors `v`,
-/// measured after `measured` samples, predict to reach relMSE `target` (`predicted_relmse`);
-/// `most` if none does. Found by bisection, as the predicted error falls with the count.
-/// The allocation's counts before rounding stand in for its whole ones (they differ by less
-/// than a sample a pixel), with the pixels sorted by their smoothed root and prefix sums, so
-/// each trial costs a binary search rather than a pass over the image.
+/// The least mean count, a multiple of `step` and at most `most`, whose allocation with each
+/// pixel's own error left out (`allocate` from the errors `alloc_v` with `own` = 0, after a
+/// pilot of `pilot_of(mean)`) the errors `v`, measured after `measured` samples, predict to
+/// reach relMSE `target` (`predicted_relmse`); `most` if none does.
+///
+/// Why not the render's own counts: they rise with a pixel's own pilot error, so a pixel whose
+/// error came out low gets fewer samples and its low error then predicts its share too, and
+/// the sum came out low (independent numbers on Mitsuba's box at 128×128: 1.02–1.17 of the
+/// targets, docs/performance.md). Counts set by the neighbours alone do not depend on the
+/// errors that predict them, and the render's counts, which also weigh each pixel's own,
+/// reach a lower error than they do: the prediction errs high by that gain.
+///
+/// Found by bisection, as the predicted error falls with the count. The allocation's counts
+/// before rounding stand in for its whole ones (they differ by less than a sample a pixel),
+/// with the pixels sorted by their smoothed root and prefix sums, so each trial costs a binary
+/// search rather than a pass over the image.
 #[allow(clippy::too_many_arguments)]
 pub fn spp_for_error(
     width: u32,
@@ -312,7 +352,7 @@ pub fn spp_for_error(
     most: u32,
     step: u32,
 ) -> u32 {
-    let smooth = smooth_roots(width as usize, height as usize, alloc_v);
+    let smooth = smooth_roots(width as usize, height as usize, alloc_v, 0.0);
     let mut order: Vec<usize> = (0..smooth.len()).collect();
     order.sort_by(|&a, &b| smooth[a].total_cmp(&smooth[b]));
     // Prefix sums over the sorted pixels: of r, of v, and of v / r (r > 0 wherever it is used).
@@ -482,7 +522,7 @@ mod tests {
         // A 16×16 image, quiet on the left half, 100× the variance on the right.
         let (w, h) = (16u32, 16u32);
         let v: Vec<f64> = (0..w * h).map(|i| if i % w < w / 2 { 0.01 } else { 1.0 }).collect();
-        let n = allocate(w, h, &v, 16, 64, 1024);
+        let n = allocate(w, h, &v, 16, 64, 1024, OWN_WEIGHT);
         assert_eq!(n.iter().map(|&c| c as u64).sum::<u64>(), 64 * (w * h) as u64);
         assert!(n.iter().all(|&c| (16..=1024).contains(&c)));
         // Away from the border column, √v is 10× larger on the right: the pilot floor holds on
@@ -490,14 +530,14 @@ mod tests {
         let (left, right) = (n[(8 * w + 2) as usize], n[(8 * w + 13) as usize]);
         assert_eq!(left, 16, "{left}");
         assert!(right > 100, "{right}");
-        assert_eq!(n, allocate(w, h, &v, 16, 64, 1024), "deterministic");
+        assert_eq!(n, allocate(w, h, &v, 16, 64, 1024, OWN_WEIGHT), "deterministic");
     }
 
     #[test]
     fn a_noiseless_image_is_sampled_uniformly() {
-        assert_eq!(allocate(4, 3, &[0.0; 12], 16, 64, 1024), vec![64; 12]);
+        assert_eq!(allocate(4, 3, &[0.0; 12], 16, 64, 1024, OWN_WEIGHT), vec![64; 12]);
         // NaN variances (never produced, but guarded) count as noiseless.
-        assert_eq!(allocate(2, 1, &[f64::NAN, 0.0], 16, 64, 1024), vec![64; 2]);
+        assert_eq!(allocate(2, 1, &[f64::NAN, 0.0], 16, 64, 1024, OWN_WEIGHT), vec![64; 2]);
     }
 
     #[test]
@@ -522,15 +562,13 @@ mod tests {
     }
 
     #[test]
-    fn stratification_scales_to_the_halves_spread_at_the_halfway_rate() {
+    fn stratification_scales_to_the_halves_spread_at_the_fitted_rate() {
         // The spreads of k groups and of the 2 halves of a pilot whose means' variance falls as
-        // m^-α, for a pilot-mean variance of 1: the scale gives back the halves' spread over
-        // their overstatement at the rate halfway to 1, slightly above 1 (erring high).
+        // m^-α, for a pilot-mean variance of 1: the scale gives back that variance.
         let over = |k: f64, a: f64| (k.powf(a) - 1.0) / (k - 1.0);
         for (k, a) in [(16u32, 1.05), (16, 1.12), (84, 1.1), (4, 1.5)] {
             let s = stratification(over(k as f64, a), over(2.0, a), k);
-            let want = over(2.0, a) / over(2.0, 0.5 * (1.0 + a));
-            assert!((s * over(k as f64, a) - want).abs() < 1e-9 && want > 1.0, "{k} groups, α {a}: {s}");
+            assert!((s * over(k as f64, a) - 1.0).abs() < 1e-9, "{k} groups, α {a}: {s}");
         }
         // Independent numbers (the spreads agree, or the halves' is larger), two groups, or
         // halves that agree exactly: no scale.
@@ -539,8 +577,8 @@ mod tests {
         assert_eq!(stratification(2.0, 1.0, 2), 1.0);
         assert_eq!(stratification(2.0, 0.0, 16), 1.0);
         // Halves far closer than any rate up to 2 makes them: the halves' spread over their
-        // overstatement at α = 1.5.
-        assert!((stratification(1e6, 1.0, 16) - 1e-6 / over(2.0, 1.5)).abs() < 1e-15);
+        // overstatement at α = 2.
+        assert!((stratification(1e6, 1.0, 16) - 1e-6 / over(2.0, 2.0)).abs() < 1e-15);
     }
 
     #[test]
@@ -570,7 +608,7 @@ mod tests {
         let v: Vec<f64> = (0..w * h).map(|i| 0.001 * (1.0 + 99.0 * ((i * 37 % 101) as f64 / 100.0))).collect();
         let pilot_of = |n: u32| pilot_spp(n, BLOCK);
         for n in [32u32, 64, 256, 1024] {
-            let counts = allocate(w, h, &v, pilot_of(n), n, n * CAP);
+            let counts = allocate(w, h, &v, pilot_of(n), n, n * CAP, 0.0);
             let target = predicted_relmse(&v, 16, &counts) * 1.01;
             assert_eq!(spp_for_error(w, h, &v, &v, 16, pilot_of, target, MOST_SPP, BLOCK), n, "mean {n}");
         }
@@ -586,10 +624,30 @@ mod tests {
     }
 
     #[test]
+    fn prediction_counts_leave_the_own_error_out_at_the_renders_share() {
+        // A 16×16 image with one noisy pixel: the render's counts favour it, the prediction's
+        // do not (its neighbours take its share), at every share of the way past the pilot.
+        let (w, h) = (16u32, 16u32);
+        let mut v = vec![0.01; 256];
+        v[8 * 16 + 8] = 1.0;
+        let (pilot, spp) = (16, 64);
+        let own = allocate(w, h, &v, pilot, spp, spp * CAP, OWN_WEIGHT);
+        let without = allocate(w, h, &v, pilot, spp, spp * CAP, 0.0);
+        assert!(own[8 * 16 + 8] > without[8 * 16 + 8] && without[8 * 16 + 9] > own[8 * 16 + 9]);
+        assert_eq!(prediction_counts(w, h, &v, pilot, spp, &own), without);
+        assert_eq!(prediction_counts(w, h, &v, pilot, spp, &[pilot; 256]), vec![pilot; 256]);
+        // Stopped halfway past the pilot (a time limit's passes): halfway to each count.
+        let half: Vec<u32> = own.iter().map(|&n| pass_count(pilot, n, 4, PASSES)).collect();
+        let want: Vec<u32> = without.iter().map(|&n| pilot + ((n - pilot) as f64 / 2.0).round() as u32).collect();
+        let got = prediction_counts(w, h, &v, pilot, spp, &half);
+        assert!(got.iter().zip(&want).all(|(g, w)| g.abs_diff(*w) <= 1), "{got:?} against {want:?}");
+    }
+
+    #[test]
     fn the_cap_bounds_every_pixel() {
         let mut v = vec![0.0; 64];
         v[27] = 1.0;
-        let n = allocate(8, 8, &v, 4, 16, 40);
+        let n = allocate(8, 8, &v, 4, 16, 40, OWN_WEIGHT);
         assert!(n.iter().all(|&c| (4..=40).contains(&c)), "{n:?}");
         assert_eq!(n.iter().map(|&c| c as u64).sum::<u64>(), 16 * 64);
     }

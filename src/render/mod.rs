@@ -544,18 +544,15 @@ pub fn render_shaded(
             // A part past the pilot allocates from the whole image's merged pilot.
             let v = adaptive::pilot_errors(&pilot_film.unwrap_or(&film).moments, pilot / adaptive::GROUP);
             // With a target, the whole pilot (more samples than the first block, so more of the
-            // rare bright ones) sets the mean again. With Sobol numbers to the sample: the
-            // pixels' counts past the pilot need no whole blocks, and a mean of 48 in blocks of
-            // 16 could overshoot by a third. Independent numbers keep whole blocks: their
-            // estimate has no margin (it came out 2-6% low on Mitsuba's box at 128x128), and to
-            // the sample they went over by as much.
+            // rare bright ones) sets the mean again, to the sample: the pixels' counts past the
+            // pilot need no whole blocks, and a mean of 48 in blocks of 16 could overshoot by a
+            // third.
             if let Some(target) = opts.target_relmse {
                 let pv = adaptive::prediction_errors(w, h, &film.moments, pilot / adaptive::GROUP, halves);
-                let step = if opts.sampler == SamplerKind::Sobol { 1 } else { BLOCK };
-                spp = adaptive::spp_for_error(w, h, &v, &pv, pilot, |_| pilot, target, most, step).max(pilot);
+                spp = adaptive::spp_for_error(w, h, &v, &pv, pilot, |_| pilot, target, most, 1).max(pilot);
             }
             let cap = spp.saturating_mul(adaptive::CAP);
-            let need = &adaptive::allocate(opts.width, opts.height, &v, pilot, spp, cap);
+            let need = &adaptive::allocate(opts.width, opts.height, &v, pilot, spp, cap, adaptive::OWN_WEIGHT);
             // Each pixel's count so far: the pilot's, or a resumed film's own.
             let done: Vec<u32> = film.counts().map_or_else(|| vec![pilot; need.len()], <[u32]>::to_vec);
             // The pixels' own counts, in `adaptive::PASSES` passes: pass p takes every pixel
@@ -632,12 +629,18 @@ pub fn render_shaded(
         }
         // What the render's own samples predict its error to be (for any whole adaptive
         // render, with or without a target): the pilot's (or what of it there is) at each
-        // pixel's count.
+        // pixel's count, past the pilot the counts that `adaptive::spp_for_error` predicts by.
         if opts.adaptive && part.is_none() && !film.moments.is_empty() {
             let measured = if film.counts().is_some() { pilot } else { film.spp };
             let whole = halves && measured == pilot;
             let v = adaptive::prediction_errors(w, h, &film.moments, measured / adaptive::GROUP, whole);
-            let counts = film.counts().map_or_else(|| vec![film.spp; v.len()], <[u32]>::to_vec);
+            let counts = match film.counts() {
+                Some(counts) => {
+                    let alloc_v = adaptive::pilot_errors(&film.moments, pilot / adaptive::GROUP);
+                    adaptive::prediction_counts(w, h, &alloc_v, pilot, spp, counts)
+                }
+                None => vec![film.spp; v.len()],
+            };
             film.estimated_relmse = Some(adaptive::predicted_relmse(&v, measured, &counts));
         }
     });
