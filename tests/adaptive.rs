@@ -277,7 +277,7 @@ fn a_target_relmse_is_met_where_bright_outliers_hide_from_a_pixels_own_mean() {
     // size and target, the chosen means (64–128 spp) reached 0.85–1.01 of the target against
     // an 8192-spp reference (4 seeds); errors relative to each pixel's own mean reached 1.24–1.40.
     // With the prediction at counts without each pixel's own error (`adaptive::spp_for_error`)
-    // these 4 seeds reach 0.798 on average, 0.968 before.
+    // these 4 seeds reach 0.795 on average, 0.968 before.
     let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("scenes/cornell_glossy_point.toml");
     let scene = Scene::load(&path).unwrap();
     let (w, h, target) = (32, 32, 5e-3);
@@ -307,7 +307,7 @@ fn a_target_relmse_with_sobol_points_is_met_without_samples_to_spare() {
     // The built-in box, whose Sobol means' error falls faster than one over the count: its
     // pilot's 4-sample groups, taken as independent, overstate its error 1.4–1.7×. With the
     // halves' scale (`adaptive::stratification`) switched off these renders reached 0.646 of
-    // the target, with it 0.904, 0.924 with the mean chosen to the sample, and 0.930 with the
+    // the target, with it 0.904, 0.924 with the mean chosen to the sample, and 0.850 with the
     // prediction at counts without each pixel's own error.
     let reached = target_reached(&Scene::cornell_box(), (48, 48), 5e-4, 4, 4096);
     assert!((0.75..=1.1).contains(&reached), "mean relMSE {reached:.3} of the target 5e-4");
@@ -354,7 +354,7 @@ fn a_loose_target_relmse_is_met_from_a_pilot_of_one_block() {
     // A target a few dozen samples reach has a one-block pilot, whose estimate the halves
     // scale (above): it must still be met. These renders chose 45-47 spp and reached 0.811 of
     // the target (the reference's own error is about 2% of it; 48 spp and 0.722 with the mean
-    // in whole blocks), and 0.740 since the own weight of 4 and the prediction without it.
+    // in whole blocks), and 0.718 since the own weight of 4 and the prediction without it.
     let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("scenes/mitsuba_cornell_box.toml");
     let reached = target_reached(&Scene::load(&path).unwrap(), (128, 128), 4.5e-3, 4, 2048);
     assert!((0.6..=1.1).contains(&reached), "mean relMSE {reached:.3} of the target 4.5e-3");

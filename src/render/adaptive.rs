@@ -274,14 +274,13 @@ pub fn prediction_errors(width: u32, height: u32, moments: &[Moments], groups: u
 /// pilot's mean. If a mean of m samples has a variance falling as m^−α, the spread of k groups
 /// overstates it by (k^α − 1) / (k − 1): 1.3–1.7× on the boxes at 64–256 samples
 /// (docs/performance.md). The halves (k = 2) overstate it by 2^α − 1, so the ratio of the two
-/// spreads gives α (at most 2), and the error is the halves' spread over 2^α − 1.
-///
-/// The rate falls as the scale grows (on Mitsuba's box 1.12 from 4 to 64 samples, 1.06–1.09
-/// from 64 to 256, 1.05 from 256 to 1024), so the α fitted across the pilot is above the
-/// halves' own and the scale errs low: with the render's own counts, whose bias was low too
-/// (`spp_for_error`), the estimate came out 5–7% low, and the halves' overstatement was taken
-/// at the rate halfway between 1 and α. Predicted at counts that leave each pixel's own error
-/// out, the fitted α reached 0.75–0.90 of the targets there (docs/performance.md).
+/// spreads gives α (at most 2). But the rate falls as the scale grows: on Mitsuba's box it
+/// was 1.12 from 4 to 64 samples, 1.06–1.09 from 64 to 256 and 1.05 from 256 to 1024, so the
+/// α fitted across the pilot is above the halves' own, and taking it for them put the error
+/// 5–7% low. So the halves' overstatement is taken at the rate halfway between 1 and α,
+/// which erred high by at most 11% there; the error is the halves' spread over it. (Once the
+/// prediction left each pixel's own error out of its counts, `spp_for_error`, the fitted α
+/// was tried again: 0.75–0.90 of loose targets, but 0.97–1.03 of 1e-4 at 128×128.)
 /// Independent numbers (α = 1) have a ratio of 1, and are not scaled.
 pub fn stratification(groups_spread: f64, halves_spread: f64, groups: u32) -> f64 {
     let over = |k: f64, a: f64| (k.powf(a) - 1.0) / (k - 1.0);
@@ -298,7 +297,7 @@ pub fn stratification(groups_spread: f64, halves_spread: f64, groups: u32) -> f6
         over(k, a) / over(2.0, a)
     };
     let alpha = 1.0 + largest_fitting(model, ratio).min(1.0);
-    (1.0 / (ratio * over(2.0, alpha))).min(1.0)
+    (1.0 / (ratio * over(2.0, 0.5 * (1.0 + alpha)))).min(1.0)
 }
 
 /// The counts that predict the error of a render whose pixels, after a pilot of `pilot` from
@@ -562,13 +561,15 @@ mod tests {
     }
 
     #[test]
-    fn stratification_scales_to_the_halves_spread_at_the_fitted_rate() {
+    fn stratification_scales_to_the_halves_spread_at_the_halfway_rate() {
         // The spreads of k groups and of the 2 halves of a pilot whose means' variance falls as
-        // m^-α, for a pilot-mean variance of 1: the scale gives back that variance.
+        // m^-α, for a pilot-mean variance of 1: the scale gives back the halves' spread over
+        // their overstatement at the rate halfway to 1, slightly above 1 (erring high).
         let over = |k: f64, a: f64| (k.powf(a) - 1.0) / (k - 1.0);
         for (k, a) in [(16u32, 1.05), (16, 1.12), (84, 1.1), (4, 1.5)] {
             let s = stratification(over(k as f64, a), over(2.0, a), k);
-            assert!((s * over(k as f64, a) - 1.0).abs() < 1e-9, "{k} groups, α {a}: {s}");
+            let want = over(2.0, a) / over(2.0, 0.5 * (1.0 + a));
+            assert!((s * over(k as f64, a) - want).abs() < 1e-9 && want > 1.0, "{k} groups, α {a}: {s}");
         }
         // Independent numbers (the spreads agree, or the halves' is larger), two groups, or
         // halves that agree exactly: no scale.
@@ -577,8 +578,8 @@ mod tests {
         assert_eq!(stratification(2.0, 1.0, 2), 1.0);
         assert_eq!(stratification(2.0, 0.0, 16), 1.0);
         // Halves far closer than any rate up to 2 makes them: the halves' spread over their
-        // overstatement at α = 2.
-        assert!((stratification(1e6, 1.0, 16) - 1e-6 / over(2.0, 2.0)).abs() < 1e-15);
+        // overstatement at α = 1.5.
+        assert!((stratification(1e6, 1.0, 16) - 1e-6 / over(2.0, 1.5)).abs() < 1e-15);
     }
 
     #[test]
