@@ -265,7 +265,8 @@ impl ExrImage {
             .collect()
     }
 
-    fn rgb(&self, layer: &str) -> Option<[&Vec<f32>; 3]> {
+    /// The R, G and B channels of `layer` ("" for the beauty), where the image has all three.
+    pub fn rgb(&self, layer: &str) -> Option<[&Vec<f32>; 3]> {
         let prefix = if layer.is_empty() { String::new() } else { format!("{layer}.") };
         let get = |c: &str| self.channels.get(&format!("{prefix}{c}"));
         Some([get("R")?, get("G")?, get("B")?])

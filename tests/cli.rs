@@ -389,3 +389,58 @@ fn frames_that_move_a_light_the_scene_lacks_are_refused_with_their_line() {
         assert!(dir.path().join(n).exists(), "no {n}: {err}");
     }
 }
+
+#[test]
+fn an_image_or_a_mesh_given_as_a_scene_is_named_for_what_it_is() {
+    let (code, err, dir) = render_src(GOOD, &[]);
+    assert_eq!(code, 0, "{err}");
+    let d = dir.path();
+    std::fs::write(d.join("mesh.obj"), "v 0 0 0\nv 1 0 0\nv 0 1 0\nf 1 2 3\n").unwrap();
+    std::fs::write(d.join("noise.toml"), [0x41, 0xff, 0xfe, 0x00]).unwrap();
+    for (file, says) in [
+        ("out.exr", "out.exr: an OpenEXR image, not a scene"),
+        ("out.png", "out.png: a PNG image, not a scene"),
+        ("mesh.obj", "mesh.obj: a mesh, not a scene"),
+        ("noise.toml", "noise.toml: not text (byte 1 is not UTF-8)"),
+    ] {
+        let o = radiant().arg("render").arg(d.join(file)).arg("-o").arg(d.join("again.exr")).output().unwrap();
+        let err = String::from_utf8_lossy(&o.stderr);
+        assert_eq!(o.status.code(), Some(2), "{file}: {err}");
+        assert!(err.contains(says) && err.lines().count() == 1 && !err.contains("panicked"), "{file}: {err}");
+        assert!(!d.join("again.exr").exists(), "{file}: no output");
+    }
+}
+
+#[test]
+fn info_describes_an_image_radiant_wrote() {
+    let (code, err, dir) = render_src(GOOD, &["--seed", "7", "--crop", "2,1,8,8"]);
+    assert_eq!(code, 0, "{err}");
+    let exr = dir.path().join("out.exr");
+    let o = radiant().arg("info").arg(&exr).output().unwrap();
+    let text = String::from_utf8_lossy(&o.stdout);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    for line in [
+        "size:       6x7, a crop: pixels 2,1 to 8,8 of a 8x8 image",
+        "samples:    2 per pixel",
+        "header:     seed = 7",
+        "header:     sampler = sobol",
+    ] {
+        assert!(text.contains(line), "'{line}' missing from:\n{text}");
+    }
+    // Each layer's mean is the one `compare` reports for it (to the printed digits).
+    let o = radiant().arg("compare").arg(&exr).arg(&exr).arg("--json").output().unwrap();
+    let v: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
+    for d in v.as_array().unwrap() {
+        let m: Vec<String> =
+            d["mean_a"].as_array().unwrap().iter().map(|x| format!("{:.6}", x.as_f64().unwrap())).collect();
+        let line = format!("layer:      {:<9} mean {}", d["layer"].as_str().unwrap(), m.join(" "));
+        assert!(text.contains(&line), "'{line}' missing from:\n{text}");
+    }
+    // A part of a split render holds exact sums, which `merge` joins.
+    let part = dir.path().join("part.exr");
+    let o = radiant().args(["render", "--resolution", "8x8", "--samples", "0..2", "-o"]).arg(&part).output().unwrap();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let o = radiant().arg("info").arg(&part).output().unwrap();
+    let text = String::from_utf8_lossy(&o.stdout);
+    assert!(text.contains("sums:       exact") && text.contains("header:     samples = 0..2"), "{text}");
+}

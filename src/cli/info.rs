@@ -1,21 +1,27 @@
-//! `radiant info`: what a scene holds and which backends this build has.
+//! `radiant info`: what a scene holds and which backends this build has, or what an image
+//! radiant wrote holds and how it was made.
 
 use super::load_scene;
 use anyhow::Result;
 use clap::Args;
 use radiant::accel::embree;
+use radiant::image_io;
 use radiant::light::Lights;
-use radiant::scene::CORNELL_BOX_NAME;
-use std::io::Write;
-use std::path::PathBuf;
+use radiant::scene::{CORNELL_BOX_NAME, EXR_MAGIC};
+use std::io::{Read, Write};
+use std::path::{Path, PathBuf};
 
 #[derive(Args)]
 pub struct InfoArgs {
-    /// Scene file (TOML); without one, the built-in Cornell box.
+    /// Scene file (TOML or Mitsuba XML; without one, the built-in Cornell box), or an EXR image
+    /// radiant wrote (its size, layers, samples and header).
     pub scene: Option<PathBuf>,
 }
 
 pub fn run(args: InfoArgs) -> Result<()> {
+    if let Some(p) = args.scene.as_deref().filter(|p| is_exr(p)) {
+        return describe_image(p);
+    }
     let scene = load_scene(args.scene.as_deref())?;
     let lights = Lights::new(&scene);
     let b = scene.bounds();
@@ -52,6 +58,66 @@ pub fn run(args: InfoArgs) -> Result<()> {
     );
     out!("backends:   {}bvh (radiant's own BVH, pure Rust)", if embree::AVAILABLE { "embree (default), " } else { "" });
     print_embree()
+}
+
+/// Whether the file at `p` starts as an OpenEXR file does (an unreadable one is left to the
+/// scene loader, whose error names it).
+fn is_exr(p: &Path) -> bool {
+    let mut head = [0u8; 4];
+    std::fs::File::open(p).and_then(|mut f| f.read_exact(&mut head)).is_ok() && head == EXR_MAGIC
+}
+
+/// An image's size, layers (their means, and any pixel that is not finite), samples and
+/// radiant's header attributes (how it was rendered).
+fn describe_image(path: &Path) -> Result<()> {
+    let img = image_io::read_exr(path)?;
+    let (w, h) = (img.width, img.height);
+    out!("image:      {}", path.display());
+    if (w, h) == img.display {
+        out!("size:       {w}x{h}");
+    } else {
+        let (x, y) = img.position;
+        out!(
+            "size:       {w}x{h}, a crop: pixels {x},{y} to {},{} of a {}x{} image",
+            x + w,
+            y + h,
+            img.display.0,
+            img.display.1
+        );
+    }
+    for layer in img.layers() {
+        let Some(rgb) = img.rgb(&layer) else { continue };
+        let n = (w * h).max(1) as f64;
+        let mean = rgb.map(|c| c.iter().map(|&v| v as f64).filter(|v| v.is_finite()).sum::<f64>() / n);
+        let bad = (0..w * h).filter(|&i| rgb.iter().any(|c| !c[i].is_finite())).count();
+        let name = if layer.is_empty() { "beauty" } else { &layer };
+        let bad = if bad > 0 { format!(", {bad} pixels not finite") } else { String::new() };
+        out!("layer:      {name:<9} mean {:.6} {:.6} {:.6}{bad}", mean[0], mean[1], mean[2]);
+    }
+    if let Some(c) = img.channels.get("samples.count") {
+        let (lo, hi) = c.iter().fold((f32::INFINITY, 0.0f32), |(lo, hi), &v| (lo.min(v), hi.max(v)));
+        let mean = c.iter().map(|&v| v as f64).sum::<f64>() / c.len().max(1) as f64;
+        out!("samples:    {mean:.2} per pixel on average, {lo} to {hi} (adaptive: samples.count)");
+    } else if let Some(spp) = img.attributes.get("radiant:spp") {
+        out!("samples:    {spp} per pixel");
+    }
+    let exact = img.words.keys().any(|k| k.starts_with("radiant.sum."));
+    let state = img.words.keys().any(|k| k.starts_with("radiant.moment.") || k == "radiant.count");
+    match (exact, state) {
+        (true, true) => {
+            out!("sums:       exact, with an adaptive render's counts and pilot moments (a part, or a checkpoint)")
+        }
+        (true, false) => out!("sums:       exact (a part that `radiant merge` joins, or a checkpoint)"),
+        _ => {}
+    }
+    let header: Vec<_> = img.attributes.iter().filter_map(|(k, v)| Some((k.strip_prefix("radiant:")?, v))).collect();
+    if header.is_empty() {
+        out!("header:     no radiant attributes (not an image radiant wrote)");
+    }
+    for (k, v) in header {
+        out!("header:     {k} = {v}");
+    }
+    Ok(())
 }
 
 fn box_text(b: &radiant::geometry::Aabb) -> String {

@@ -32,6 +32,28 @@ pub enum SceneError {
     Syntax { path: String, line: usize, column: usize, message: String },
     #[error("{path}: {item}: {message}")]
     Invalid { path: String, item: String, message: String },
+    /// A file of another kind given where a scene belongs (an image, a mesh).
+    #[error("{path}: {what}")]
+    NotAScene { path: String, what: String },
+}
+
+/// The first bytes of every OpenEXR file.
+pub const EXR_MAGIC: [u8; 4] = [0x76, 0x2f, 0x31, 0x01];
+
+/// What a file given as a scene is instead, where its name or first bytes say so: an image
+/// or a mesh, which a scene file names but is not.
+fn not_a_scene(path: &Path, bytes: &[u8]) -> Option<String> {
+    const SCENE: &str = "a scene is a TOML or Mitsuba XML file";
+    let ext = path.extension().map(|e| e.to_string_lossy().to_ascii_lowercase());
+    if bytes.starts_with(&EXR_MAGIC) {
+        Some(format!("an OpenEXR image, not a scene ({SCENE}; `radiant info` describes an image)"))
+    } else if bytes.starts_with(b"\x89PNG") {
+        Some(format!("a PNG image, not a scene ({SCENE})"))
+    } else if matches!(ext.as_deref(), Some("obj" | "ply")) {
+        Some(format!("a mesh, not a scene ({SCENE}): name it in a scene's [[meshes]] entry, `file = \"...\"`"))
+    } else {
+        None
+    }
 }
 
 #[derive(Clone, Debug, PartialEq)]
@@ -201,7 +223,17 @@ impl Scene {
     /// or a Mitsuba 3 XML scene (`.xml`, the subset radiant renders exactly).
     pub fn load(path: &Path) -> Result<Scene, SceneError> {
         let shown = path.display().to_string();
-        let text = std::fs::read_to_string(path).map_err(|source| SceneError::Io { path: shown.clone(), source })?;
+        let bytes = std::fs::read(path).map_err(|source| SceneError::Io { path: shown.clone(), source })?;
+        if let Some(what) = not_a_scene(path, &bytes) {
+            return Err(SceneError::NotAScene { path: shown, what });
+        }
+        let text = String::from_utf8(bytes).map_err(|e| SceneError::NotAScene {
+            path: shown.clone(),
+            what: format!(
+                "not text (byte {} is not UTF-8): a scene is a TOML or Mitsuba XML file",
+                e.utf8_error().valid_up_to()
+            ),
+        })?;
         let dir = path.parent().unwrap_or(Path::new("."));
         if path.extension().is_some_and(|e| e.eq_ignore_ascii_case("xml")) {
             return mitsuba::parse(&text, &shown, dir);
