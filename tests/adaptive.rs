@@ -343,7 +343,9 @@ fn a_pilot_of_one_block_scales_its_estimate_by_its_halves() {
     assert!(film.spp < 128, "a pilot of one block: {} spp", film.spp);
     let counts = film.counts().expect("adaptive counts");
     let counts = prediction_counts(w, h, &pilot_errors(&film.moments, 16 / GROUP), 16, film.spp, counts);
-    let estimate = |halves| predicted_relmse(&prediction_errors(w, h, &film.moments, 16 / GROUP, halves), 16, &counts);
+    let estimate = |halves| {
+        predicted_relmse(&prediction_errors(w, h, &film.moments, 16 / GROUP, halves, Some(&counts)), 16, &counts)
+    };
     let (scaled, unscaled) = (estimate(true), estimate(false));
     assert_eq!(film.estimated_relmse, Some(scaled));
     assert!(scaled < 0.98 * unscaled, "the halves scale the estimate: {scaled:.4e} against {unscaled:.4e}");

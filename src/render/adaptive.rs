@@ -209,9 +209,25 @@ pub const MOST_SPP: u32 = 1 << 20;
 /// which hides them from its error. On `cornell_glossy_point.toml` (128×128, 16 spp) the
 /// own-mean errors added up to 0.68 of the image's relMSE and these, unscaled, to 1.15
 /// (docs/performance.md).
-pub fn prediction_errors(width: u32, height: u32, moments: &[Moments], groups: u32, halves: bool) -> Vec<f64> {
+///
+/// The spreads that set the scale weigh each pixel as the predicted error will: by one over
+/// its count in `counts` (`predicted_relmse` divides by them), or alike without counts. Pixels
+/// differ in how much stratification gains them (a soft shadow's light sample more than a deep
+/// bounce), and counts ∝ √e give the quiet ones, which gain less, more of the image's error
+/// than a uniform render does: scaled alike, the 64×64 built-in box at a target of 3e-5 reached
+/// 0.93–1.04 of it (8 seeds), weighed by its counts 0.85–0.98 (docs/performance.md).
+pub fn prediction_errors(
+    width: u32,
+    height: u32,
+    moments: &[Moments],
+    groups: u32,
+    halves: bool,
+    counts: Option<&[u32]>,
+) -> Vec<f64> {
     let (w, h) = (width as usize, height as usize);
     assert_eq!(moments.len(), w * h, "moments for every pixel");
+    assert!(counts.is_none_or(|c| c.len() == w * h), "a count for every pixel");
+    let weight = |i: usize| counts.map_or(1.0, |c| 1.0 / c[i].max(1) as f64);
     if groups < 2 {
         return vec![0.0; w * h];
     }
@@ -225,6 +241,7 @@ pub fn prediction_errors(width: u32, height: u32, moments: &[Moments], groups: u
     for y in 0..h {
         for x in 0..w {
             let i = y * w + x;
+            let wi = weight(i);
             let mut near = [0.0f64; 3];
             let mut k = 0.0;
             for yy in y.saturating_sub(1)..(y + 2).min(h) {
@@ -241,14 +258,14 @@ pub fn prediction_errors(width: u32, height: u32, moments: &[Moments], groups: u
                 let r = if k > 0.0 { near[c] / k } else { mean(i, c) };
                 let e = error_of_mean(s1, s2, n) / (r * r + EPSILON);
                 out[i] += e;
-                groups_spread += e;
+                groups_spread += wi * e;
                 if halves {
                     // The two halves' means, as two groups of groups / 2.
                     let (a, b) =
                         (from_fixed(moments[i][c + 6]) / (n / 2.0), (s1 - from_fixed(moments[i][c + 6])) / (n / 2.0));
                     let t = error_of_mean(a + b, a * a + b * b, 2.0) / (r * r + EPSILON);
-                    halves_spread += t;
-                    halves_squares += t * t;
+                    halves_spread += wi * t;
+                    halves_squares += (wi * t) * (wi * t);
                 }
             }
         }
@@ -554,10 +571,10 @@ mod tests {
         let fixed = |x: f64| (x * (crate::film::FRAC_BITS as f64).exp2()) as i128;
         let m = |s1: f64, s2: f64| -> Moments { [s1, s1, s1, s2, s2, s2, 0.0, 0.0, 0.0].map(fixed) };
         let moments = [m(6.0, 18.0), m(2.0, 4.0), m(6.0, 18.0)];
-        let e = prediction_errors(3, 1, &moments, 2, false);
+        let e = prediction_errors(3, 1, &moments, 2, false, None);
         assert!((e[1] - 3.0 / (9.0 + EPSILON)).abs() < 1e-9, "{e:?}"); // not 3 / (1 + ε)
         assert_eq!((e[0], e[2]), (0.0, 0.0));
-        assert_eq!(prediction_errors(1, 1, &[m(2.0, 4.0)], 2, false)[0], relative_error([2.0; 3], [4.0; 3], 2));
+        assert_eq!(prediction_errors(1, 1, &[m(2.0, 4.0)], 2, false, None)[0], relative_error([2.0; 3], [4.0; 3], 2));
     }
 
     #[test]
@@ -593,12 +610,33 @@ mod tests {
         let groups = relative_error([s1; 3], [s2; 3], 8);
         let halves = 3.0 * error_of_mean(2.0, 0.75f64.powi(2) + 1.25f64.powi(2), 2.0) / (1.0 + EPSILON);
         let want = groups * stratification(groups, halves, 8);
-        let e = prediction_errors(1, 1, &[m(3.0)], 8, true)[0];
+        let e = prediction_errors(1, 1, &[m(3.0)], 8, true, None)[0];
         assert!(e < groups && (e - want).abs() < 1e-12, "{e} against {want} (groups {groups})");
         // Not asked for (independent numbers, or a pilot not yet whole): the groups' error; so
         // too for a pilot without the halves' sums (all zero: from a radiant before them).
-        assert_eq!(prediction_errors(1, 1, &[m(3.0)], 8, false)[0], groups);
-        assert_eq!(prediction_errors(1, 1, &[m(0.0)], 8, true)[0], groups);
+        assert_eq!(prediction_errors(1, 1, &[m(3.0)], 8, false, None)[0], groups);
+        assert_eq!(prediction_errors(1, 1, &[m(0.0)], 8, true, None)[0], groups);
+    }
+
+    #[test]
+    fn the_stratification_scale_weighs_each_pixel_by_one_over_its_count() {
+        // 2×1, 8 groups a pixel: in A the halves (means 1 and 1.25) agree far more closely than
+        // its groups' spread makes independent halves agree, in B (0.5 and 1) as closely as
+        // independent ones. The scale is one number for the image; weighed towards A it falls,
+        // towards B it rises, and counts alike weigh as no counts do.
+        let fixed = |x: f64| (x * (crate::film::FRAC_BITS as f64).exp2()) as i128;
+        let moments = |g: [f64; 8]| -> Moments {
+            let (s1, s2, first) = (g.iter().sum::<f64>(), g.iter().map(|x| x * x).sum::<f64>(), g[..4].iter().sum());
+            [s1, s1, s1, s2, s2, s2, first, first, first].map(fixed)
+        };
+        let m = [moments([0.0, 2.0, 0.0, 2.0, 2.0, 0.0, 2.0, 1.0]), moments([0.0, 0.0, 1.0, 1.0, 2.0, 1.0, 1.0, 0.0])];
+        let unscaled = prediction_errors(2, 1, &m, 8, false, None);
+        let scale = |counts: Option<&[u32]>| prediction_errors(2, 1, &m, 8, true, counts)[0] / unscaled[0];
+        let alike = scale(None);
+        assert!(alike < 1.0, "the halves scale the error: {alike}");
+        assert!((scale(Some(&[64, 64])) - alike).abs() < 1e-12);
+        let (towards_a, towards_b) = (scale(Some(&[16, 4096])), scale(Some(&[4096, 16])));
+        assert!(towards_a < alike && alike < towards_b, "{towards_a} < {alike} < {towards_b}");
     }
 
     #[test]

@@ -513,7 +513,7 @@ pub fn render_shaded(
                     // Unscaled: a count that errs high gives a longer pilot, whose own estimate
                     // (scaled, below) sets the count again and is the surer for its length
                     // (scaled here, the 48x48 target test reached 0.84 of its target, not 0.90).
-                    let v = adaptive::prediction_errors(w, h, &film.moments, groups, false);
+                    let v = adaptive::prediction_errors(w, h, &film.moments, groups, false, None);
                     let alloc_v = adaptive::pilot_errors(&film.moments, groups);
                     let pilot_of = |n: u32| adaptive::pilot_spp(n, BLOCK);
                     adaptive::spp_for_error(w, h, &alloc_v, &v, BLOCK, pilot_of, target, most, BLOCK)
@@ -548,8 +548,38 @@ pub fn render_shaded(
             // pilot need no whole blocks, and a mean of 48 in blocks of 16 could overshoot by a
             // third.
             if let Some(target) = opts.target_relmse {
-                let pv = adaptive::prediction_errors(w, h, &film.moments, pilot / adaptive::GROUP, halves);
-                spp = adaptive::spp_for_error(w, h, &v, &pv, pilot, |_| pilot, target, most, 1).max(pilot);
+                // The stratification scale weighs each pixel by one over its count at the mean
+                // it sets: the mean from the pixels weighed alike, then as that mean's counts
+                // weigh them, then only upwards until a mean's own counts say it suffices, so
+                // the estimate at the end (at those counts) meets the target. Their shape barely
+                // moves with the mean: on the boxes it settles in two or three rounds.
+                let groups = pilot / adaptive::GROUP;
+                let counts_at =
+                    |spp: u32| adaptive::allocate(w, h, &v, pilot, spp, spp.saturating_mul(adaptive::CAP), 0.0);
+                let need = |counts: Option<&[u32]>| {
+                    let pv = adaptive::prediction_errors(w, h, &film.moments, groups, halves, counts);
+                    adaptive::spp_for_error(w, h, &v, &pv, pilot, |_| pilot, target, most, 1).max(pilot)
+                };
+                spp = need(None);
+                let mut counts = counts_at(spp);
+                for round in 1..16 {
+                    let n = need(Some(&counts));
+                    if round > 1 && n <= spp {
+                        break;
+                    }
+                    spp = n;
+                    counts = counts_at(spp);
+                }
+                // The bisection stands the counts' continuous values in for their whole ones,
+                // which can put the estimate a hair over the target: a sample more until not.
+                let over = |counts: &[u32]| {
+                    let pv = adaptive::prediction_errors(w, h, &film.moments, groups, halves, Some(counts));
+                    adaptive::predicted_relmse(&pv, pilot, counts) > target
+                };
+                while spp < most && over(&counts) {
+                    spp += 1;
+                    counts = counts_at(spp);
+                }
             }
             let cap = spp.saturating_mul(adaptive::CAP);
             let need = &adaptive::allocate(opts.width, opts.height, &v, pilot, spp, cap, adaptive::OWN_WEIGHT);
@@ -633,14 +663,14 @@ pub fn render_shaded(
         if opts.adaptive && part.is_none() && !film.moments.is_empty() {
             let measured = if film.counts().is_some() { pilot } else { film.spp };
             let whole = halves && measured == pilot;
-            let v = adaptive::prediction_errors(w, h, &film.moments, measured / adaptive::GROUP, whole);
             let counts = match film.counts() {
                 Some(counts) => {
                     let alloc_v = adaptive::pilot_errors(&film.moments, pilot / adaptive::GROUP);
                     adaptive::prediction_counts(w, h, &alloc_v, pilot, spp, counts)
                 }
-                None => vec![film.spp; v.len()],
+                None => vec![film.spp; film.moments.len()],
             };
+            let v = adaptive::prediction_errors(w, h, &film.moments, measured / adaptive::GROUP, whole, Some(&counts));
             film.estimated_relmse = Some(adaptive::predicted_relmse(&v, measured, &counts));
         }
     });
