@@ -215,7 +215,7 @@ pub const MOST_SPP: u32 = 1 << 20;
 /// differ in how much stratification gains them (a soft shadow's light sample more than a deep
 /// bounce), and counts ∝ √e give the quiet ones, which gain less, more of the image's error
 /// than a uniform render does: scaled alike, the 64×64 built-in box at a target of 3e-5 reached
-/// 0.93–1.04 of it (8 seeds), weighed by its counts 0.85–0.98 (docs/performance.md).
+/// 0.93–1.04 of it (8 seeds), weighed by its counts 0.86–0.98 (docs/performance.md).
 pub fn prediction_errors(
     width: u32,
     height: u32,
