@@ -340,7 +340,7 @@ fn a_pilot_of_one_block_scales_its_estimate_by_its_halves() {
     let (acc, _) = accel::build(&scene, &BuildOptions::new(Backend::default_available())).expect("accelerator");
     let (w, h) = (64, 64);
     let film = render(&scene, acc.as_ref(), &target_opts(w, h, 4.5e-3)).unwrap();
-    assert!(film.spp < 128, "a pilot of one block: {} spp", film.spp);
+    assert_eq!(radiant::render::adaptive::pilot_spp(film.spp, 16), 16, "a pilot of one block: {} spp", film.spp);
     let counts = film.counts().expect("adaptive counts");
     let counts = prediction_counts(w, h, &pilot_errors(&film.moments, 16 / GROUP), 16, film.spp, counts);
     let estimate = |halves| {

@@ -30,10 +30,15 @@ pub const CAP: u32 = 8;
 /// pixel's own √e alone (no neighbours) lost 5–10%.
 pub const OWN_WEIGHT: f64 = 4.0;
 
-/// The pilot's samples per pixel for a budget of `spp`: a quarter, in whole blocks of
-/// `block`, at least one block (so `spp` ≤ `block` is a uniform render).
+/// The pilot's samples per pixel for a budget of `spp`: the whole number of blocks of `block`
+/// nearest a quarter, at least one block (so `spp` ≤ `block` is a uniform render). Nearest,
+/// not fewer: the share then stays between a sixth and a third, where flooring let it fall to
+/// an eighth (at a mean of 256, a third gave 0.996 the relMSE of a quarter and an eighth
+/// 1.026), and a longer pilot sets a target's mean from more samples (Mitsuba's box at 2e-3
+/// took 90–93 spp, where a 16-sample pilot of a mean near 100 took up to 107;
+/// docs/performance.md, "Tight targets").
 pub fn pilot_spp(spp: u32, block: u32) -> u32 {
-    (spp / 4 / block).max(1).saturating_mul(block).min(spp)
+    ((spp / 2 + block) / (2 * block)).max(1).saturating_mul(block).min(spp)
 }
 
 /// The passes a time-limited adaptive render's samples past the pilot come in
@@ -520,7 +525,9 @@ mod tests {
     fn pilot_is_a_quarter_in_whole_blocks() {
         assert_eq!(pilot_spp(64, 16), 16);
         assert_eq!(pilot_spp(1024, 16), 256);
-        assert_eq!(pilot_spp(100, 16), 16);
+        assert_eq!(pilot_spp(95, 16), 16);
+        assert_eq!(pilot_spp(100, 16), 32);
+        assert_eq!(pilot_spp(160, 16), 48);
         assert_eq!(pilot_spp(8, 16), 8);
     }
 
