@@ -34,9 +34,9 @@ pub const OWN_WEIGHT: f64 = 4.0;
 /// nearest a quarter, at least one block (so `spp` ≤ `block` is a uniform render). Nearest,
 /// not fewer: the share then stays between a sixth and a third, where flooring let it fall to
 /// an eighth (at a mean of 256, a third gave 0.996 the relMSE of a quarter and an eighth
-/// 1.026), and a longer pilot sets a target's mean from more samples (Mitsuba's box at 2e-3
-/// took 90–93 spp, where a 16-sample pilot of a mean near 100 took up to 107;
-/// docs/performance.md, "Tight targets").
+/// 1.026; at a mean of 112, two blocks gave 0.95–0.97 that of one), and a longer pilot sets a
+/// target's mean from more samples (Mitsuba's box at 2e-3 took 90–93 spp, where a 16-sample
+/// pilot of a mean near 100 took up to 107; docs/performance.md, "Tight targets").
 pub fn pilot_spp(spp: u32, block: u32) -> u32 {
     ((spp / 2 + block) / (2 * block)).max(1).saturating_mul(block).min(spp)
 }
