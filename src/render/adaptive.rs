@@ -229,62 +229,95 @@ pub fn prediction_errors(
     halves: bool,
     counts: Option<&[u32]>,
 ) -> Vec<f64> {
-    let (w, h) = (width as usize, height as usize);
-    assert_eq!(moments.len(), w * h, "moments for every pixel");
-    assert!(counts.is_none_or(|c| c.len() == w * h), "a count for every pixel");
-    let weight = |i: usize| counts.map_or(1.0, |c| 1.0 / c[i].max(1) as f64);
-    if groups < 2 {
-        return vec![0.0; w * h];
-    }
-    let n = groups as f64;
-    // A pilot from a radiant before the halves' sums has none (all zero, as otherwise only a
-    // black image's are).
-    let halves = halves && groups.is_multiple_of(2) && moments.iter().any(|m| m[6..].iter().any(|&x| x != 0));
-    let mean = |i: usize, c: usize| from_fixed(moments[i][c]) / n;
-    let mut out = vec![0.0; w * h];
-    let (mut groups_spread, mut halves_spread, mut halves_squares) = (0.0, 0.0, 0.0);
-    for y in 0..h {
-        for x in 0..w {
-            let i = y * w + x;
-            let wi = weight(i);
-            let mut near = [0.0f64; 3];
-            let mut k = 0.0;
-            for yy in y.saturating_sub(1)..(y + 2).min(h) {
-                for xx in x.saturating_sub(1)..(x + 2).min(w) {
-                    if (xx, yy) != (x, y) {
-                        (0..3).for_each(|c| near[c] += mean(yy * w + xx, c));
-                        k += 1.0;
+    let weights = counts.map(|c| c.iter().map(|&n| 1.0 / n.max(1) as f64).collect::<Vec<_>>());
+    PredictionErrors::new(width, height, moments, groups, halves).scaled(weights.as_deref())
+}
+
+/// `prediction_errors` in two steps: the pilot's errors before the scale, with the halves'
+/// spreads that set it, then the scale for given weights. A target's rounds weigh the pixels
+/// anew each time, and reading the moments is most of the work (0.3 s at 1024×1024).
+pub struct PredictionErrors {
+    unscaled: Vec<f64>,
+    /// Each pixel's halves' spread summed over its channels, and the sum of their squares;
+    /// empty where the errors are not scaled.
+    halves: Vec<[f64; 2]>,
+    groups: u32,
+}
+
+impl PredictionErrors {
+    pub fn new(width: u32, height: u32, moments: &[Moments], groups: u32, halves: bool) -> PredictionErrors {
+        let (w, h) = (width as usize, height as usize);
+        assert_eq!(moments.len(), w * h, "moments for every pixel");
+        if groups < 2 {
+            return PredictionErrors { unscaled: vec![0.0; w * h], halves: Vec::new(), groups };
+        }
+        let n = groups as f64;
+        // A pilot from a radiant before the halves' sums has none (all zero, as otherwise only
+        // a black image's are).
+        let halves = halves && groups.is_multiple_of(2) && moments.iter().any(|m| m[6..].iter().any(|&x| x != 0));
+        let mean = |i: usize, c: usize| from_fixed(moments[i][c]) / n;
+        let mut unscaled = vec![0.0; w * h];
+        let mut spreads = if halves { vec![[0.0; 2]; w * h] } else { Vec::new() };
+        for y in 0..h {
+            for x in 0..w {
+                let i = y * w + x;
+                let mut near = [0.0f64; 3];
+                let mut k = 0.0;
+                for yy in y.saturating_sub(1)..(y + 2).min(h) {
+                    for xx in x.saturating_sub(1)..(x + 2).min(w) {
+                        if (xx, yy) != (x, y) {
+                            (0..3).for_each(|c| near[c] += mean(yy * w + xx, c));
+                            k += 1.0;
+                        }
+                    }
+                }
+                for c in 0..3 {
+                    let (s1, s2) = (from_fixed(moments[i][c]), from_fixed(moments[i][c + 3]));
+                    // A pixel alone in its image (1×1) has only its own mean.
+                    let r = if k > 0.0 { near[c] / k } else { mean(i, c) };
+                    unscaled[i] += error_of_mean(s1, s2, n) / (r * r + EPSILON);
+                    if halves {
+                        // The two halves' means, as two groups of groups / 2.
+                        let a = from_fixed(moments[i][c + 6]) / (n / 2.0);
+                        let b = (s1 - from_fixed(moments[i][c + 6])) / (n / 2.0);
+                        let t = error_of_mean(a + b, a * a + b * b, 2.0) / (r * r + EPSILON);
+                        spreads[i][0] += t;
+                        spreads[i][1] += t * t;
                     }
                 }
             }
-            for c in 0..3 {
-                let (s1, s2) = (from_fixed(moments[i][c]), from_fixed(moments[i][c + 3]));
-                // A pixel alone in its image (1×1) has only its own mean.
-                let r = if k > 0.0 { near[c] / k } else { mean(i, c) };
-                let e = error_of_mean(s1, s2, n) / (r * r + EPSILON);
-                out[i] += e;
-                groups_spread += wi * e;
-                if halves {
-                    // The two halves' means, as two groups of groups / 2.
-                    let (a, b) =
-                        (from_fixed(moments[i][c + 6]) / (n / 2.0), (s1 - from_fixed(moments[i][c + 6])) / (n / 2.0));
-                    let t = error_of_mean(a + b, a * a + b * b, 2.0) / (r * r + EPSILON);
-                    halves_spread += wi * t;
-                    halves_squares += (wi * t) * (wi * t);
-                }
-            }
         }
+        PredictionErrors { unscaled, halves: spreads, groups }
     }
-    if halves {
-        // The halves' spread has one degree of freedom a pixel and channel, so on a small image
-        // it is noisy: it is taken at one standard error above its sum (its terms taken as
-        // independent), which errs high by as much as it is uncertain.
-        let terms = (3 * w * h) as f64;
+
+    /// The stratification scale (`stratification`) with each pixel weighed by `weights`
+    /// (one over its count), or all alike.
+    pub fn scale(&self, weights: Option<&[f64]>) -> f64 {
+        if self.halves.is_empty() {
+            return 1.0;
+        }
+        assert!(weights.is_none_or(|wt| wt.len() == self.unscaled.len()), "a weight for every pixel");
+        let weight = |i: usize| weights.map_or(1.0, |wt| wt[i]);
+        let (mut groups_spread, mut halves_spread, mut halves_squares) = (0.0, 0.0, 0.0);
+        for (i, (e, [t, tt])) in self.unscaled.iter().zip(&self.halves).enumerate() {
+            let wi = weight(i);
+            groups_spread += wi * e;
+            halves_spread += wi * t;
+            halves_squares += wi * wi * tt;
+        }
+        // The halves' spread has one degree of freedom a pixel and channel, so on a small
+        // image it is noisy: it is taken at one standard error above its sum (its terms taken
+        // as independent), which errs high by as much as it is uncertain.
+        let terms = (3 * self.unscaled.len()) as f64;
         let standard_error = (halves_squares - halves_spread * halves_spread / terms).max(0.0).sqrt();
-        let scale = stratification(groups_spread, halves_spread + standard_error, groups);
-        out.iter_mut().for_each(|e| *e *= scale);
+        stratification(groups_spread, halves_spread + standard_error, self.groups)
     }
-    out
+
+    /// The errors, scaled as `weights` weigh the pixels (`scale`).
+    pub fn scaled(&self, weights: Option<&[f64]>) -> Vec<f64> {
+        let scale = self.scale(weights);
+        self.unscaled.iter().map(|e| e * scale).collect()
+    }
 }
 
 /// What to scale the errors of a pilot's `groups` group means by, given how their spread and
@@ -373,55 +406,113 @@ pub fn spp_for_error(
     most: u32,
     step: u32,
 ) -> u32 {
-    let smooth = smooth_roots(width as usize, height as usize, alloc_v, 0.0);
-    let mut order: Vec<usize> = (0..smooth.len()).collect();
-    order.sort_by(|&a, &b| smooth[a].total_cmp(&smooth[b]));
-    // Prefix sums over the sorted pixels: of r, of v, and of v / r (r > 0 wherever it is used).
-    let prefix = |f: &dyn Fn(usize) -> f64| -> Vec<f64> {
-        std::iter::once(0.0)
-            .chain(order.iter().scan(0.0, |acc, &i| {
-                *acc += f(i);
-                Some(*acc)
-            }))
-            .collect()
-    };
-    let sorted: Vec<f64> = order.iter().map(|&i| smooth[i]).collect();
-    let (sr, sv) = (prefix(&|i| smooth[i]), prefix(&|i| v[i]));
-    let svr = prefix(&|i| if smooth[i] > 0.0 { v[i] / smooth[i] } else { 0.0 });
-    let px = smooth.len();
-    let all_quiet = smooth.iter().all(|&r| r == 0.0);
-    let relmse = |spp: u32| -> f64 {
-        let (pilot, cap) = (pilot_of(spp) as f64, spp.saturating_mul(CAP) as f64);
-        if all_quiet || pilot >= spp as f64 {
-            return sv[px] * measured as f64 / spp as f64 / (3 * px) as f64;
+    PredictionAllocation::new(width, height, alloc_v).spp_for_error(v, measured, pilot_of, target, most, step)
+}
+
+/// The allocation a prediction stands in for the render's counts (`allocate` from `alloc_v`
+/// with `own` = 0), its pixels sorted by their smoothed roots with prefix sums, so that each
+/// mean's multiplier is a binary search rather than a pass over the image: what
+/// `spp_for_error` and `weights` share, built once for a target's rounds.
+pub struct PredictionAllocation {
+    smooth: Vec<f64>,
+    order: Vec<usize>,
+    sorted: Vec<f64>,
+    /// Prefix sums of `sorted`.
+    sr: Vec<f64>,
+}
+
+impl PredictionAllocation {
+    pub fn new(width: u32, height: u32, alloc_v: &[f64]) -> PredictionAllocation {
+        let smooth = smooth_roots(width as usize, height as usize, alloc_v, 0.0);
+        let mut order: Vec<usize> = (0..smooth.len()).collect();
+        order.sort_by(|&a, &b| smooth[a].total_cmp(&smooth[b]));
+        let sorted: Vec<f64> = order.iter().map(|&i| smooth[i]).collect();
+        let sr = prefix_sums(sorted.iter().copied());
+        PredictionAllocation { smooth, order, sorted, sr }
+    }
+
+    /// The multiplier λ of a mean of `spp` after a pilot of `pilot` (counts λ·r between the
+    /// pilot and the cap) and the pixels below the pilot and up to the cap; `None` where every
+    /// pixel has the mean (a noiseless image, or a pilot of the whole mean).
+    fn multiplier(&self, pilot: f64, spp: u32) -> Option<(f64, usize, usize)> {
+        let px = self.smooth.len();
+        let cap = spp.saturating_mul(CAP) as f64;
+        if pilot >= spp as f64 || self.sorted.last().is_none_or(|&r| r == 0.0) {
+            return None;
         }
-        // The pixels below the pilot, and those up to the cap, at multiplier λ.
         let cut = |lambda: f64| {
-            (sorted.partition_point(|&r| lambda * r < pilot), sorted.partition_point(|&r| lambda * r <= cap))
+            (self.sorted.partition_point(|&r| lambda * r < pilot), self.sorted.partition_point(|&r| lambda * r <= cap))
         };
         let total = |lambda: f64| {
             let (a, b) = cut(lambda);
-            a as f64 * pilot + lambda * (sr[b] - sr[a]) + (px - b) as f64 * cap
+            a as f64 * pilot + lambda * (self.sr[b] - self.sr[a]) + (px - b) as f64 * cap
         };
-        let lo = largest_fitting(total, spp as f64 * px as f64);
-        let (a, b) = cut(lo);
-        let sum = sv[a] / pilot + (svr[b] - svr[a]) / lo.max(f64::MIN_POSITIVE) + (sv[px] - sv[b]) / cap;
-        sum * measured as f64 / (3 * px) as f64
-    };
-    let step = step.max(1);
-    let (mut lo, mut hi) = (1u32, (most / step).max(1));
-    if relmse(hi * step) > target {
-        return most;
+        let lambda = largest_fitting(total, spp as f64 * px as f64);
+        let (a, b) = cut(lambda);
+        Some((lambda, a, b))
     }
-    while lo < hi {
-        let mid = lo + (hi - lo) / 2;
-        if relmse(mid * step) <= target {
-            hi = mid;
-        } else {
-            lo = mid + 1;
+
+    /// One over each pixel's count at a mean of `spp` after a pilot of `pilot`, before the
+    /// counts are rounded to whole samples: how a prediction at those counts weighs the pixels
+    /// (`PredictionErrors::scale`).
+    pub fn weights(&self, pilot: u32, spp: u32) -> Vec<f64> {
+        let cap = spp.saturating_mul(CAP) as f64;
+        match self.multiplier(pilot as f64, spp) {
+            None => vec![1.0 / spp.max(1) as f64; self.smooth.len()],
+            Some((lambda, ..)) => self.smooth.iter().map(|r| 1.0 / (lambda * r).clamp(pilot as f64, cap)).collect(),
         }
     }
-    (lo * step).min(most)
+
+    /// `spp_for_error` for the errors `v`.
+    pub fn spp_for_error(
+        &self,
+        v: &[f64],
+        measured: u32,
+        pilot_of: impl Fn(u32) -> u32,
+        target: f64,
+        most: u32,
+        step: u32,
+    ) -> u32 {
+        // Prefix sums over the sorted pixels of v, and of v / r (r > 0 wherever it is used).
+        let sv = prefix_sums(self.order.iter().map(|&i| v[i]));
+        let svr =
+            prefix_sums(self.order.iter().map(|&i| if self.smooth[i] > 0.0 { v[i] / self.smooth[i] } else { 0.0 }));
+        let px = self.smooth.len();
+        let relmse = |spp: u32| -> f64 {
+            let (pilot, cap) = (pilot_of(spp) as f64, spp.saturating_mul(CAP) as f64);
+            let sum = match self.multiplier(pilot, spp) {
+                None => sv[px] / spp as f64,
+                Some((lambda, a, b)) => {
+                    sv[a] / pilot + (svr[b] - svr[a]) / lambda.max(f64::MIN_POSITIVE) + (sv[px] - sv[b]) / cap
+                }
+            };
+            sum * measured as f64 / (3 * px) as f64
+        };
+        let step = step.max(1);
+        let (mut lo, mut hi) = (1u32, (most / step).max(1));
+        if relmse(hi * step) > target {
+            return most;
+        }
+        while lo < hi {
+            let mid = lo + (hi - lo) / 2;
+            if relmse(mid * step) <= target {
+                hi = mid;
+            } else {
+                lo = mid + 1;
+            }
+        }
+        (lo * step).min(most)
+    }
+}
+
+/// 0, then the running sums of `xs`.
+fn prefix_sums(xs: impl Iterator<Item = f64>) -> Vec<f64> {
+    std::iter::once(0.0)
+        .chain(xs.scan(0.0, |acc, x| {
+            *acc += x;
+            Some(*acc)
+        }))
+        .collect()
 }
 
 /// Where a share `a..b` of an adaptive render of mean `spp` lies: the pilot's end `p`, with
