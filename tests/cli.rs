@@ -443,4 +443,12 @@ fn info_describes_an_image_radiant_wrote() {
     let o = radiant().arg("info").arg(&part).output().unwrap();
     let text = String::from_utf8_lossy(&o.stdout);
     assert!(text.contains("sums:       exact") && text.contains("header:     samples = 0..2"), "{text}");
+    // A truncated image: one line naming it, exit code 2.
+    let bytes = std::fs::read(&exr).unwrap();
+    let cut = dir.path().join("cut.exr");
+    std::fs::write(&cut, &bytes[..bytes.len() / 2]).unwrap();
+    let o = radiant().arg("info").arg(&cut).output().unwrap();
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert_eq!(o.status.code(), Some(2), "{err}");
+    assert!(err.contains("cut.exr: cannot read EXR") && err.lines().count() == 1 && !err.contains("panicked"), "{err}");
 }

@@ -70,7 +70,8 @@ fn is_exr(p: &Path) -> bool {
 /// An image's size, layers (their means, and any pixel that is not finite), samples and
 /// radiant's header attributes (how it was rendered).
 fn describe_image(path: &Path) -> Result<()> {
-    let img = image_io::read_exr(path)?;
+    // An image that cannot be read is bad input, as it is for `compare` (exit code 2).
+    let img = image_io::read_exr(path).map_err(|e| super::InputError(format!("{e:#}")))?;
     let (w, h) = (img.width, img.height);
     out!("image:      {}", path.display());
     if (w, h) == img.display {
