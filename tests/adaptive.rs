@@ -276,8 +276,8 @@ fn a_target_relmse_is_met_where_bright_outliers_hide_from_a_pixels_own_mean() {
     // and a pixel's own mean rises with them, so errors relative to it come out low. At this
     // size and target, the chosen means (64–128 spp) reached 0.85–1.01 of the target against
     // an 8192-spp reference (4 seeds); errors relative to each pixel's own mean reached 1.24–1.40.
-    // With the prediction at counts without each pixel's own error (`adaptive::spp_for_error`)
-    // these 4 seeds reach 0.795 on average, 0.968 before.
+    // With the prediction at counts without each pixel's own error
+    // (`adaptive::PredictionAllocation::spp_for_error`) these 4 seeds reach 0.795 on average, 0.968 before.
     let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("scenes/cornell_glossy_point.toml");
     let scene = Scene::load(&path).unwrap();
     let (w, h, target) = (32, 32, 5e-3);

@@ -115,8 +115,8 @@ pub fn pilot_errors(moments: &[Moments], groups: u32) -> Vec<f64> {
 /// every count is at least `pilot` and at most `cap`, and they add up to `spp` × pixels
 /// exactly (unless every pixel is at `cap`), in proportion to √v averaged over 3×3 pixels
 /// with a pixel's own weighing `own` (`OWN_WEIGHT` for a render's counts, 0 for the counts a
-/// prediction stands in for them: `spp_for_error`). Deterministic: the same `v`, the same
-/// counts.
+/// prediction stands in for them: `PredictionAllocation`). Deterministic: the same `v`, the
+/// same counts.
 pub fn allocate(width: u32, height: u32, v: &[f64], pilot: u32, spp: u32, cap: u32, own: f64) -> Vec<u32> {
     let (w, h) = (width as usize, height as usize);
     assert_eq!(v.len(), w * h, "one variance per pixel");
@@ -357,8 +357,8 @@ pub fn stratification(groups_spread: f64, halves_spread: f64, groups: u32) -> f6
 
 /// The counts that predict the error of a render whose pixels, after a pilot of `pilot` from
 /// which `alloc_v` came, have reached `counts` on their way to an allocation of mean `spp`:
-/// the allocation with each pixel's own error left out (`spp_for_error` says why), as far
-/// along from the pilot to its counts as the render's total is along from the pilot to its
+/// the allocation with each pixel's own error left out (`PredictionAllocation::spp_for_error`
+/// says why), as far along from the pilot to its counts as the render's total is along from the pilot to its
 /// budget (a time limit stops every pixel at the same share of its samples past the pilot).
 pub fn prediction_counts(width: u32, height: u32, alloc_v: &[f64], pilot: u32, spp: u32, counts: &[u32]) -> Vec<u32> {
     let px = counts.len() as f64;
@@ -376,37 +376,6 @@ pub fn prediction_counts(width: u32, height: u32, alloc_v: &[f64], pilot: u32, s
 pub fn predicted_relmse(v: &[f64], measured: u32, counts: &[u32]) -> f64 {
     let sum: f64 = v.iter().zip(counts).map(|(e, &n)| e * measured as f64 / n.max(1) as f64).sum();
     sum / (3 * v.len().max(1)) as f64
-}
-
-/// The least mean count, a multiple of `step` and at most `most`, whose allocation with each
-/// pixel's own error left out (`allocate` from the errors `alloc_v` with `own` = 0, after a
-/// pilot of `pilot_of(mean)`) the errors `v`, measured after `measured` samples, predict to
-/// reach relMSE `target` (`predicted_relmse`); `most` if none does.
-///
-/// Why not the render's own counts: they rise with a pixel's own pilot error, so a pixel whose
-/// error came out low gets fewer samples and its low error then predicts its share too, and
-/// the sum came out low (independent numbers on Mitsuba's box at 128×128: 1.02–1.17 of the
-/// targets, docs/performance.md). Counts set by the neighbours alone do not depend on the
-/// errors that predict them, and the render's counts, which also weigh each pixel's own,
-/// reach a lower error than they do: the prediction errs high by that gain.
-///
-/// Found by bisection, as the predicted error falls with the count. The allocation's counts
-/// before rounding stand in for its whole ones (they differ by less than a sample a pixel),
-/// with the pixels sorted by their smoothed root and prefix sums, so each trial costs a binary
-/// search rather than a pass over the image.
-#[allow(clippy::too_many_arguments)]
-pub fn spp_for_error(
-    width: u32,
-    height: u32,
-    alloc_v: &[f64],
-    v: &[f64],
-    measured: u32,
-    pilot_of: impl Fn(u32) -> u32,
-    target: f64,
-    most: u32,
-    step: u32,
-) -> u32 {
-    PredictionAllocation::new(width, height, alloc_v).spp_for_error(v, measured, pilot_of, target, most, step)
 }
 
 /// The allocation a prediction stands in for the render's counts (`allocate` from `alloc_v`
@@ -463,7 +432,20 @@ impl PredictionAllocation {
         }
     }
 
-    /// `spp_for_error` for the errors `v`.
+    /// The least mean count, a multiple of `step` and at most `most`, whose allocation (this one:
+    /// `allocate` from its errors with each pixel's own left out, after a pilot of
+    /// `pilot_of(mean)`) the errors `v`, measured after `measured` samples, predict to reach
+    /// relMSE `target` (`predicted_relmse`); `most` if none does.
+    ///
+    /// Why not the render's own counts: they rise with a pixel's own pilot error, so a pixel
+    /// whose error came out low gets fewer samples and its low error then predicts its share
+    /// too, and the sum came out low (independent numbers on Mitsuba's box at 128×128:
+    /// 1.02–1.17 of the targets, docs/performance.md). Counts set by the neighbours alone do not
+    /// depend on the errors that predict them, and the render's counts, which also weigh each
+    /// pixel's own, reach a lower error than they do: the prediction errs high by that gain.
+    ///
+    /// Found by bisection, as the predicted error falls with the count. The allocation's counts
+    /// before rounding stand in for its whole ones (they differ by less than a sample a pixel).
     pub fn spp_for_error(
         &self,
         v: &[f64],
@@ -747,17 +729,23 @@ mod tests {
         for n in [32u32, 64, 256, 1024] {
             let counts = allocate(w, h, &v, pilot_of(n), n, n * CAP, 0.0);
             let target = predicted_relmse(&v, 16, &counts) * 1.01;
-            assert_eq!(spp_for_error(w, h, &v, &v, 16, pilot_of, target, MOST_SPP, BLOCK), n, "mean {n}");
+            assert_eq!(
+                PredictionAllocation::new(w, h, &v).spp_for_error(&v, 16, pilot_of, target, MOST_SPP, BLOCK),
+                n,
+                "mean {n}"
+            );
         }
         // The uniform case (a pilot as large as the count): error × 16 / N.
         let flat = vec![0.03; 64];
-        assert_eq!(spp_for_error(8, 8, &flat, &flat, 16, |n| n, 0.01 * 16.0 / 48.0 * 1.001, 1024, BLOCK), 48);
+        let flat_alloc = PredictionAllocation::new(8, 8, &flat);
+        assert_eq!(flat_alloc.spp_for_error(&flat, 16, |n| n, 0.01 * 16.0 / 48.0 * 1.001, 1024, BLOCK), 48);
         // In steps of one sample: the least count itself (16 / 37 of the error at 37).
-        assert_eq!(spp_for_error(8, 8, &flat, &flat, 16, |n| n, 0.01 * 16.0 / 37.0 * 1.001, 1024, 1), 37);
+        assert_eq!(flat_alloc.spp_for_error(&flat, 16, |n| n, 0.01 * 16.0 / 37.0 * 1.001, 1024, 1), 37);
         // Unreachable within `most`: `most`.
-        assert_eq!(spp_for_error(w, h, &v, &v, 16, pilot_of, 1e-12, 4096, BLOCK), 4096);
+        let alloc = PredictionAllocation::new(w, h, &v);
+        assert_eq!(alloc.spp_for_error(&v, 16, pilot_of, 1e-12, 4096, BLOCK), 4096);
         // Already met by the first block: one block.
-        assert_eq!(spp_for_error(w, h, &v, &v, 16, pilot_of, 1.0, 4096, BLOCK), BLOCK);
+        assert_eq!(alloc.spp_for_error(&v, 16, pilot_of, 1.0, 4096, BLOCK), BLOCK);
     }
 
     #[test]

@@ -73,9 +73,10 @@ pub struct RenderOptions {
     /// Parts whose shares tile 0..spp merge to the bits of the whole render (Sobol numbers).
     pub adaptive_part: Option<(u32, u32)>,
     /// An adaptive render that chooses its mean count to reach this relative MSE, as its own
-    /// samples predict it (`adaptive::spp_for_error`): from its first block, then again from
-    /// its whole pilot. `spp` is then the most it may take (`u32::MAX`: no bound but
-    /// `adaptive::MOST_SPP`), and a time limit may lower it. Whole images only, not resumed.
+    /// samples predict it (`adaptive::PredictionAllocation::spp_for_error`): from its first
+    /// block, then again from its whole pilot. `spp` is then the most it may take (`u32::MAX`:
+    /// no bound but `adaptive::MOST_SPP`), and a time limit may lower it. Whole images only,
+    /// not resumed.
     pub target_relmse: Option<f64>,
 }
 
@@ -516,7 +517,8 @@ pub fn render_shaded(
                     let v = adaptive::prediction_errors(w, h, &film.moments, groups, false, None);
                     let alloc_v = adaptive::pilot_errors(&film.moments, groups);
                     let pilot_of = |n: u32| adaptive::pilot_spp(n, BLOCK);
-                    adaptive::spp_for_error(w, h, &alloc_v, &v, BLOCK, pilot_of, target, most, BLOCK)
+                    adaptive::PredictionAllocation::new(w, h, &alloc_v)
+                        .spp_for_error(&v, BLOCK, pilot_of, target, most, BLOCK)
                 }
                 None => most,
             };
@@ -553,32 +555,28 @@ pub fn render_shaded(
                 // weigh them, then only upwards until a mean's own counts say it suffices, so
                 // the estimate at the end (at those counts) meets the target. Their shape barely
                 // moves with the mean: on the boxes it settles in two or three rounds.
-                let groups = pilot / adaptive::GROUP;
-                let counts_at =
-                    |spp: u32| adaptive::allocate(w, h, &v, pilot, spp, spp.saturating_mul(adaptive::CAP), 0.0);
-                let need = |counts: Option<&[u32]>| {
-                    let pv = adaptive::prediction_errors(w, h, &film.moments, groups, halves, counts);
-                    adaptive::spp_for_error(w, h, &v, &pv, pilot, |_| pilot, target, most, 1).max(pilot)
+                let pe = adaptive::PredictionErrors::new(w, h, &film.moments, pilot / adaptive::GROUP, halves);
+                let alloc = adaptive::PredictionAllocation::new(w, h, &v);
+                let need = |weights: Option<&[f64]>| {
+                    alloc.spp_for_error(&pe.scaled(weights), pilot, |_| pilot, target, most, 1).max(pilot)
                 };
                 spp = need(None);
-                let mut counts = counts_at(spp);
                 for round in 1..16 {
-                    let n = need(Some(&counts));
+                    let n = need(Some(&alloc.weights(pilot, spp)));
                     if round > 1 && n <= spp {
                         break;
                     }
                     spp = n;
-                    counts = counts_at(spp);
                 }
-                // The bisection stands the counts' continuous values in for their whole ones,
-                // which can put the estimate a hair over the target: a sample more until not.
-                let over = |counts: &[u32]| {
-                    let pv = adaptive::prediction_errors(w, h, &film.moments, groups, halves, Some(counts));
-                    adaptive::predicted_relmse(&pv, pilot, counts) > target
+                // The rounds weigh by the counts before rounding; the estimate at the end, by the
+                // whole ones, can come out a hair over the target: a sample more until not.
+                let over = |spp: u32| {
+                    let counts = adaptive::allocate(w, h, &v, pilot, spp, spp.saturating_mul(adaptive::CAP), 0.0);
+                    let weights: Vec<f64> = counts.iter().map(|&n| 1.0 / n.max(1) as f64).collect();
+                    adaptive::predicted_relmse(&pe.scaled(Some(&weights)), pilot, &counts) > target
                 };
-                while spp < most && over(&counts) {
+                while spp < most && over(spp) {
                     spp += 1;
-                    counts = counts_at(spp);
                 }
             }
             let cap = spp.saturating_mul(adaptive::CAP);
@@ -659,7 +657,8 @@ pub fn render_shaded(
         }
         // What the render's own samples predict its error to be (for any whole adaptive
         // render, with or without a target): the pilot's (or what of it there is) at each
-        // pixel's count, past the pilot the counts that `adaptive::spp_for_error` predicts by.
+        // pixel's count, past the pilot the counts that `adaptive::PredictionAllocation`
+        // predicts by.
         if opts.adaptive && part.is_none() && !film.moments.is_empty() {
             let measured = if film.counts().is_some() { pilot } else { film.spp };
             let whole = halves && measured == pilot;
