@@ -229,8 +229,13 @@ pub fn prediction_errors(
     halves: bool,
     counts: Option<&[u32]>,
 ) -> Vec<f64> {
-    let weights = counts.map(|c| c.iter().map(|&n| 1.0 / n.max(1) as f64).collect::<Vec<_>>());
+    let weights = counts.map(count_weights);
     PredictionErrors::new(width, height, moments, groups, halves).scaled(weights.as_deref())
+}
+
+/// One over each pixel's count: how a prediction at those counts weighs the pixels.
+fn count_weights(counts: &[u32]) -> Vec<f64> {
+    counts.iter().map(|&n| 1.0 / n.max(1) as f64).collect()
 }
 
 /// `prediction_errors` in two steps: the pilot's errors before the scale, with the halves'
@@ -317,6 +322,13 @@ impl PredictionErrors {
     pub fn scaled(&self, weights: Option<&[f64]>) -> Vec<f64> {
         let scale = self.scale(weights);
         self.unscaled.iter().map(|e| e * scale).collect()
+    }
+
+    /// The relMSE these errors, measured after `measured` samples, predict at `counts`, with
+    /// the scale weighed by those counts: a render's reported estimate, and what a target's
+    /// mean is checked against before the render.
+    pub fn relmse_at(&self, measured: u32, counts: &[u32]) -> f64 {
+        predicted_relmse(&self.scaled(Some(&count_weights(counts))), measured, counts)
     }
 }
 

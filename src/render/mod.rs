@@ -572,8 +572,7 @@ pub fn render_shaded(
                 // whole ones, can come out a hair over the target: a sample more until not.
                 let over = |spp: u32| {
                     let counts = adaptive::allocate(w, h, &v, pilot, spp, spp.saturating_mul(adaptive::CAP), 0.0);
-                    let weights: Vec<f64> = counts.iter().map(|&n| 1.0 / n.max(1) as f64).collect();
-                    adaptive::predicted_relmse(&pe.scaled(Some(&weights)), pilot, &counts) > target
+                    pe.relmse_at(pilot, &counts) > target
                 };
                 while spp < most && over(spp) {
                     spp += 1;
@@ -669,8 +668,8 @@ pub fn render_shaded(
                 }
                 None => vec![film.spp; film.moments.len()],
             };
-            let v = adaptive::prediction_errors(w, h, &film.moments, measured / adaptive::GROUP, whole, Some(&counts));
-            film.estimated_relmse = Some(adaptive::predicted_relmse(&v, measured, &counts));
+            let pe = adaptive::PredictionErrors::new(w, h, &film.moments, measured / adaptive::GROUP, whole);
+            film.estimated_relmse = Some(pe.relmse_at(measured, &counts));
         }
     });
     bar.finish_and_clear();
