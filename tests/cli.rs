@@ -235,6 +235,10 @@ fn absurd_requests_are_refused_before_allocating() {
     let (code, err) = run(&["render", "--spp", "1000000000000", "-o", out]);
     assert_eq!(code, Some(2), "{err}");
     assert!(err.contains("exceeds the limit of 4294967295"), "{err}");
+    // A mistyped thread count would spawn that many threads before rendering anything.
+    let (code, err) = run(&["render", "--threads", "100000", "-o", out]);
+    assert_eq!(code, Some(2), "{err}");
+    assert!(err.contains("100000 exceeds the limit of 1024 threads"), "{err}");
     // A 10 GB OBJ (sparse: no disk used) is refused from its size, before tobj reads it.
     std::fs::File::create(dir.path().join("huge.obj")).unwrap().set_len(10_000_000_000).unwrap();
     let scene = dir.path().join("s.toml");

@@ -1,6 +1,6 @@
 //! `radiant converge`: error against time over sample counts and configurations.
 
-use super::{load_scene, move_light, parse_packet, parse_point, InputError};
+use super::{load_scene, move_light, parse_packet, parse_point, parse_threads, InputError};
 use anyhow::Result;
 use clap::Args;
 use glam::Vec3A;
@@ -41,8 +41,8 @@ pub struct ConvergeArgs {
     /// Independent runs (seeds) per sample count.
     #[arg(long, value_name = "K", default_value_t = 3, value_parser = clap::value_parser!(u32).range(1..))]
     pub runs: u32,
-    /// Worker threads; 0 = one per core.
-    #[arg(long, value_name = "N", default_value_t = 0)]
+    /// Worker threads (at most 1024); 0 = one per core.
+    #[arg(long, value_name = "N", default_value_t = 0, value_parser = parse_threads)]
     pub threads: usize,
     /// Maximum scattering events per path; 0 = unbounded.
     #[arg(long, value_name = "D", default_value_t = 0)]

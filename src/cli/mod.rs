@@ -90,6 +90,21 @@ fn parse_spp(s: &str) -> Result<u32, String> {
     }
 }
 
+/// The most worker threads a command takes: as many as Blender allows, past any machine's
+/// cores; a mistyped count (100000) would otherwise spawn that many threads before rendering.
+const MOST_THREADS: usize = 1024;
+
+fn parse_threads(s: &str) -> Result<usize, String> {
+    let n: u64 = s.trim().parse().map_err(|_| format!("'{s}' is not a whole number of threads"))?;
+    if n > MOST_THREADS as u64 {
+        let cores = std::thread::available_parallelism().map_or(1, |n| n.get());
+        return Err(format!(
+            "{n} exceeds the limit of {MOST_THREADS} threads (this machine has {cores} cores; 0 takes one per core)"
+        ));
+    }
+    Ok(n as usize)
+}
+
 fn parse_range(s: &str) -> Result<(u32, u32), String> {
     let (a, b) = s.split_once("..").ok_or_else(|| format!("'{s}' is not a sample range A..B"))?;
     let num = |v: &str| v.trim().parse::<u32>().map_err(|_| format!("'{s}' is not a sample range A..B"));

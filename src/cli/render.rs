@@ -2,7 +2,7 @@
 
 use super::{
     load_scene, move_light, output_paths, parse_crop, parse_packet, parse_point, parse_range, parse_resolution,
-    parse_seconds, parse_spp, scene_stem, Frames, InputError, Interrupted,
+    parse_seconds, parse_spp, parse_threads, scene_stem, Frames, InputError, Interrupted,
 };
 use anyhow::Result;
 use clap::Args;
@@ -65,8 +65,8 @@ pub struct RenderArgs {
     /// Seed of the image's random streams [default: the scene's, else 0].
     #[arg(long, value_name = "S")]
     pub seed: Option<u64>,
-    /// Worker threads; 0 = one per core. The image does not depend on it.
-    #[arg(long, value_name = "N", default_value_t = 0)]
+    /// Worker threads (at most 1024); 0 = one per core. The image does not depend on it.
+    #[arg(long, value_name = "N", default_value_t = 0, value_parser = parse_threads)]
     pub threads: usize,
     /// Maximum scattering events per path; 0 = unbounded (Russian roulette ends paths).
     #[arg(long, value_name = "D")]

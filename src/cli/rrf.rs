@@ -1,8 +1,8 @@
 //! `radiant rrf train|render`: radiance regression functions.
 
 use super::{
-    check_folder, load_scene, move_light, output_paths, parse_point, parse_resolution, parse_spp, scene_stem, Frames,
-    InputError,
+    check_folder, load_scene, move_light, output_paths, parse_point, parse_resolution, parse_spp, parse_threads,
+    scene_stem, Frames, InputError,
 };
 use anyhow::Result;
 use clap::{Args, Subcommand};
@@ -50,8 +50,8 @@ pub struct RrfTrainArgs {
     /// Seed of the light positions, points, paths and initial weights.
     #[arg(long, value_name = "S", default_value_t = 1)]
     pub seed: u64,
-    /// Worker threads; 0 = one per core.
-    #[arg(long, value_name = "N", default_value_t = 0)]
+    /// Worker threads (at most 1024); 0 = one per core.
+    #[arg(long, value_name = "N", default_value_t = 0, value_parser = parse_threads)]
     pub threads: usize,
     #[arg(long, value_enum)]
     pub backend: Option<Backend>,
@@ -85,7 +85,7 @@ pub struct RrfRenderArgs {
     pub resolution: Option<(u32, u32)>,
     #[arg(long, value_name = "S", default_value_t = 0)]
     pub seed: u64,
-    #[arg(long, value_name = "N", default_value_t = 0)]
+    #[arg(long, value_name = "N", default_value_t = 0, value_parser = parse_threads)]
     pub threads: usize,
     #[arg(long, value_enum)]
     pub backend: Option<Backend>,
