@@ -456,3 +456,24 @@ fn info_describes_an_image_radiant_wrote() {
     assert_eq!(o.status.code(), Some(2), "{err}");
     assert!(err.contains("cut.exr: cannot read EXR") && err.lines().count() == 1 && !err.contains("panicked"), "{err}");
 }
+
+#[test]
+fn an_adaptive_mean_of_one_block_says_it_is_all_pilot() {
+    // `--adaptive --spp 8` has nothing past its pilot to allocate: the render says so rather
+    // than leaving out the adaptive line as if the flag had been ignored.
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("a.exr");
+    let run = |spp: &str| {
+        let o = radiant()
+            .args(["render", "--resolution", "8x8", "--adaptive", "--spp", spp, "-o"])
+            .arg(&out)
+            .output()
+            .unwrap();
+        assert_eq!(o.status.code(), Some(0));
+        String::from_utf8_lossy(&o.stderr).into_owned()
+    };
+    let err = run("8");
+    assert!(err.contains("adaptive: a mean of 8 is all pilot") && err.contains("8 samples every pixel"), "{err}");
+    let err = run("64");
+    assert!(err.contains("samples a pixel, 64 on average") && !err.contains("all pilot"), "{err}");
+}

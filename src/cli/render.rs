@@ -313,6 +313,15 @@ pub fn run(mut args: RenderArgs) -> Result<()> {
                 _ => String::new(),
             };
             eprintln!("{}adaptive: {lo} to {hi} samples a pixel, {} on average{est}", f.label(), film.spp);
+        } else if (args.adaptive || args.target_relmse.is_some()) && args.samples.is_none() {
+            // A mean of at most one block is all pilot, so nothing was left to allocate.
+            let est = film.estimated_relmse.map_or(String::new(), |e| format!("; estimated relMSE {e:.3e}"));
+            eprintln!(
+                "{}adaptive: a mean of {} is all pilot (the counts differ only past one block of 16): {} samples every pixel{est}",
+                f.label(),
+                film.spp,
+                film.spp
+            );
         }
         if let (Some(target), Some(est)) = (args.target_relmse, film.estimated_relmse) {
             eprintln!("{}target relMSE {target:.3e}: estimated {est:.3e} at a mean of {} spp", f.label(), film.spp);
