@@ -48,7 +48,9 @@ fn not_a_scene(path: &Path, bytes: &[u8]) -> Option<String> {
     if bytes.starts_with(&EXR_MAGIC) {
         Some(format!("an OpenEXR image, not a scene ({SCENE}; `radiant info` describes an image)"))
     } else if bytes.starts_with(b"\x89PNG") {
-        Some(format!("a PNG image, not a scene ({SCENE})"))
+        Some(format!(
+            "a PNG image, not a scene ({SCENE}; `radiant info` describes the EXR a render writes beside its PNG)"
+        ))
     } else if matches!(ext.as_deref(), Some("obj" | "ply")) {
         Some(format!("a mesh, not a scene ({SCENE}): name it in a scene's [[meshes]] entry, `file = \"...\"`"))
     } else {
