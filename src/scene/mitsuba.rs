@@ -49,6 +49,18 @@ pub(super) fn parse(src: &str, path: &str, dir: &Path) -> Result<Scene, SceneErr
     if root.tag_name().name() != "scene" {
         return Err(at.err(root, "the root element must be <scene>"));
     }
+    // Ids (other than a <ref>'s) name one object each, as in Mitsuba, which refuses a second: a later BSDF of the
+    // same id would otherwise change what the shapes after it reference.
+    let mut ids: HashMap<&str, Node> = HashMap::new();
+    for node in root.descendants().filter(|n| n.is_element() && n.tag_name().name() != "ref") {
+        if let Some(first) = node.attribute("id").and_then(|id| ids.insert(id, node)) {
+            let line = doc.text_pos_at(first.range().start).row;
+            return Err(at.err(
+                node,
+                format!("id \"{}\" is taken: line {line} has it too", first.attribute("id").unwrap_or("")),
+            ));
+        }
+    }
     let mut ctx = Ctx { at: &at, dir, defaults: HashMap::new(), bsdfs: HashMap::new() };
     // The sensor sets the camera; a scene without one is refused below.
     let camera = CameraDesc { position: Vec3A::ZERO, look_at: Vec3A::Z, up: Vec3A::Y, fov_y: 40.0 };
@@ -675,6 +687,11 @@ mod tests {
             ),
             (r#"value="$w""#, r#"value="$width""#, "$width has no <default>"),
             (r#"<emitter type="point">"#, r#"<emitter type="envmap">"#, "radiant cannot render this emitter"),
+            (
+                r#"<emitter type="point">"#,
+                r#"<bsdf type="diffuse" id="white"/><emitter type="point">"#,
+                "<bsdf type=\"diffuse\">: id \"white\" is taken: line 9 has it too",
+            ),
             (
                 r#"<float name="fov" value="40"/>"#,
                 r#"<float name="fov" value="40"/><float name="aperture_radius" value="0.1"/>"#,
