@@ -334,6 +334,8 @@ impl Ctx<'_> {
                 let mut kd = Color::splat(0.5);
                 for (_, c) in self.props(node, &["reflectance"])? {
                     kd = self.rgb(c)?;
+                    // Checked here, so that the error names this line rather than a shape's.
+                    make_material("", kd, None, None, Color::ZERO).map_err(|msg| self.at.err(c, msg))?;
                 }
                 Ok((kd, false))
             }
@@ -687,6 +689,11 @@ mod tests {
             ),
             (r#"value="$w""#, r#"value="$width""#, "$width has no <default>"),
             (r#"<emitter type="point">"#, r#"<emitter type="envmap">"#, "radiant cannot render this emitter"),
+            (
+                r#"value="0.5, 0.5, 0.5""#,
+                r#"value="0.5, 1.5, 0.5""#,
+                "line 9: <rgb name=\"reflectance\">: kd = [0.5, 1.5, 0.5] exceeds 1",
+            ),
             (
                 r#"<emitter type="point">"#,
                 r#"<bsdf type="diffuse" id="white"/><emitter type="point">"#,
