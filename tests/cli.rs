@@ -127,6 +127,12 @@ fn degenerate_quad_and_triangle() {
         &["quads[0] 'floor'", "degenerate quad"],
     );
     assert_rejected(&GOOD.replace("[0, 2, 1]", "[0, 2, -1]"), &[], &["triangles[0] 'lamp'", "degenerate triangle"]);
+    // Finite vertices whose edges overflow once squared are too large, not of zero area.
+    assert_rejected(
+        &GOOD.replace("[0, 2, 1]", "[0, 2, 1e30]"),
+        &[],
+        &["triangles[0] 'lamp'", "triangle too large: an edge of 1.000e30 overflows"],
+    );
 }
 
 #[test]
@@ -166,6 +172,14 @@ fn missing_and_broken_obj() {
     let (code, err, _) = run_render(&dir.path().join("scene.toml"), &[], dir);
     assert_eq!(code, 2, "{err}");
     assert!(err.contains("flat.obj: face 1") && err.contains("degenerate triangle"), "{err}");
+    // An OBJ whose material library is missing names the library, not "no material".
+    let dir = tempfile::tempdir().unwrap();
+    std::fs::write(dir.path().join("m.obj"), "mtllib gone.mtl\nusemtl x\nv 0 0 0\nv 1 0 0\nv 0 1 0\nf 1 2 3\n")
+        .unwrap();
+    std::fs::write(dir.path().join("scene.toml"), format!("{GOOD}[[meshes]]\nfile = \"m.obj\"\n")).unwrap();
+    let (code, err, _) = run_render(&dir.path().join("scene.toml"), &[], dir);
+    assert_eq!(code, 2, "{err}");
+    assert!(err.contains("m.obj: MTL: cannot load the material library gone.mtl"), "{err}");
 }
 
 #[test]

@@ -484,7 +484,13 @@ impl Scene {
         let longest = (0..3).map(|i| (t.v[i] - t.v[(i + 1) % 3]).length_squared()).fold(0.0, f32::max);
         // Twice the area against the longest edge squared: a scale-free sliver measure.
         let twice_area = t.normal_raw().length();
-        if twice_area.is_nan() || twice_area <= 1e-7 * longest {
+        if !(longest.is_finite() && twice_area.is_finite()) {
+            let size = (0..3).map(|i| (t.v[i] - t.v[(i + 1) % 3]).as_dvec3().length()).fold(0.0, f64::max);
+            return Err(format!(
+                "triangle too large: an edge of {size:.3e} overflows 32-bit floats once squared (is the scale right?)"
+            ));
+        }
+        if twice_area <= 1e-7 * longest {
             return Err("degenerate triangle (zero area)".into());
         }
         self.triangles.push(t);

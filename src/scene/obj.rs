@@ -80,8 +80,19 @@ fn add_models(
 
     // MTL materials become scene materials named "file.obj:name", created only when used.
     let mut mtl_index: Vec<Option<u32>> = Vec::new();
-    let mtl = if material.is_none() && models.iter().any(|m| m.mesh.material_id.is_some()) {
-        mtl.map_err(|e| invalid("MTL".into(), format!("cannot load the material library: {e}")))?
+    // Without an override every face needs the library, so its failure is the error to name.
+    let mtl = if material.is_none() {
+        mtl.map_err(|e| {
+            // tobj's error names no file: the OBJ's own mtllib lines do (read again only here).
+            let libs: Vec<String> = std::fs::read_to_string(path)
+                .unwrap_or_default()
+                .lines()
+                .filter_map(|l| l.trim().strip_prefix("mtllib "))
+                .map(|l| l.trim().to_string())
+                .collect();
+            let named = if libs.is_empty() { String::new() } else { format!(" {}", libs.join(", ")) };
+            invalid("MTL".into(), format!("cannot load the material library{named} (beside the OBJ): {e}"))
+        })?
     } else {
         mtl.unwrap_or_default()
     };
