@@ -142,6 +142,13 @@ fn phong_kd_plus_ks_above_one() {
         "type = \"phong\"\nkd = [0.5, 0.5, 0.5]\nks = [0.2, 0.6, 0.2]\nexponent = 50",
     );
     assert_rejected(&src, &[], &["materials.white", "kd + ks", "green channel"]);
+    // A lobe narrower than f32 resolves rounds every sample onto the mirror direction.
+    let narrow = GOOD.replace(
+        "type = \"lambert\"\nkd = [0.5, 0.5, 0.5]",
+        "type = \"phong\"\nkd = [0.1, 0.1, 0.1]\nks = [0.8, 0.8, 0.8]\nexponent = 1e20",
+    );
+    assert_rejected(&narrow, &[], &["materials.white", "exponent = 1e20 exceeds 1e6"]);
+    assert_eq!(render_src(&narrow.replace("1e20", "1e6"), &[]).0, 0, "1e6 renders");
 }
 
 #[test]

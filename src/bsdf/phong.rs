@@ -9,6 +9,13 @@ use crate::{luminance, Color};
 use glam::Vec3A;
 use std::f32::consts::{FRAC_1_PI, PI};
 
+/// The largest exponent a scene may give. The lobe's width in 1 − cos α is about 1/n, and
+/// near cos α = 1 an f32 resolves steps of 6e-8: at 1e6 a sampled direction still lands on
+/// ~16 distinct cosines across the lobe, while at 1e20 every one rounds to the mirror
+/// direction itself, where f = (n+2)/2π is 1.6e19 and a point light seen there gives a
+/// 32×32 render a mean of 5e6 (measured). radiant has no perfect mirror to stand in for it.
+pub const MOST_EXPONENT: f32 = 1e6;
+
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct Phong {
     pub kd: Color,

@@ -337,6 +337,12 @@ pub(crate) fn make_material(
             if !(exponent.is_finite() && exponent >= 0.0) {
                 return Err(format!("exponent = {exponent} must be a finite number ≥ 0"));
             }
+            if exponent > crate::bsdf::phong::MOST_EXPONENT {
+                return Err(format!(
+                    "exponent = {exponent:e} exceeds {:e}: a lobe that narrow is finer than 32-bit floats resolve around the mirror direction",
+                    crate::bsdf::phong::MOST_EXPONENT
+                ));
+            }
             let sum = kd + ks;
             if sum.max_element() > 1.0 {
                 let ch = ["red", "green", "blue"][(0..3).max_by(|&a, &b| sum[a].total_cmp(&sum[b])).unwrap_or(0)];
