@@ -1,6 +1,7 @@
 //! The integrator's hot pieces, so a regression shows in `cargo bench`: BRDF sample and eval,
 //! light sampling, one full camera path in the default scene, and the wavefront's stages on a
-//! fixed batch (a tile of camera rays in Mitsuba's Cornell box).
+//! fixed batch (a tile of camera rays in Mitsuba's Cornell box), and an adaptive render's
+//! allocation of a megapixel's counts.
 
 use criterion::{criterion_group, criterion_main, Criterion, Throughput};
 use glam::Vec3A;
@@ -173,6 +174,29 @@ fn wavefront(c: &mut Criterion) {
     g.finish();
 }
 
+/// An adaptive render's allocation of a 1024×1024 image's counts (what every `--adaptive`
+/// render does at least twice: its counts, and the counts its reported error stands in for),
+/// from a pilot's errors that vary smoothly across the image and from pixel to pixel.
+fn adaptive(c: &mut Criterion) {
+    use radiant::render::adaptive::{allocate, CAP, OWN_WEIGHT};
+    let (w, h) = (1024u32, 1024u32);
+    let mut rng = Rng::for_stream(3, 0, 0);
+    let v: Vec<f64> = (0..w * h)
+        .map(|i| {
+            let (x, y) = ((i % w) as f64 / w as f64, (i / w) as f64 / h as f64);
+            (1e-3 + 1e-2 * (x * y) + 5e-3 * (6.0 * x).sin().abs()) * (0.2 + rng.next_f32() as f64)
+        })
+        .collect();
+    let mut g = c.benchmark_group("adaptive");
+    g.throughput(Throughput::Elements((w * h) as u64));
+    for own in [0.0, OWN_WEIGHT] {
+        g.bench_function(format!("allocate-1024x1024/own-{own}"), |bench| {
+            bench.iter(|| black_box(allocate(w, h, black_box(&v), 16, 64, 64 * CAP, own)))
+        });
+    }
+    g.finish();
+}
+
 fn config() -> Criterion {
     Criterion::default()
         .sample_size(15)
@@ -180,5 +204,5 @@ fn config() -> Criterion {
         .measurement_time(Duration::from_secs(1))
 }
 
-criterion_group! { name = benches; config = config(); targets = bsdfs, lights_and_paths, wavefront }
+criterion_group! { name = benches; config = config(); targets = bsdfs, lights_and_paths, wavefront, adaptive }
 criterion_main!(benches);

@@ -139,11 +139,23 @@ pub fn allocate(width: u32, height: u32, v: &[f64], pilot: u32, spp: u32, cap: u
     let mut counts: Vec<u32> = counts_f.iter().map(|&c| c.floor() as u32).collect();
     let used: u64 = counts.iter().map(|&c| c as u64).sum();
     let mut left = budget.saturating_sub(used);
-    let mut order: Vec<usize> = (0..counts.len()).collect();
-    order.sort_by(|&a, &b| {
+    let by_remainder = |&a: &usize, &b: &usize| {
         let (fa, fb) = (counts_f[a] - counts_f[a].floor(), counts_f[b] - counts_f[b].floor());
         fb.total_cmp(&fa).then(a.cmp(&b))
-    });
+    };
+    // Fewer samples left than pixels below the cap (the usual case: the floors' remainders
+    // add up to less than one a pixel): one each to the first `left` of those in remainder
+    // order, which a partial selection finds without sorting the whole image.
+    let mut open: Vec<usize> = (0..counts.len()).filter(|&i| counts[i] < cap).collect();
+    if (left as usize) < open.len() {
+        if let Some(last) = (left as usize).checked_sub(1) {
+            open.select_nth_unstable_by(last, by_remainder);
+            open[..=last].iter().for_each(|&i| counts[i] += 1);
+        }
+        return counts;
+    }
+    let mut order: Vec<usize> = (0..counts.len()).collect();
+    order.sort_by(by_remainder);
     while left > 0 {
         let open = order.iter().filter(|&&i| counts[i] < cap).count() as u64;
         if open == 0 {
@@ -171,6 +183,10 @@ fn largest_fitting(total: impl Fn(f64) -> f64, goal: f64) -> f64 {
     }
     for _ in 0..100 {
         let mid = 0.5 * (lo + hi);
+        // Once no float lies between them, the rest of the 100 halvings change nothing.
+        if mid <= lo || mid >= hi {
+            break;
+        }
         if total(mid) <= goal {
             lo = mid;
         } else {
@@ -778,6 +794,101 @@ mod tests {
         let want: Vec<u32> = without.iter().map(|&n| pilot + ((n - pilot) as f64 / 2.0).round() as u32).collect();
         let got = prediction_counts(w, h, &v, pilot, spp, &half);
         assert!(got.iter().zip(&want).all(|(g, w)| g.abs_diff(*w) <= 1), "{got:?} against {want:?}");
+    }
+
+    /// `allocate` as it was before its partial selection and the bisection's early stop
+    /// (3b73389's), to check that they changed no count.
+    fn allocate_by_full_sort(width: u32, height: u32, v: &[f64], pilot: u32, spp: u32, cap: u32, own: f64) -> Vec<u32> {
+        let cap = cap.max(spp);
+        let budget = spp as u64 * v.len() as u64;
+        let smooth = smooth_roots(width as usize, height as usize, v, own);
+        let want = |l: f64| smooth.iter().map(|r| (l * r).clamp(pilot as f64, cap as f64)).collect::<Vec<f64>>();
+        let total = |l: f64| want(l).iter().sum::<f64>();
+        let counts_f = if smooth.iter().all(|&r| r == 0.0) || pilot >= spp {
+            vec![spp as f64; v.len()]
+        } else {
+            let (mut lo, mut hi) = (0.0f64, 1.0f64);
+            while total(hi) < budget as f64 && hi < 1e30 {
+                hi *= 2.0;
+            }
+            for _ in 0..100 {
+                let mid = 0.5 * (lo + hi);
+                if total(mid) <= budget as f64 {
+                    lo = mid;
+                } else {
+                    hi = mid;
+                }
+            }
+            want(lo)
+        };
+        let mut counts: Vec<u32> = counts_f.iter().map(|&c| c.floor() as u32).collect();
+        let mut left = budget.saturating_sub(counts.iter().map(|&c| c as u64).sum());
+        let mut order: Vec<usize> = (0..counts.len()).collect();
+        order.sort_by(|&a, &b| {
+            let (fa, fb) = (counts_f[a] - counts_f[a].floor(), counts_f[b] - counts_f[b].floor());
+            fb.total_cmp(&fa).then(a.cmp(&b))
+        });
+        while left > 0 {
+            let open = order.iter().filter(|&&i| counts[i] < cap).count() as u64;
+            if open == 0 {
+                break;
+            }
+            let each = (left / open).max(1);
+            for &i in &order {
+                if left == 0 {
+                    break;
+                }
+                let add = each.min(left).min((cap - counts[i]) as u64);
+                counts[i] += add as u32;
+                left -= add;
+            }
+        }
+        counts
+    }
+
+    #[test]
+    fn allocation_gives_the_counts_of_a_full_sort_and_a_hundred_halvings() {
+        // Noisy fields of several shapes, sizes, pilots, means and caps (binding ones among
+        // them, where every noisy pixel is at the cap and the rest spreads evenly).
+        let mut rng = crate::rng::Rng::for_stream(11, 0, 0);
+        for case in 0..60u32 {
+            let (w, h) = (1 + case % 7 * 5, 1 + case % 5 * 6);
+            // Smooth noise, nothing, spikes over noise, spikes over nothing (where the cap
+            // leaves samples for the quiet pixels).
+            let shape = case % 4;
+            let v: Vec<f64> = (0..w * h)
+                .map(|i| {
+                    let x = rng.next_f32() as f64;
+                    match (shape, i % 11 == 0) {
+                        (1, _) | (3, false) => 0.0,
+                        (2 | 3, true) => 50.0 * x,
+                        _ => x * x * 0.01,
+                    }
+                })
+                .collect();
+            let pilot = [1, 4, 16][case as usize % 3];
+            let spp = pilot + [0, 3, 17, 48, 200][case as usize % 5];
+            let cap = [spp, spp + 1, 2 * spp, 8 * spp][case as usize % 4];
+            for own in [0.0, OWN_WEIGHT] {
+                assert_eq!(
+                    allocate(w, h, &v, pilot, spp, cap, own),
+                    allocate_by_full_sort(w, h, &v, pilot, spp, cap, own),
+                    "case {case}: {w}x{h}, pilot {pilot}, spp {spp}, cap {cap}, own {own}"
+                );
+            }
+        }
+        // One noisy corner under a tight cap: the quiet pixels take what the cap leaves, more
+        // than one sample each (the sorted pass, spreading evenly).
+        for (cap, spp) in [(20, 16), (17, 16), (40, 33)] {
+            let mut v = vec![0.0; 64];
+            v[0] = 1.0;
+            v[63] = 0.3;
+            for own in [0.0, OWN_WEIGHT] {
+                let n = allocate(8, 8, &v, 4, spp, cap, own);
+                assert_eq!(n, allocate_by_full_sort(8, 8, &v, 4, spp, cap, own), "cap {cap}, spp {spp}");
+                assert!(n.iter().any(|&c| c > 5 && c < cap), "{n:?}");
+            }
+        }
     }
 
     #[test]
