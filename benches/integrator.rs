@@ -194,6 +194,20 @@ fn adaptive(c: &mut Criterion) {
             bench.iter(|| black_box(allocate(w, h, black_box(&v), 16, 64, 64 * CAP, own)))
         });
     }
+    // The pilot's errors a target's mean is chosen by: 16 groups a pixel, with the halves.
+    let fixed = |x: f64| (x * 2f64.powi(40)) as i128;
+    let moments: Vec<[i128; radiant::film::MOMENTS]> = v
+        .iter()
+        .enumerate()
+        .map(|(i, &e)| {
+            let m = 0.2 + 0.1 * ((i % 97) as f64 / 97.0);
+            let (sum, squares, half) = (16.0 * m, 16.0 * (m * m + e), 8.0 * m * (1.0 + e.sqrt()));
+            std::array::from_fn(|k| fixed([sum, squares, half][k / 3]))
+        })
+        .collect();
+    g.bench_function("prediction-errors-1024x1024", |bench| {
+        bench.iter(|| black_box(radiant::render::adaptive::PredictionErrors::new(w, h, black_box(&moments), 16, true)))
+    });
     g.finish();
 }
 

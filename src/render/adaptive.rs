@@ -276,7 +276,10 @@ impl PredictionErrors {
         // A pilot from a radiant before the halves' sums has none (all zero, as otherwise only
         // a black image's are).
         let halves = halves && groups.is_multiple_of(2) && moments.iter().any(|m| m[6..].iter().any(|&x| x != 0));
-        let mean = |i: usize, c: usize| from_fixed(moments[i][c]) / n;
+        // Each pixel's means converted once: every pixel reads its 8 neighbours', and an
+        // i128 to f64 conversion is most of the work (the same values, summed as before).
+        let means: Vec<[f64; 3]> = moments.iter().map(|m| std::array::from_fn(|c| from_fixed(m[c]) / n)).collect();
+        let mean = |i: usize, c: usize| means[i][c];
         let mut unscaled = vec![0.0; w * h];
         let mut spreads = if halves { vec![[0.0; 2]; w * h] } else { Vec::new() };
         for y in 0..h {
