@@ -494,7 +494,12 @@ fn an_adaptive_mean_of_one_block_says_it_is_all_pilot() {
         String::from_utf8_lossy(&o.stderr).into_owned()
     };
     let err = run("8");
-    assert!(err.contains("adaptive: a mean of 8 is all pilot") && err.contains("8 samples every pixel"), "{err}");
+    assert!(err.contains("adaptive: 8 samples every pixel, a mean of 8 is all pilot"), "{err}");
     let err = run("64");
     assert!(err.contains("samples a pixel, 64 on average") && !err.contains("all pilot"), "{err}");
+    // One pixel past its pilot is split evenly, which is not the pilot's doing.
+    let o =
+        radiant().args(["render", "--resolution", "1x1", "--target-relmse", "1e-3", "-o"]).arg(&out).output().unwrap();
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(err.contains("samples every pixel, the pilot's noise called for no other split"), "{err}");
 }

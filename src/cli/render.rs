@@ -314,14 +314,19 @@ pub fn run(mut args: RenderArgs) -> Result<()> {
             };
             eprintln!("{}adaptive: {lo} to {hi} samples a pixel, {} on average{est}", f.label(), film.spp);
         } else if (args.adaptive || args.target_relmse.is_some()) && args.samples.is_none() {
-            // A mean of at most one block is all pilot, so nothing was left to allocate.
-            let est = film.estimated_relmse.map_or(String::new(), |e| format!("; estimated relMSE {e:.3e}"));
-            eprintln!(
-                "{}adaptive: a mean of {} is all pilot (the counts differ only past one block of 16): {} samples every pixel{est}",
-                f.label(),
-                film.spp,
-                film.spp
-            );
+            // Every pixel has the mean: a mean of at most one block is all pilot, or the split
+            // came out even (one pixel, or a noiseless image).
+            let est = match film.estimated_relmse {
+                Some(e) if args.target_relmse.is_none() => format!("; estimated relMSE {e:.3e}"),
+                _ => String::new(),
+            };
+            let n = film.spp;
+            let why = if render::adaptive::pilot_spp(n, render::BLOCK) >= n {
+                format!("a mean of {n} is all pilot (the counts differ only past one block of {})", render::BLOCK)
+            } else {
+                "the pilot's noise called for no other split".to_string()
+            };
+            eprintln!("{}adaptive: {n} samples every pixel, {why}{est}", f.label());
         }
         if let (Some(target), Some(est)) = (args.target_relmse, film.estimated_relmse) {
             eprintln!("{}target relMSE {target:.3e}: estimated {est:.3e} at a mean of {} spp", f.label(), film.spp);
