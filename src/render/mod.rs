@@ -463,6 +463,29 @@ pub fn render_shaded(
                 return false;
             }
             let pass = &blocks[done..(done + group).min(blocks.len())];
+            if let [block] = *pass {
+                // One block a pass (an image of 8 tiles a thread or more): each tile is added to
+                // the film as soon as it is traced, not after the whole pass, whose sums would
+                // be a second film (at 2048x2048, 0.6 GB more, 1.2 GB with the moments). The
+                // sums and moments are integers (non-negative, so saturating adds too are
+                // exact in any order): the same bits whatever the order.
+                let shared = std::sync::Mutex::new(&mut *film);
+                pool.install(|| {
+                    tiles.par_iter().for_each(|&t| {
+                        let p = trace_tile(block..block + 1, t, to, None, 0, half);
+                        let mut f = shared.lock().unwrap_or_else(std::sync::PoisonError::into_inner);
+                        f.merge(&p);
+                        add_moments(&mut f.moments, &window, &p);
+                    })
+                });
+                let (b0, b1) = (block * BLOCK as u64, (block + 1) * BLOCK as u64);
+                film.spp += (to.min(b1) - first.max(b0)) as u32;
+                if !after_block(film) {
+                    return false;
+                }
+                done += 1;
+                continue;
+            }
             let work: Vec<(u64, (u32, u32, u32))> =
                 pass.iter().flat_map(|&b| tiles.iter().map(move |&t| (b, t))).collect();
             let parts: Vec<TileSums> =
