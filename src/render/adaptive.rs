@@ -183,8 +183,12 @@ fn largest_fitting(total: impl Fn(f64) -> f64, goal: f64) -> f64 {
     }
     for _ in 0..100 {
         let mid = 0.5 * (lo + hi);
-        // Once no float lies between them, the rest of the 100 halvings change nothing.
+        // Once no float lies between them, the rest of the 100 halvings change nothing, but
+        // for a midpoint that rounds up onto `hi` where `hi` itself fits (then `lo` = `hi`).
         if mid <= lo || mid >= hi {
+            if mid >= hi && total(mid) <= goal {
+                lo = mid;
+            }
             break;
         }
         if total(mid) <= goal {
