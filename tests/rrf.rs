@@ -243,7 +243,7 @@ fn rrf_error_grows_outside_the_training_box() {
 #[test]
 fn scene_sets_the_training_light_count() {
     // The glossy box asks for 128; `[rrf] lights` is `rrf train`'s default, `--lights` wins,
-    // and a count of 0 is refused naming the item.
+    // and a count of 0 is refused naming the item (as is a split depth past 30).
     let glossy = Scene::load(&std::path::Path::new(POINT_SCENE).with_file_name("cornell_glossy_point.toml")).unwrap();
     assert_eq!(glossy.rrf_lights, Some(128));
     let dir = tempfile::tempdir().unwrap();
@@ -264,6 +264,11 @@ fn scene_sets_the_training_light_count() {
     let (code, err) = train(&["--lights", "2"]);
     assert_eq!(code, Some(0), "{err}");
     assert!(err.contains(": 2 light positions"), "{err}");
+    // A split depth past any training set's halvings is refused before training, naming the limit.
+    let (code, err) =
+        radiant(&["rrf", "train", scene.to_str().unwrap(), "--max-split-depth", "31", "-o", model.to_str().unwrap()]);
+    assert_eq!(code, Some(2), "{err}");
+    assert!(err.contains("--max-split-depth") && err.contains("31 is not in 0..=30"), "{err}");
     std::fs::write(&scene, src.replace("lights = 128\n", "lights = 0\n")).unwrap();
     let (code, err) = train(&[]);
     assert_eq!(code, Some(2), "{err}");

@@ -44,8 +44,9 @@ pub struct RrfTrainArgs {
     /// Relative RMS validation error a leaf must reach before splitting stops.
     #[arg(long, value_name = "E", default_value_t = 0.05)]
     pub target: f64,
-    /// Deepest kd-tree split per object.
-    #[arg(long, value_name = "D", default_value_t = 6)]
+    /// Deepest kd-tree split per object (at most 30: each split halves a leaf's samples, and
+    /// no training set holds 2^30 points of one object).
+    #[arg(long, value_name = "D", default_value_t = 6, value_parser = clap::value_parser!(u32).range(0..=30))]
     pub max_split_depth: u32,
     /// Seed of the light positions, points, paths and initial weights.
     #[arg(long, value_name = "S", default_value_t = 1)]
