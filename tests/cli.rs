@@ -497,6 +497,15 @@ fn an_adaptive_mean_of_one_block_says_it_is_all_pilot() {
     assert!(err.contains("adaptive: 8 samples every pixel, a mean of 8 is all pilot"), "{err}");
     let err = run("64");
     assert!(err.contains("samples a pixel, 64 on average") && !err.contains("all pilot"), "{err}");
+    // So small an image's estimate is called rough; a 64x64 one's is not.
+    assert!(err.contains("note: an estimate over 64 pixels is rough"), "{err}");
+    let o = radiant()
+        .args(["render", "--resolution", "64x64", "--adaptive", "--spp", "32", "-o"])
+        .arg(&out)
+        .output()
+        .unwrap();
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(err.contains("estimated relMSE") && !err.contains("rough"), "{err}");
     // One pixel past its pilot is split evenly, which is not the pilot's doing.
     let o =
         radiant().args(["render", "--resolution", "1x1", "--target-relmse", "1e-3", "-o"]).arg(&out).output().unwrap();

@@ -20,6 +20,10 @@ use std::sync::atomic::AtomicBool;
 use std::sync::Arc;
 use std::time::Instant;
 
+/// Images of fewer pixels get a note that their estimated error is rough (measured in
+/// docs/performance.md, "Estimates on small images").
+const ROUGH_BELOW_PIXELS: u64 = 64 * 64;
+
 #[derive(Args)]
 pub struct RenderArgs {
     /// Scene file (TOML); without one, the built-in Cornell box.
@@ -327,6 +331,15 @@ pub fn run(mut args: RenderArgs) -> Result<()> {
                 "the pilot's noise called for no other split".to_string()
             };
             eprintln!("{}adaptive: {n} samples every pixel, {why}{est}", f.label());
+        }
+        // The estimate averages the pixels' errors; on few pixels one pixel's rare bright path
+        // moves the image's error by more than its samples' spread shows.
+        let px = film.window.area();
+        if film.estimated_relmse.is_some() && px < ROUGH_BELOW_PIXELS {
+            eprintln!(
+                "note: {}an estimate over {px} pixels is rough: one pixel's rare bright path moves so small an image's error more than its samples show (on the built-in box at targets of 1e-2 and 3e-2, 16x16 reached 0.4-2.9x the target, 32x32 1.2-1.3x, 64x64 0.8-0.9x)",
+                f.label()
+            );
         }
         if let (Some(target), Some(est)) = (args.target_relmse, film.estimated_relmse) {
             eprintln!("{}target relMSE {target:.3e}: estimated {est:.3e} at a mean of {} spp", f.label(), film.spp);
