@@ -428,10 +428,11 @@ fn target_relmse_on_the_command_line_records_its_estimate_and_says_what_capped_i
     assert!(est > 1e-9 && est.is_finite(), "{est}");
     assert_eq!(img.channels["samples.count"].iter().map(|&c| c as u64).sum::<u64>(), 32 * 16 * 16);
     assert!(!dir.path().join("t.exr.checkpoint").exists(), "not resumable, so no checkpoint");
-    // A reachable one: no note.
+    // A reachable one: no note that it needs more (only that so small an image's estimate is rough).
     let (code, err) = radiant_cli(&[&base[..], &["--target-relmse", "0.05"]].concat());
     assert_eq!(code, Some(0), "{err}");
-    assert!(err.contains("target relMSE 5.000e-2: estimated ") && !err.contains("note:"), "{err}");
+    assert!(err.contains("target relMSE 5.000e-2: estimated ") && !err.contains("needs more samples"), "{err}");
+    assert!(err.contains("note: an estimate over 256 pixels is rough"), "{err}");
     // Not resumed, not a part, not a crop; a positive number.
     for extra in [&["--resume"][..], &["--samples", "0..16"], &["--crop", "0,0,8,8"], &[]] {
         let value = if extra.is_empty() { "0" } else { "1e-3" };

@@ -565,6 +565,9 @@ pub fn render_shaded(
             (true, false) => first + film.spp as u64,
         };
         let half = part.map_or(first, |_| 0) + pilot as u64 / 2;
+        // The pilot's errors, and a target's prediction from them, as the estimate at the end
+        // would compute them again from the same moments (0.3 s a megapixel).
+        let (mut pilot_v, mut pilot_pe) = (None, None);
         if run(&mut film, &mut after_block, pilot_from.min(pilot_end), pilot_end, half) && pilot_end < end {
             // A part past the pilot allocates from the whole image's merged pilot.
             let v = adaptive::pilot_errors(&pilot_film.unwrap_or(&film).moments, pilot / adaptive::GROUP);
@@ -600,9 +603,13 @@ pub fn render_shaded(
                 while spp < most && over(spp) {
                     spp += 1;
                 }
+                pilot_pe = Some(pe);
             }
             let cap = spp.saturating_mul(adaptive::CAP);
             let need = &adaptive::allocate(opts.width, opts.height, &v, pilot, spp, cap, adaptive::OWN_WEIGHT);
+            if pilot_film.is_none() {
+                pilot_v = Some(v);
+            }
             // Each pixel's count so far: the pilot's, or a resumed film's own.
             let done: Vec<u32> = film.counts().map_or_else(|| vec![pilot; need.len()], <[u32]>::to_vec);
             // The pixels' own counts, in `adaptive::PASSES` passes: pass p takes every pixel
@@ -686,12 +693,18 @@ pub fn render_shaded(
             let whole = halves && measured == pilot;
             let counts = match film.counts() {
                 Some(counts) => {
-                    let alloc_v = adaptive::pilot_errors(&film.moments, pilot / adaptive::GROUP);
+                    let alloc_v = pilot_v
+                        .take()
+                        .unwrap_or_else(|| adaptive::pilot_errors(&film.moments, pilot / adaptive::GROUP));
                     adaptive::prediction_counts(w, h, &alloc_v, pilot, spp, counts)
                 }
                 None => vec![film.spp; film.moments.len()],
             };
-            let pe = adaptive::PredictionErrors::new(w, h, &film.moments, measured / adaptive::GROUP, whole);
+            // A target's prediction read the same moments with the same arguments.
+            let pe = match pilot_pe.take() {
+                Some(pe) if measured == pilot => pe,
+                _ => adaptive::PredictionErrors::new(w, h, &film.moments, measured / adaptive::GROUP, whole),
+            };
             film.estimated_relmse = Some(pe.relmse_at(measured, &counts));
         }
     });
