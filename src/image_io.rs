@@ -5,6 +5,8 @@ use crate::film::merge::Part;
 use crate::film::{Film, Window, LAYERS, MOMENTS};
 use crate::Color;
 use anyhow::{bail, Context, Result};
+use exr::math::RoundingMode;
+use exr::meta::attribute::LevelMode;
 use exr::prelude::*;
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
@@ -59,30 +61,103 @@ fn moment_channel(k: usize, w: usize) -> String {
     format!("radiant.moment.{k}.{w}")
 }
 
+/// What one channel of a film's EXR holds.
+#[derive(Clone, Copy, Debug)]
+enum Source {
+    /// Channel c of the beauty (`R`, `G`, `B`).
+    Beauty(usize),
+    /// Channel c of layer k.
+    Layer(usize, usize),
+    /// An adaptive render's count a pixel, as a float (`samples.count`).
+    SamplesCount,
+    /// Word w of exact sum k.
+    Sum(usize, usize),
+    /// The count, exactly (`radiant.count`).
+    Count,
+    /// Word w of pilot moment k.
+    Moment(usize, usize),
+}
+
+/// One channel of a film's EXR, computed line by line as the writer asks for it: no
+/// image-sized buffer is made (a checkpoint of a 2048×2048 adaptive film would otherwise
+/// hold about as much again as the film).
+#[derive(Clone, Copy)]
+struct FilmChannel<'a> {
+    film: &'a Film,
+    source: Source,
+}
+
+impl<'s, 'a: 's> exr::image::write::samples::WritableSamples<'s> for FilmChannel<'a> {
+    fn sample_type(&self) -> SampleType {
+        match self.source {
+            Source::Beauty(_) | Source::Layer(..) | Source::SamplesCount => SampleType::F32,
+            Source::Sum(..) | Source::Count | Source::Moment(..) => SampleType::U32,
+        }
+    }
+
+    fn infer_level_modes(&self) -> (LevelMode, RoundingMode) {
+        (LevelMode::Singular, RoundingMode::Down)
+    }
+
+    type Writer = FilmChannel<'a>;
+
+    fn create_samples_writer(&'s self, _: &exr::meta::header::Header) -> FilmChannel<'a> {
+        *self
+    }
+}
+
+impl exr::image::write::samples::SamplesWriter for FilmChannel<'_> {
+    fn extract_line(&self, line: exr::block::lines::LineRefMut<'_>) {
+        let f = self.film;
+        // Lines are within the layer (the film's window), whose pixels the film holds row by row.
+        let at = line.location.position.y() * f.window.width() as usize + line.location.position.x();
+        let count = |i: usize| f.counts().map_or(f.spp, |c| c[i]);
+        let written = match self.source {
+            Source::Beauty(c) => line.write_samples(|i| f.beauty_channel(at + i, c)),
+            Source::Layer(k, c) => line.write_samples(|i| f.layer_channel(k, at + i, c)),
+            Source::SamplesCount => line.write_samples(|i| count(at + i) as f32),
+            Source::Sum(k, w) => line.write_samples(|i| word(f.sums()[at + i][k], w)),
+            Source::Count => line.write_samples(|i| count(at + i)),
+            Source::Moment(k, w) => line.write_samples(|i| word(f.moments[at + i][k], w)),
+        };
+        // Only a line whose byte length is not its samples' fails, which exr never hands out.
+        written.expect("exr hands out lines of their samples' length");
+    }
+}
+
 /// Writes the film as one EXR part: beauty as `R,G,B` and each layer as `<layer>.R` etc.,
 /// with `metadata` (sample count, seed, scene) as string attributes in the header. With
 /// `exact_sums`, also the film's exact fixed-point sums as 4 u32 channels each (a part of a
-/// split render, which `merge` adds bit for bit).
+/// split render, which `merge` adds bit for bit). The channels are computed block by block
+/// as the file is compressed, from the film itself.
 pub fn write_exr(path: &Path, film: &Film, metadata: &Metadata, exact_sums: bool) -> Result<()> {
-    let image = ExrImage::from_film(film);
-    let mut channels: SmallVec<[AnyChannel<FlatSamples>; 4]> =
-        image.channels.into_iter().map(|(name, data)| AnyChannel::new(name.as_str(), FlatSamples::F32(data))).collect();
+    let mut channels: SmallVec<[AnyChannel<FilmChannel>; 4]> = SmallVec::new();
+    let mut push =
+        |name: String, source: Source| channels.push(AnyChannel::new(name.as_str(), FilmChannel { film, source }));
+    for (c, rgb) in ["R", "G", "B"].into_iter().enumerate() {
+        push(rgb.to_string(), Source::Beauty(c));
+        for (k, layer) in film.layer_names().iter().enumerate() {
+            push(format!("{layer}.{rgb}"), Source::Layer(k, c));
+        }
+    }
+    if film.counts().is_some() {
+        // An adaptive render's samples per pixel (exact in f32 below 2^24).
+        push("samples.count".into(), Source::SamplesCount);
+    }
     if exact_sums {
         for k in 0..crate::film::CHANNELS {
             for w in 0..4 {
-                let words = film.sums().iter().map(|s| word(s[k], w)).collect();
-                channels.push(AnyChannel::new(sum_channel(k, w).as_str(), FlatSamples::U32(words)));
+                push(sum_channel(k, w), Source::Sum(k, w));
             }
         }
         // An adaptive render's state, exactly: each pixel's count and its pilot's moments.
-        if let Some(c) = film.counts() {
-            channels.push(AnyChannel::new(COUNT_CHANNEL, FlatSamples::U32(c.to_vec())));
+        if film.counts().is_some() {
+            push(COUNT_CHANNEL.into(), Source::Count);
         }
         if !film.moments.is_empty() {
             for k in 0..MOMENTS {
                 for w in 0..4 {
-                    let words = film.moments.iter().map(|m| word(m[k], w)).collect();
-                    channels.push(AnyChannel::new(moment_channel(k, w).as_str(), FlatSamples::U32(words)));
+                    push(moment_channel(k, w), Source::Moment(k, w));
                 }
             }
         }
@@ -108,7 +183,8 @@ pub fn write_exr(path: &Path, film: &Film, metadata: &Metadata, exact_sums: bool
 /// sRGB transfer curve.
 pub fn write_png(path: &Path, film: &Film) -> Result<()> {
     let mut buf = image::RgbImage::new(film.window.width(), film.window.height());
-    for (px, c) in buf.pixels_mut().zip(film.beauty()) {
+    for (i, px) in buf.pixels_mut().enumerate() {
+        let c = film.beauty_at(i);
         *px = image::Rgb([0, 1, 2].map(|i| (srgb_encode(c[i]) * 255.0 + 0.5) as u8));
     }
     atomically(path, |tmp| Ok(buf.save_with_format(tmp, image::ImageFormat::Png)?))
@@ -372,4 +448,57 @@ pub fn compare(a: &ExrImage, b: &ExrImage) -> Result<Vec<LayerDiff>> {
         bail!("the images share no RGB layer");
     }
     Ok(out)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::film::TileSums;
+
+    const NAMES: [&str; LAYERS] = crate::integrator::LAYERS;
+
+    /// A crop of an 80×6 image, wider than exr's 64-pixel tiles (so lines start inside it),
+    /// with counts that differ, sums across the range of the fixed point (negative and dropped
+    /// samples too) and pilot moments with every bit in use.
+    fn film_with_every_channel() -> Film {
+        let window = Window { x0: 2, y0: 1, x1: 72, y1: 5 };
+        let mut film = Film::cropped(80, 6, window, NAMES);
+        let mut t = TileSums::new(2, 1, 70, 4).with_counts();
+        let mut rng = crate::rng::Rng::for_stream(3, 0, 0);
+        for i in 0..280 {
+            for s in 0..(1 + i % 7) {
+                let v = |r: f32| Color::new(r * 1e4 - 10.0, r, (s as f32 + r).powi(3));
+                t.add(i, &[v(rng.next_f32()), v(rng.next_f32()), v(rng.next_f32())]);
+            }
+        }
+        t.add(3, &[Color::splat(f32::NAN), Color::ZERO, Color::ZERO]);
+        film.merge(&t);
+        film.moments = (0..280).map(|i| std::array::from_fn(|k| (i as i128 - 99) << (7 * k + i % 64))).collect();
+        film
+    }
+
+    #[test]
+    fn an_exr_computed_line_by_line_holds_the_films_values_and_exact_state() {
+        let film = film_with_every_channel();
+        let dir = tempfile::tempdir().unwrap();
+        let path = dir.path().join("part.exr");
+        let meta: Metadata = [("spp", film.spp.to_string()), ("discarded_samples", film.discarded.to_string())]
+            .map(|(k, v)| (k.to_string(), v))
+            .into();
+        write_exr(&path, &film, &meta, true).unwrap();
+        // The float layers are what the film's own means give, bit for bit, at the crop's place.
+        let img = read_exr(&path).unwrap();
+        let want = ExrImage::from_film(&film);
+        assert_eq!((img.width, img.height, img.position, img.display), (70, 4, (2, 1), (80, 6)));
+        for (name, values) in &want.channels {
+            let got = &img.channels[name];
+            assert!(got.iter().zip(values).all(|(a, b)| a.to_bits() == b.to_bits()), "{name}");
+        }
+        // The exact channels give back the sums, counts and moments.
+        let back = part_film(&img, NAMES).unwrap();
+        assert_eq!((back.spp, back.discarded, back.window), (film.spp, 1, film.window));
+        assert!(back.sums() == film.sums(), "sums");
+        assert_eq!(back.counts(), film.counts(), "counts");
+        assert!(back.moments == film.moments, "moments");
+    }
 }

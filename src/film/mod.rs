@@ -334,12 +334,6 @@ impl Film {
         self.counts.as_deref()
     }
 
-    /// 1 / the samples of each pixel.
-    fn inverse_counts(&self) -> impl Iterator<Item = f64> + '_ {
-        let uniform = 1.0 / self.spp.max(1) as f64;
-        (0..self.sums.len()).map(move |i| self.counts.as_ref().map_or(uniform, |c| 1.0 / c[i].max(1) as f64))
-    }
-
     /// Each pixel's count: its own, or `spp`.
     fn counts_or_spp(&self) -> Vec<u32> {
         self.counts.clone().unwrap_or_else(|| vec![self.spp; self.sums.len()])
@@ -417,26 +411,39 @@ impl Film {
 
     /// Mean of layer `k` (named `layer_names()[k]`) per pixel of the window, row by row from the top.
     pub fn layer(&self, k: usize) -> Vec<Color> {
-        self.sums
-            .iter()
-            .zip(self.inverse_counts())
-            .map(|(s, inv)| {
-                let c = |i: usize| (from_fixed(s[3 * k + i]) * inv) as f32;
-                Color::new(c(0), c(1), c(2))
-            })
-            .collect()
+        (0..self.sums.len()).map(|i| self.layer_at(k, i)).collect()
     }
 
     /// The beauty image: the sum of the layers, formed exactly before rounding.
     pub fn beauty(&self) -> Vec<Color> {
-        self.sums
-            .iter()
-            .zip(self.inverse_counts())
-            .map(|(s, inv)| {
-                let c = |i: usize| (from_fixed(s[i] + s[i + 3] + s[i + 6]) * inv) as f32;
-                Color::new(c(0), c(1), c(2))
-            })
-            .collect()
+        (0..self.sums.len()).map(|i| self.beauty_at(i)).collect()
+    }
+
+    /// Pixel `i` (of the window, row by row) of `layer(k)`, without the rest of the image.
+    pub fn layer_at(&self, k: usize, i: usize) -> Color {
+        Color::new(self.layer_channel(k, i, 0), self.layer_channel(k, i, 1), self.layer_channel(k, i, 2))
+    }
+
+    /// Pixel `i` of `beauty()`, without the rest of the image.
+    pub fn beauty_at(&self, i: usize) -> Color {
+        Color::new(self.beauty_channel(i, 0), self.beauty_channel(i, 1), self.beauty_channel(i, 2))
+    }
+
+    /// Channel `c` (R, G, B) of `layer_at(k, i)` alone: a 128-bit sum's conversion to a float
+    /// is most of the cost, so a writer asking for one channel pays for one.
+    pub fn layer_channel(&self, k: usize, i: usize, c: usize) -> f32 {
+        (from_fixed(self.sums[i][3 * k + c]) * self.inverse_count(i)) as f32
+    }
+
+    /// Channel `c` of `beauty_at(i)` alone.
+    pub fn beauty_channel(&self, i: usize, c: usize) -> f32 {
+        let s = &self.sums[i];
+        (from_fixed(s[c] + s[c + 3] + s[c + 6]) * self.inverse_count(i)) as f32
+    }
+
+    /// One over pixel `i`'s count.
+    fn inverse_count(&self, i: usize) -> f64 {
+        1.0 / self.counts.as_ref().map_or(self.spp, |c| c[i]).max(1) as f64
     }
 
     /// The exact sums (for comparisons in tests and for writing parts).
