@@ -5,6 +5,7 @@ use crate::film::merge::Part;
 use crate::film::{Film, Window, LAYERS, MOMENTS};
 use crate::Color;
 use anyhow::{bail, Context, Result};
+use exr::block::reader::ChunksReader;
 use exr::math::RoundingMode;
 use exr::meta::attribute::LevelMode;
 use exr::prelude::*;
@@ -213,75 +214,127 @@ pub struct ExrImage {
     pub attributes: BTreeMap<String, String>,
 }
 
-/// The film behind a part EXR, from its exact sums and header; `names` are the layers the
-/// reader expects, in storage order (the renderer's), and the image must hold each of them.
-pub fn part_film(img: &ExrImage, names: [&str; LAYERS]) -> std::result::Result<Film, String> {
-    if let Some(missing) = names.iter().find(|n| img.rgb(n).is_none()) {
-        return Err(format!("has no layer {missing} (layers: {})", img.layers().join(", ")));
+/// What an integer channel of a part or checkpoint holds.
+#[derive(Clone, Copy)]
+enum Exact {
+    Sum(usize, usize),
+    Count,
+    Moment(usize, usize),
+}
+
+/// The film behind a part EXR or a checkpoint, from its exact sums (and an adaptive render's
+/// counts and pilot moments) and header; `names` are the layers the reader expects, in
+/// storage order (the renderer's), and the image must hold each of them. Read block by block
+/// into the film: no channel is held whole beside it.
+pub fn read_film(path: &Path, names: [&str; LAYERS]) -> Result<Film> {
+    let fail = |m: String| anyhow::anyhow!("{}: {m}", path.display());
+    let head = read_header(path)?;
+    let index = |name: &str| head.channels.iter().position(|c| c == name);
+    if let Some(missing) = names.iter().find(|n| ["R", "G", "B"].iter().any(|c| index(&format!("{n}.{c}")).is_none())) {
+        let layers: Vec<&str> = head.channels.iter().filter_map(|c| c.strip_suffix(".R")).collect();
+        return Err(fail(format!("has no layer {missing} (layers: {})", layers.join(", "))));
     }
-    let n = img.width * img.height;
-    let mut sums = vec![[0i128; crate::film::CHANNELS]; n];
-    for (k, _) in sums[0].clone().iter().enumerate() {
+    let mut exact: Vec<Option<Exact>> = vec![None; head.channels.len()];
+    for k in 0..crate::film::CHANNELS {
         for w in 0..4 {
-            let words = img.words.get(&sum_channel(k, w)).ok_or("has no exact sums (render it with --samples A..B)")?;
-            for (s, &bits) in sums.iter_mut().zip(words) {
-                s[k] = with_word(s[k], bits, w);
+            let i = index(&sum_channel(k, w))
+                .ok_or_else(|| fail("has no exact sums (render it with --samples A..B)".into()))?;
+            exact[i] = Some(Exact::Sum(k, w));
+        }
+    }
+    if let Some(i) = index(COUNT_CHANNEL) {
+        exact[i] = Some(Exact::Count);
+    }
+    let has_moments = index(&moment_channel(0, 0)).is_some();
+    if has_moments {
+        for k in 0..MOMENTS {
+            // A pilot from a radiant before the sums of its first half (k ≥ 6) reads as having
+            // none: its error estimate is then not scaled (`adaptive::stratification`).
+            if k >= 6 && index(&moment_channel(k, 0)).is_none() {
+                continue;
+            }
+            for w in 0..4 {
+                let i = index(&moment_channel(k, w)).ok_or_else(|| fail(format!("has no {}", moment_channel(k, w))))?;
+                exact[i] = Some(Exact::Moment(k, w));
             }
         }
     }
     let num = |key: &str| {
-        img.attributes.get(key).and_then(|v| v.parse::<u64>().ok()).ok_or(format!("no {key} in the header"))
+        head.attributes
+            .get(key)
+            .and_then(|v| v.parse::<u64>().ok())
+            .ok_or_else(|| fail(format!("no {key} in the header")))
     };
     let spp = num("radiant:spp")? as u32;
     let discarded = num("radiant:discarded_samples")?;
-    let (x0, y0) = (img.position.0 as u32, img.position.1 as u32);
-    let window = Window { x0, y0, x1: x0 + img.width as u32, y1: y0 + img.height as u32 };
+    let (x0, y0) = (head.position.0 as u32, head.position.1 as u32);
+    let window = Window { x0, y0, x1: x0 + head.width as u32, y1: y0 + head.height as u32 };
+    let n = head.width * head.height;
+    let mut sums = vec![[0i128; crate::film::CHANNELS]; n];
+    let mut counts = index(COUNT_CHANNEL).map(|_| vec![0u32; n]);
+    let mut moments = if has_moments { vec![[0i128; MOMENTS]; n] } else { Vec::new() };
+    let file = std::io::BufReader::new(std::fs::File::open(path).map_err(|e| fail(format!("cannot read EXR: {e}")))?);
+    let read = |e: exr::error::Error| fail(format!("cannot read EXR: {e}"));
+    let reader = exr::block::read(file, false).map_err(read)?;
+    let types: Vec<SampleType> = reader.meta_data().headers[0].channels.list.iter().map(|c| c.sample_type).collect();
+    if let Some(i) = (0..types.len()).find(|&i| exact[i].is_some() && types[i] != SampleType::U32) {
+        return Err(fail(format!("its {} channel is not of 32-bit integers", head.channels[i])));
+    }
+    // Only the first layer's blocks, whose lines lie in its data window (the film's pixels).
+    let chunks = reader.filter_chunks(false, |_, _, block| block.layer == 0).map_err(read)?;
+    chunks
+        .decompress_sequential(false, |meta, block| {
+            for line in block.lines(&meta.headers[0].channels) {
+                let Some(what) = exact[line.location.channel] else { continue };
+                let at = line.location.position.y() * head.width + line.location.position.x();
+                for (i, v) in line.read_samples::<u32>().enumerate() {
+                    let (p, v) = (at + i, v?);
+                    match what {
+                        Exact::Sum(k, w) => sums[p][k] = with_word(sums[p][k], v, w),
+                        Exact::Count => counts.as_mut().expect("a count channel has counts")[p] = v,
+                        Exact::Moment(k, w) => moments[p][k] = with_word(moments[p][k], v, w),
+                    }
+                }
+            }
+            Ok(())
+        })
+        .map_err(read)?;
     let names = names.map(str::to_string);
-    let mut film = Film::from_sums(img.display.0 as u32, img.display.1 as u32, window, spp, discarded, names, sums)
+    let mut film = Film::from_sums(head.display.0 as u32, head.display.1 as u32, window, spp, discarded, names, sums)
         .ok_or_else(|| {
-            format!("its data window {window} does not fit its {}x{} image", img.display.0, img.display.1)
-        })?;
+        fail(format!("its data window {window} does not fit its {}x{} image", head.display.0, head.display.1))
+    })?;
     // An adaptive render's checkpoint: its counts and pilot moments, whole or not at all.
-    if let Some(c) = img.words.get(COUNT_CHANNEL) {
-        if !film.set_counts(c.clone()) {
-            return Err(format!("its {COUNT_CHANNEL} channel has {} values for {n} pixels", c.len()));
+    if let Some(c) = counts {
+        if !film.set_counts(c) {
+            return Err(fail(format!("its {COUNT_CHANNEL} channel does not give every pixel a count")));
         }
     }
-    if img.words.contains_key(&moment_channel(0, 0)) {
-        let mut moments = vec![[0i128; MOMENTS]; n];
-        for k in 0..MOMENTS {
-            // A pilot from a radiant before the sums of its first half (k ≥ 6) reads as having
-            // none: its error estimate is then not scaled (`adaptive::stratification`).
-            if k >= 6 && !img.words.contains_key(&moment_channel(k, 0)) {
-                continue;
-            }
-            for w in 0..4 {
-                let words = img.words.get(&moment_channel(k, w)).ok_or(format!("has no {}", moment_channel(k, w)))?;
-                if words.len() != n {
-                    return Err(format!(
-                        "its {} channel has {} values for {n} pixels",
-                        moment_channel(k, w),
-                        words.len()
-                    ));
-                }
-                for (m, &bits) in moments.iter_mut().zip(words) {
-                    m[k] = with_word(m[k], bits, w);
-                }
-            }
-        }
-        film.moments = moments;
-    }
+    film.moments = moments;
     Ok(film)
 }
 
-/// A part of a split render read back for `film::merge::merge`: its exact sums, its sample
-/// range and its header attributes.
+/// A part of a split render read back for `film::merge::merge`: its sample range, its header
+/// attributes, and a reader of its exact sums for when the merge adds them. Everything the
+/// merge checks comes from the header, so a bad set of parts is refused before any is read.
 pub fn read_part(path: &Path, names: [&str; LAYERS]) -> Result<Part> {
-    let img = read_exr(path)?;
-    let film = part_film(&img, names).map_err(|m| anyhow::anyhow!("{}: {m}", path.display()))?;
-    let header = img.attributes;
+    let head = read_header(path)?;
+    let has = |name: &str| head.channels.iter().any(|c| c == name);
+    // What `read_film` refuses, said before the merge reads anything.
+    let check = || -> std::result::Result<(), String> {
+        let layers = || head.channels.iter().filter_map(|c| c.strip_suffix(".R")).collect::<Vec<_>>().join(", ");
+        if let Some(missing) = names.iter().find(|n| ["R", "G", "B"].iter().any(|c| !has(&format!("{n}.{c}")))) {
+            return Err(format!("has no layer {missing} (layers: {})", layers()));
+        }
+        if (0..crate::film::CHANNELS).any(|k| (0..4).any(|w| !has(&sum_channel(k, w)))) {
+            return Err("has no exact sums (render it with --samples A..B)".into());
+        }
+        Ok(())
+    };
+    check().map_err(|m| anyhow::anyhow!("{}: {m}", path.display()))?;
+    let header = head.attributes;
     let adaptive_part = header.contains_key("radiant:adaptive_part");
-    if (film.counts().is_some() || !film.moments.is_empty()) && !adaptive_part {
+    if (has(COUNT_CHANNEL) || has(&moment_channel(0, 0))) && !adaptive_part {
         bail!(
             "{}: a checkpoint of an adaptive render (its pixels have their own counts), not a part of a split render",
             path.display()
@@ -299,7 +352,56 @@ pub fn read_part(path: &Path, names: [&str; LAYERS]) -> Result<Part> {
         .and_then(|(a, b)| Some((a.parse::<u32>().ok()?, b.parse::<u32>().ok()?)))
         .filter(|(a, b)| a < b)
         .with_context(|| format!("{}: no radiant:samples range in the header", path.display()))?;
-    Ok(Part { name: path.display().to_string(), range, header, film })
+    let ((x0, y0), (w, h)) =
+        ((head.position.0 as u32, head.position.1 as u32), (head.width as u32, head.height as u32));
+    let window = Window { x0, y0, x1: x0 + w, y1: y0 + h };
+    let size = (head.display.0 as u32, head.display.1 as u32);
+    if window.x1 > size.0 || window.y1 > size.1 {
+        bail!("{}: its data window {window} does not fit its {}x{} image", path.display(), size.0, size.1);
+    }
+    let name = path.display().to_string();
+    let (file, names) = (path.to_path_buf(), names.map(str::to_string));
+    let film = Box::new(move || {
+        read_film(&file, names.each_ref().map(String::as_str))
+            .map_err(|e| crate::film::merge::MergeError(format!("{e:#}")))
+    });
+    Ok(Part { name, range, header, size, window, film })
+}
+
+/// What an EXR's header says of it, without its pixels: the data window's size and place in
+/// the display window, the channel names, and the string attributes.
+pub struct ExrHeader {
+    pub width: usize,
+    pub height: usize,
+    pub position: (usize, usize),
+    pub display: (usize, usize),
+    pub channels: Vec<String>,
+    pub attributes: BTreeMap<String, String>,
+}
+
+pub fn read_header(path: &Path) -> Result<ExrHeader> {
+    let meta = exr::meta::MetaData::read_from_file(path, false)
+        .map_err(|e| anyhow::anyhow!("{}: cannot read EXR: {e}", path.display()))?;
+    let Some(h) = meta.headers.first() else { bail!("{}: EXR has no image data", path.display()) };
+    let mut attributes = BTreeMap::new();
+    for (k, v) in h.own_attributes.other.iter().chain(h.shared_attributes.other.iter()) {
+        if let AttributeValue::Text(t) = v {
+            attributes.insert(k.to_string(), t.to_string());
+        }
+    }
+    let disp = h.shared_attributes.display_window;
+    let pos = h.own_attributes.layer_position - disp.position;
+    if pos.x() < 0 || pos.y() < 0 {
+        bail!("{}: the data window starts outside the display window", path.display());
+    }
+    Ok(ExrHeader {
+        width: h.layer_size.width(),
+        height: h.layer_size.height(),
+        position: (pos.x() as usize, pos.y() as usize),
+        display: (disp.size.width(), disp.size.height()),
+        channels: h.channels.list.iter().map(|c| c.name.to_string()).collect(),
+        attributes,
+    })
 }
 
 impl ExrImage {
@@ -495,7 +597,7 @@ mod tests {
             assert!(got.iter().zip(values).all(|(a, b)| a.to_bits() == b.to_bits()), "{name}");
         }
         // The exact channels give back the sums, counts and moments.
-        let back = part_film(&img, NAMES).unwrap();
+        let back = read_film(&path, NAMES).unwrap();
         assert_eq!((back.spp, back.discarded, back.window), (film.spp, 1, film.window));
         assert!(back.sums() == film.sums(), "sums");
         assert_eq!(back.counts(), film.counts(), "counts");

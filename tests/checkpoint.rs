@@ -79,8 +79,7 @@ fn killed_and_interrupted_renders_resume_to_the_same_bits() {
     let spp: u32 = partial.attributes["radiant:spp"].parse().unwrap();
     assert!(spp > 0 && spp < 4096 && spp.is_multiple_of(16), "{spp}");
     let ckpt = dir.path().join("interrupted.exr.checkpoint");
-    let film = radiant::image_io::part_film(&radiant::image_io::read_exr(&ckpt).unwrap(), radiant::integrator::LAYERS)
-        .unwrap();
+    let film = radiant::image_io::read_film(&ckpt, radiant::integrator::LAYERS).unwrap();
     assert_eq!(film.spp, spp);
     let o = radiant().arg("render").args(ARGS).arg("-o").arg(&out).arg("--resume").output().unwrap();
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));

@@ -30,14 +30,36 @@ pub fn pilot_hash(film: &Film) -> String {
     format!("{:016x}", film.moments_hash())
 }
 
-/// One part: its film (exact sums), the sample indices `range.0..range.1` it holds, the header
-/// attributes that say how it was made (as in its file: `radiant:seed`, ...), and a name for
-/// messages (its file).
+/// One part: the sample indices `range.0..range.1` it holds, the header attributes that say
+/// how it was made (as in its file: `radiant:seed`, ...), a name for messages (its file), the
+/// image's size and the part's window, and its film (exact sums), read only when the merge
+/// adds it: a farm's parts by samples are each a whole image's film, and the merge holds one of
+/// them at a time besides the image it builds.
 pub struct Part {
     pub name: String,
     pub range: (u32, u32),
     pub header: BTreeMap<String, String>,
-    pub film: Film,
+    pub size: (u32, u32),
+    pub window: Window,
+    pub film: Box<dyn FnOnce() -> Result<Film, MergeError>>,
+}
+
+impl Part {
+    /// A part whose film is already in memory.
+    pub fn of_film(name: &str, range: (u32, u32), header: BTreeMap<String, String>, film: Film) -> Part {
+        let (size, window) = ((film.width, film.height), film.window);
+        Part { name: name.into(), range, header, size, window, film: Box::new(move || Ok(film)) }
+    }
+
+    /// Reads the film, which must be of the image and window the header gave.
+    fn load(self) -> Result<Film, MergeError> {
+        let (name, size, window) = (self.name, self.size, self.window);
+        let film = (self.film)()?;
+        if ((film.width, film.height), film.window) != (size, window) {
+            return Err(MergeError(format!("{name}: its pixels are not of the image and window its header gives")));
+        }
+        Ok(film)
+    }
 }
 
 /// The joined image: the film, its sample range, the first part's header, and how many windows
@@ -95,11 +117,8 @@ pub fn merge(parts: Vec<Part>) -> Result<Merged, MergeError> {
                 ));
             }
         }
-        if (p.film.width, p.film.height) != (first.film.width, first.film.height) {
+        if p.size != first.size {
             return err(format!("{} and {} differ in image size", first.name, p.name));
-        }
-        if p.film.layer_names() != first.film.layer_names() {
-            return err(format!("{} and {} differ in their layers", first.name, p.name));
         }
     }
     let allocated: Vec<(&str, &str)> =
@@ -113,11 +132,13 @@ pub fn merge(parts: Vec<Part>) -> Result<Merged, MergeError> {
     }
     let allocated = allocated.first().map(|&(a, h)| (a.to_string(), h.to_string()));
     let header = first.header.clone();
+    let size = first.size;
     let mut by_window: BTreeMap<Window, Vec<Part>> = BTreeMap::new();
     for p in parts {
-        by_window.entry(p.film.window).or_default().push(p);
+        by_window.entry(p.window).or_default().push(p);
     }
-    // Each window: its parts' sample ranges must follow one another exactly.
+    // Each window: its parts' sample ranges must follow one another exactly. Everything is
+    // checked from the headers before any film is read.
     let mut windows = Vec::new();
     for (window, mut group) in by_window {
         group.sort_by_key(|p| p.range);
@@ -132,11 +153,7 @@ pub fn merge(parts: Vec<Part>) -> Result<Merged, MergeError> {
             }
         }
         let range = (group[0].range.0, group[group.len() - 1].range.1);
-        let mut film = group[0].film.clone();
-        for p in &group[1..] {
-            film.add_film(&p.film);
-        }
-        windows.push((window, range, group[0].name.clone(), film));
+        windows.push((window, range, group[0].name.clone(), group));
     }
     // The windows: the same samples each, no pixel twice, no pixel missing.
     let (w0, r0, n0, _) = &windows[0];
@@ -163,21 +180,28 @@ pub fn merge(parts: Vec<Part>) -> Result<Merged, MergeError> {
             bounds.area()
         ));
     }
-    let range = *r0;
-    let one = &windows[0].3;
-    let mut film = Film::from_sums(
-        one.width,
-        one.height,
-        bounds,
-        one.spp,
-        0,
-        one.layer_names().clone(),
-        vec![[0; super::CHANNELS]; bounds.area() as usize],
-    )
-    .expect("the union of windows inside the image lies inside it");
-    for (_, _, _, f) in &windows {
-        film.paste(f);
+    let (range, count) = (*r0, windows.len());
+    // Each window's parts read one at a time and added up, then put in place.
+    let mut film: Option<Film> = None;
+    for (_, _, _, group) in windows {
+        let mut group = group.into_iter();
+        let mut sum = group.next().expect("a window has a part").load()?;
+        for p in group {
+            sum.add_film(&p.load()?);
+        }
+        // One window (parts by samples alone): its sum is the image.
+        if count == 1 {
+            film = Some(sum);
+            break;
+        }
+        let image = film.get_or_insert_with(|| {
+            let zero = vec![[0; super::CHANNELS]; bounds.area() as usize];
+            Film::from_sums(size.0, size.1, bounds, sum.spp, 0, sum.layer_names().clone(), zero)
+                .expect("the union of windows inside the image lies inside it")
+        });
+        image.paste(&sum);
     }
+    let film = film.expect("a merge has a window");
     // The whole pilot merged with parts past it must be the pilot they were allocated from.
     if let (Some((a, want)), true) = (&allocated, film.window == Window::full(film.width, film.height)) {
         let hash = pilot_hash(&film);
@@ -187,7 +211,7 @@ pub fn merge(parts: Vec<Part>) -> Result<Merged, MergeError> {
             ));
         }
     }
-    Ok(Merged { film, range, header, windows: windows.len() })
+    Ok(Merged { film, range, header, windows: count })
 }
 
 #[cfg(test)]
@@ -201,6 +225,12 @@ mod tests {
     /// A part of a 4×3 image: pixel values that depend on the pixel and the sample index, so
     /// any sample counted twice, lost or put in the wrong pixel changes the sums.
     fn part(name: &str, range: (u32, u32), window: Window) -> Part {
+        let header =
+            [("radiant:seed", "1"), ("radiant:version", "x")].map(|(k, v)| (k.to_string(), v.to_string())).into();
+        Part::of_film(name, range, header, film(range, window))
+    }
+
+    fn film(range: (u32, u32), window: Window) -> Film {
         let mut film = Film::cropped(4, 3, window, NAMES);
         let mut t = TileSums::new(0, 0, 4, 3);
         for s in range.0..range.1 {
@@ -211,9 +241,7 @@ mod tests {
         }
         film.merge(&t);
         film.spp = range.1 - range.0;
-        let header =
-            [("radiant:seed", "1"), ("radiant:version", "x")].map(|(k, v)| (k.to_string(), v.to_string())).into();
-        Part { name: name.into(), range, header, film }
+        film
     }
 
     fn full() -> Window {
@@ -222,7 +250,7 @@ mod tests {
 
     #[test]
     fn parts_by_samples_and_by_window_join_to_one_render_bit_for_bit() {
-        let whole = part("whole", (0, 9), full());
+        let whole = film((0, 9), full());
         let left = Window { x0: 0, y0: 0, x1: 1, y1: 3 };
         let right = Window { x0: 1, y0: 0, x1: 4, y1: 3 };
         // Left window split in samples 0..2, 2..9; right window one part; given out of order.
@@ -230,7 +258,7 @@ mod tests {
         let m = merge(parts).unwrap();
         assert_eq!((m.range, m.windows, m.film.spp), ((0, 9), 2, 9));
         assert_eq!(m.film.window, full());
-        assert_eq!(m.film.sums(), whole.film.sums());
+        assert_eq!(m.film.sums(), whole.sums());
     }
 
     #[test]
@@ -275,8 +303,9 @@ mod tests {
         let e = merge(vec![a, b]).err().unwrap();
         assert!(e.0.contains("were allocated from different pilots"), "{}", e.0);
         // With the pilot itself: its moments must hash to what the parts were allocated from.
-        let mut pilot = part("pilot", (0, 4), full());
-        pilot.film.moments = vec![[1; crate::film::MOMENTS]; 12];
+        let mut moments = film((0, 4), full());
+        moments.moments = vec![[1; crate::film::MOMENTS]; 12];
+        let pilot = Part::of_film("pilot", (0, 4), part("pilot", (0, 4), full()).header, moments);
         let mut c = part("c", (4, 9), full());
         c.header.insert(PILOT_HASH.into(), "01".into());
         let e = merge(vec![pilot, c]).err().unwrap();

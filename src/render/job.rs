@@ -189,7 +189,7 @@ pub fn run(
 /// The checkpoint's film, if there is a checkpoint; refuses one made with other settings
 /// (`want`) or for another image than `like`.
 fn resume_from(checkpoint: &Path, want: &Metadata, like: &Film) -> Result<Option<Film>> {
-    let img = match image_io::read_exr(checkpoint) {
+    let img = match image_io::read_header(checkpoint) {
         Err(_) if !checkpoint.exists() => return Ok(None),
         Err(e) => return Err(CheckpointError(format!("{e:#}")).into()),
         Ok(img) => img,
@@ -210,8 +210,7 @@ fn resume_from(checkpoint: &Path, want: &Metadata, like: &Film) -> Result<Option
             .into());
         }
     }
-    let film =
-        image_io::part_film(&img, LAYERS).map_err(|m| CheckpointError(format!("{}: {m}", checkpoint.display())))?;
+    let film = image_io::read_film(checkpoint, LAYERS).map_err(|e| CheckpointError(format!("{e:#}")))?;
     if (film.width, film.height, film.window) != (like.width, like.height, like.window) {
         return Err(CheckpointError(format!("{}: another image size", checkpoint.display())).into());
     }
@@ -231,7 +230,7 @@ fn differs(attributes: &Metadata, want: &Metadata, key: &str) -> Option<(String,
 /// pilot of `opts`'s render, made with the settings `want` (this render's `metadata`).
 pub fn read_pilot(path: &Path, want: &Metadata, opts: &RenderOptions) -> Result<Film> {
     let bad = |m: String| anyhow::Error::from(CheckpointError(format!("{}: {m}", path.display())));
-    let img = image_io::read_exr(path).map_err(|e| CheckpointError(format!("{e:#}")))?;
+    let img = image_io::read_header(path).map_err(|e| CheckpointError(format!("{e:#}")))?;
     if !img.attributes.contains_key("radiant:adaptive_part") {
         return Err(bad(
             "not the merged pilot of a split adaptive render (render the pilot's parts with --adaptive --spp N --samples A..B, then merge them)".into(),
@@ -243,7 +242,7 @@ pub fn read_pilot(path: &Path, want: &Metadata, opts: &RenderOptions) -> Result<
             return Err(bad(format!("made with {k} = {got}, this render has {want}: not the pilot of this render")));
         }
     }
-    let film = image_io::part_film(&img, LAYERS).map_err(bad)?;
+    let film = image_io::read_film(path, LAYERS).map_err(|e| CheckpointError(format!("{e:#}")))?;
     super::adaptive::check_pilot(opts, &film).map_err(bad)?;
     Ok(film)
 }
