@@ -389,6 +389,7 @@ pub fn read_header(path: &Path) -> Result<ExrHeader> {
             attributes.insert(k.to_string(), t.to_string());
         }
     }
+    // Positions are relative to the display window (a crop of it, or all of it).
     let disp = h.shared_attributes.display_window;
     let pos = h.own_attributes.layer_position - disp.position;
     if pos.x() < 0 || pos.y() < 0 {
@@ -470,26 +471,16 @@ pub fn read_exr(path: &Path) -> Result<ExrImage> {
             }
         }
     }
-    let mut attributes = BTreeMap::new();
-    for (k, v) in layer.attributes.other.iter().chain(image.attributes.other.iter()) {
-        if let AttributeValue::Text(t) = v {
-            attributes.insert(k.to_string(), t.to_string());
-        }
-    }
-    // Positions are relative to the display window (a crop of it, or all of it).
-    let disp = image.attributes.display_window;
-    let pos = layer.attributes.layer_position - disp.position;
-    if pos.x() < 0 || pos.y() < 0 {
-        bail!("{}: the data window starts outside the display window", path.display());
-    }
+    // The header again (a few hundred bytes): the place and attributes as `read_header` reads them.
+    let head = read_header(path)?;
     Ok(ExrImage {
-        width: layer.size.width(),
-        height: layer.size.height(),
-        position: (pos.x() as usize, pos.y() as usize),
-        display: (disp.size.width(), disp.size.height()),
+        width: head.width,
+        height: head.height,
+        position: head.position,
+        display: head.display,
         channels,
         words,
-        attributes,
+        attributes: head.attributes,
     })
 }
 
