@@ -77,6 +77,20 @@ fn merge_command_equals_one_render_and_refuses_bad_sets() {
     assert_eq!(part("30..48", "late.exr", &[]).0, Some(0));
     let (code, err) = radiant(&["merge", &p("a.exr"), &p("late.exr"), "-o", &p("x.exr")]);
     assert!(code == Some(2) && err.contains("samples 20..30 are missing"), "{err}");
+    // Parts are checked from their headers before any pixels are read: a set with a gap is
+    // refused for the gap even where a part's pixels are cut off, and a whole set with a cut
+    // part for the file that cannot be read.
+    let cut = |from: &str, to: &str| {
+        let bytes = std::fs::read(p(from)).unwrap();
+        std::fs::write(p(to), &bytes[..bytes.len() * 2 / 3]).unwrap();
+    };
+    cut("late.exr", "late_cut.exr");
+    let (code, err) = radiant(&["merge", &p("a.exr"), &p("late_cut.exr"), "-o", &p("x.exr")]);
+    assert!(code == Some(2) && err.contains("samples 20..30 are missing"), "{err}");
+    cut("b.exr", "b_cut.exr");
+    let (code, err) = radiant(&["merge", &p("a.exr"), &p("b_cut.exr"), "-o", &p("x.exr")]);
+    assert!(code == Some(2) && err.contains("b_cut.exr: cannot read EXR"), "{err}");
+    assert!(!dir.path().join("x.exr").exists(), "nothing written");
     let o = p("other_seed.exr");
     assert_eq!(
         radiant(&["render", "--samples", "20..48", "-o", &o, "--resolution", "16x12", "--seed", "10"]).0,
