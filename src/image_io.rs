@@ -209,8 +209,9 @@ pub struct ExrImage {
     pub position: (usize, usize),
     pub display: (usize, usize),
     pub channels: BTreeMap<String, Vec<f32>>,
-    /// Integer channels, unconverted (the exact sums of a part).
-    pub words: BTreeMap<String, Vec<u32>>,
+    /// The names of its integer channels (the exact sums of a part, an adaptive render's
+    /// counts and moments), which `read_film` reads; their pixels are not read here.
+    pub integer_channels: Vec<String>,
     pub attributes: BTreeMap<String, String>,
 }
 
@@ -220,6 +221,32 @@ enum Exact {
     Sum(usize, usize),
     Count,
     Moment(usize, usize),
+}
+
+/// Decodes `path`'s first layer block by block and hands each line to `line_of` with its
+/// channel (an index into `head.channels`) and the index of its first pixel in the data
+/// window (row by row): nothing image-sized is read at once.
+fn read_lines(
+    path: &Path,
+    head: &ExrHeader,
+    mut line_of: impl FnMut(usize, usize, exr::block::lines::LineRef<'_>) -> exr::error::UnitResult,
+) -> Result<()> {
+    let read = |e: exr::error::Error| anyhow::anyhow!("{}: cannot read EXR: {e}", path.display());
+    let file = std::fs::File::open(path).map_err(|e| read(e.into()))?;
+    let reader = exr::block::read(std::io::BufReader::new(file), false).map_err(read)?;
+    // The full-resolution level alone (a mip-mapped file's smaller levels are not the image).
+    let chunks = reader
+        .filter_chunks(false, |_, _, block| block.layer == 0 && block.level == exr::math::Vec2(0, 0))
+        .map_err(read)?;
+    chunks
+        .decompress_sequential(false, |meta, block| {
+            for line in block.lines(&meta.headers[0].channels) {
+                let at = line.location.position.y() * head.width + line.location.position.x();
+                line_of(line.location.channel, at, line)?;
+            }
+            Ok(())
+        })
+        .map_err(read)
 }
 
 /// The film behind a part EXR or a checkpoint, from its exact sums (and an adaptive render's
@@ -273,32 +300,22 @@ pub fn read_film(path: &Path, names: [&str; LAYERS]) -> Result<Film> {
     let mut sums = vec![[0i128; crate::film::CHANNELS]; n];
     let mut counts = index(COUNT_CHANNEL).map(|_| vec![0u32; n]);
     let mut moments = if has_moments { vec![[0i128; MOMENTS]; n] } else { Vec::new() };
-    let file = std::io::BufReader::new(std::fs::File::open(path).map_err(|e| fail(format!("cannot read EXR: {e}")))?);
-    let read = |e: exr::error::Error| fail(format!("cannot read EXR: {e}"));
-    let reader = exr::block::read(file, false).map_err(read)?;
-    let types: Vec<SampleType> = reader.meta_data().headers[0].channels.list.iter().map(|c| c.sample_type).collect();
+    let types = &head.types;
     if let Some(i) = (0..types.len()).find(|&i| exact[i].is_some() && types[i] != SampleType::U32) {
         return Err(fail(format!("its {} channel is not of 32-bit integers", head.channels[i])));
     }
-    // Only the first layer's blocks, whose lines lie in its data window (the film's pixels).
-    let chunks = reader.filter_chunks(false, |_, _, block| block.layer == 0).map_err(read)?;
-    chunks
-        .decompress_sequential(false, |meta, block| {
-            for line in block.lines(&meta.headers[0].channels) {
-                let Some(what) = exact[line.location.channel] else { continue };
-                let at = line.location.position.y() * head.width + line.location.position.x();
-                for (i, v) in line.read_samples::<u32>().enumerate() {
-                    let (p, v) = (at + i, v?);
-                    match what {
-                        Exact::Sum(k, w) => sums[p][k] = with_word(sums[p][k], v, w),
-                        Exact::Count => counts.as_mut().expect("a count channel has counts")[p] = v,
-                        Exact::Moment(k, w) => moments[p][k] = with_word(moments[p][k], v, w),
-                    }
-                }
+    read_lines(path, &head, |channel, at, line| {
+        let Some(what) = exact[channel] else { return Ok(()) };
+        for (i, v) in line.read_samples::<u32>().enumerate() {
+            let (p, v) = (at + i, v?);
+            match what {
+                Exact::Sum(k, w) => sums[p][k] = with_word(sums[p][k], v, w),
+                Exact::Count => counts.as_mut().expect("a count channel has counts")[p] = v,
+                Exact::Moment(k, w) => moments[p][k] = with_word(moments[p][k], v, w),
             }
-            Ok(())
-        })
-        .map_err(read)?;
+        }
+        Ok(())
+    })?;
     let names = names.map(str::to_string);
     let mut film = Film::from_sums(head.display.0 as u32, head.display.1 as u32, window, spp, discarded, names, sums)
         .ok_or_else(|| {
@@ -376,6 +393,8 @@ pub struct ExrHeader {
     pub position: (usize, usize),
     pub display: (usize, usize),
     pub channels: Vec<String>,
+    /// Each channel's sample type.
+    pub types: Vec<SampleType>,
     pub attributes: BTreeMap<String, String>,
 }
 
@@ -383,6 +402,12 @@ pub fn read_header(path: &Path) -> Result<ExrHeader> {
     let meta = exr::meta::MetaData::read_from_file(path, false)
         .map_err(|e| anyhow::anyhow!("{}: cannot read EXR: {e}", path.display()))?;
     let Some(h) = meta.headers.first() else { bail!("{}: EXR has no image data", path.display()) };
+    if let Some(c) = h.channels.list.iter().find(|c| c.sampling != exr::math::Vec2(1, 1)) {
+        bail!("{}: its {} channel is subsampled; radiant reads channels of every pixel", path.display(), c.name);
+    }
+    if h.deep {
+        bail!("{}: deep data; radiant reads flat images", path.display());
+    }
     let mut attributes = BTreeMap::new();
     for (k, v) in h.own_attributes.other.iter().chain(h.shared_attributes.other.iter()) {
         if let AttributeValue::Text(t) = v {
@@ -401,6 +426,7 @@ pub fn read_header(path: &Path) -> Result<ExrHeader> {
         position: (pos.x() as usize, pos.y() as usize),
         display: (disp.size.width(), disp.size.height()),
         channels: h.channels.list.iter().map(|c| c.name.to_string()).collect(),
+        types: h.channels.list.iter().map(|c| c.sample_type).collect(),
         attributes,
     })
 }
@@ -429,7 +455,7 @@ impl ExrImage {
             position: (w.x0 as usize, w.y0 as usize),
             display: (film.width as usize, film.height as usize),
             channels,
-            words: BTreeMap::new(),
+            integer_channels: Vec::new(),
             attributes: BTreeMap::new(),
         }
     }
@@ -453,33 +479,39 @@ impl ExrImage {
 }
 
 pub fn read_exr(path: &Path) -> Result<ExrImage> {
-    // The exr crate's I/O errors repeat their source's text: keep one copy.
-    let image = read_all_flat_layers_from_file(path)
-        .map_err(|e| anyhow::anyhow!("{}: cannot read EXR: {e}", path.display()))?;
-    let Some(layer) = image.layer_data.first() else { bail!("{}: EXR has no image data", path.display()) };
-    let (mut channels, mut words) = (BTreeMap::new(), BTreeMap::new());
-    for ch in &layer.channel_data.list {
-        match &ch.sample_data {
-            FlatSamples::F16(v) => {
-                channels.insert(ch.name.to_string(), v.iter().map(|h| h.to_f32()).collect());
+    let head = read_header(path)?;
+    let n = head.width * head.height;
+    let float = |t: SampleType| t != SampleType::U32;
+    let mut planes: Vec<Option<Vec<f32>>> = head.types.iter().map(|&t| float(t).then(|| vec![0.0; n])).collect();
+    read_lines(path, &head, |channel, at, line| {
+        let Some(plane) = planes[channel].as_mut() else { return Ok(()) };
+        let out = &mut plane[at..at + line.location.sample_count];
+        if head.types[channel] == SampleType::F16 {
+            for (o, v) in out.iter_mut().zip(line.read_samples::<f16>()) {
+                *o = v?.to_f32();
             }
-            FlatSamples::F32(v) => {
-                channels.insert(ch.name.to_string(), v.clone());
+            Ok(())
+        } else {
+            line.read_samples_into_slice(out)
+        }
+    })?;
+    let mut channels = BTreeMap::new();
+    let mut integer_channels = Vec::new();
+    for (name, plane) in head.channels.iter().zip(planes) {
+        match plane {
+            Some(p) => {
+                channels.insert(name.clone(), p);
             }
-            FlatSamples::U32(v) => {
-                words.insert(ch.name.to_string(), v.clone());
-            }
+            None => integer_channels.push(name.clone()),
         }
     }
-    // The header again (a few hundred bytes): the place and attributes as `read_header` reads them.
-    let head = read_header(path)?;
     Ok(ExrImage {
         width: head.width,
         height: head.height,
         position: head.position,
         display: head.display,
         channels,
-        words,
+        integer_channels,
         attributes: head.attributes,
     })
 }

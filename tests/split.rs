@@ -188,7 +188,9 @@ fn merge_command_joins_crops_and_refuses_overlaps_and_holes() {
     assert_eq!(code, Some(0), "{err}");
     let read = |n: &str| radiant::image_io::read_exr(dir.path().join(n).as_path()).unwrap();
     let (m, whole) = (read("m.exr"), read("whole.exr"));
-    assert!(m.words == whole.words && m.channels == whole.channels, "merged crops differ from one render");
+    let sums = |n: &str| radiant::image_io::read_film(&dir.path().join(n), radiant::integrator::LAYERS).unwrap();
+    assert!(sums("m.exr").sums() == sums("whole.exr").sums(), "merged crops' exact sums differ from one render");
+    assert!(m.channels == whole.channels, "merged crops differ from one render");
     assert_eq!((m.width, m.height, m.position), (24, 20, (0, 0)));
     // A crop is an EXR data window in the full display window.
     let left = read("left.exr");

@@ -102,8 +102,8 @@ fn describe_image(path: &Path) -> Result<()> {
     } else if let Some(spp) = img.attributes.get("radiant:spp") {
         out!("samples:    {spp} per pixel");
     }
-    let exact = img.words.keys().any(|k| k.starts_with("radiant.sum."));
-    let state = img.words.keys().any(|k| k.starts_with("radiant.moment.") || k == "radiant.count");
+    let exact = img.integer_channels.iter().any(|k| k.starts_with("radiant.sum."));
+    let state = img.integer_channels.iter().any(|k| k.starts_with("radiant.moment.") || k == "radiant.count");
     match (exact, state) {
         (true, true) => {
             out!("sums:       exact, with an adaptive render's counts and pilot moments (a part, or a checkpoint)")
