@@ -249,6 +249,18 @@ fn read_lines(
         .map_err(read)
 }
 
+/// What a part or checkpoint lacks of the channels `read_film` needs: one of the `names`
+/// layers (R, G and B), or a word of the exact sums.
+fn missing_part_channels(head: &ExrHeader, names: [&str; LAYERS]) -> Option<String> {
+    let has = |name: &str| head.channels.iter().any(|c| c == name);
+    if let Some(missing) = names.iter().find(|n| ["R", "G", "B"].iter().any(|c| !has(&format!("{n}.{c}")))) {
+        let layers: Vec<&str> = head.channels.iter().filter_map(|c| c.strip_suffix(".R")).collect();
+        return Some(format!("has no layer {missing} (layers: {})", layers.join(", ")));
+    }
+    let sums = (0..crate::film::CHANNELS).all(|k| (0..4).all(|w| has(&sum_channel(k, w))));
+    (!sums).then(|| "has no exact sums (render it with --samples A..B)".to_string())
+}
+
 /// The film behind a part EXR or a checkpoint, from its exact sums (and an adaptive render's
 /// counts and pilot moments) and header; `names` are the layers the reader expects, in
 /// storage order (the renderer's), and the image must hold each of them. Read block by block
@@ -256,17 +268,15 @@ fn read_lines(
 pub fn read_film(path: &Path, names: [&str; LAYERS]) -> Result<Film> {
     let fail = |m: String| anyhow::anyhow!("{}: {m}", path.display());
     let head = read_header(path)?;
+    missing_part_channels(&head, names).map_or(Ok(()), |m| Err(fail(m)))?;
     let index = |name: &str| head.channels.iter().position(|c| c == name);
-    if let Some(missing) = names.iter().find(|n| ["R", "G", "B"].iter().any(|c| index(&format!("{n}.{c}")).is_none())) {
-        let layers: Vec<&str> = head.channels.iter().filter_map(|c| c.strip_suffix(".R")).collect();
-        return Err(fail(format!("has no layer {missing} (layers: {})", layers.join(", "))));
-    }
     let mut exact: Vec<Option<Exact>> = vec![None; head.channels.len()];
     for k in 0..crate::film::CHANNELS {
         for w in 0..4 {
-            let i = index(&sum_channel(k, w))
-                .ok_or_else(|| fail("has no exact sums (render it with --samples A..B)".into()))?;
-            exact[i] = Some(Exact::Sum(k, w));
+            // Every word is there (`missing_part_channels`).
+            if let Some(i) = index(&sum_channel(k, w)) {
+                exact[i] = Some(Exact::Sum(k, w));
+            }
         }
     }
     if let Some(i) = index(COUNT_CHANNEL) {
@@ -338,17 +348,7 @@ pub fn read_part(path: &Path, names: [&str; LAYERS]) -> Result<Part> {
     let head = read_header(path)?;
     let has = |name: &str| head.channels.iter().any(|c| c == name);
     // What `read_film` refuses, said before the merge reads anything.
-    let check = || -> std::result::Result<(), String> {
-        let layers = || head.channels.iter().filter_map(|c| c.strip_suffix(".R")).collect::<Vec<_>>().join(", ");
-        if let Some(missing) = names.iter().find(|n| ["R", "G", "B"].iter().any(|c| !has(&format!("{n}.{c}")))) {
-            return Err(format!("has no layer {missing} (layers: {})", layers()));
-        }
-        if (0..crate::film::CHANNELS).any(|k| (0..4).any(|w| !has(&sum_channel(k, w)))) {
-            return Err("has no exact sums (render it with --samples A..B)".into());
-        }
-        Ok(())
-    };
-    check().map_err(|m| anyhow::anyhow!("{}: {m}", path.display()))?;
+    missing_part_channels(&head, names).map_or(Ok(()), |m| Err(anyhow::anyhow!("{}: {m}", path.display())))?;
     let header = head.attributes;
     let adaptive_part = header.contains_key("radiant:adaptive_part");
     if (has(COUNT_CHANNEL) || has(&moment_channel(0, 0))) && !adaptive_part {
