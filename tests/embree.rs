@@ -157,6 +157,46 @@ fn packets_of_4_8_16_agree_with_single_rays() {
 }
 
 #[test]
+fn incoherent_batches_are_packets_only_where_no_geometry_calls_back() {
+    // A wavefront's bounce and shadow rays go through `intersect_batch`/`occluded_batch`:
+    // packets of `--packet`'s width where Embree's own kernels test every primitive (they
+    // agree with single rays up to rounding), single rays through the user geometry's
+    // callbacks (bit for bit), and single rays with `--packet 1`.
+    let scene = shipped("cornell_mesh.toml");
+    let rays = random_rays(&scene, 20_000, 4);
+    for (quads, triangles, packet, batch) in [
+        (QuadMode::Triangles, TriangleMode::Native, 16, 16),
+        (QuadMode::Native, TriangleMode::Native, 8, 8),
+        (QuadMode::Triangles, TriangleMode::Native, 1, 1),
+        (QuadMode::User, TriangleMode::Native, 16, 1),
+        (QuadMode::Triangles, TriangleMode::User, 16, 1),
+    ] {
+        let opts = EmbreeOptions { quads: Some(quads), triangles, robust: false, packet };
+        let e = EmbreeAccel::build(&scene, opts).unwrap();
+        assert_eq!(e.batch_packet(), batch, "{quads:?} {triangles:?} --packet {packet}");
+        let single: Vec<Option<Hit>> = rays.iter().map(|r| e.intersect(r, 0.0, f32::INFINITY)).collect();
+        let mut hits = vec![None; rays.len()];
+        e.intersect_batch(&rays, &mut hits);
+        let bad = match batch {
+            1 => hits.iter().zip(&single).filter(|(a, b)| a != b).count(),
+            _ => rays.iter().zip(hits.iter().zip(&single)).filter(|(r, (a, b))| !same_hit(r, a, b)).count(),
+        };
+        assert!(bad <= rays.len() / 20_000, "{quads:?} {triangles:?}: {bad} batch hits differ");
+        for far in [false, true] {
+            let tmax: Vec<f32> = rays
+                .iter()
+                .zip(&single)
+                .map(|(r, h)| h.map_or(1.0, |h| if far { h.t + t_tol(r, h.t) } else { h.t - t_tol(r, h.t) }))
+                .collect();
+            let mut occ = vec![!far; rays.len()];
+            e.occluded_batch(&rays, &tmax, &mut occ);
+            let wrong = occ.iter().zip(&single).filter(|(&o, h)| o != (far && h.is_some())).count();
+            assert!(wrong <= rays.len() / 20_000, "{quads:?} {triangles:?}: {wrong} occlusions wrong, past {far}");
+        }
+    }
+}
+
+#[test]
 fn ray_streams_equal_single_rays() {
     // rtcIntersect1M / rtcOccluded1M (a stream of single rays, 64 a call) against one
     // rtcIntersect1 / rtcOccluded1 a ray: the same hits bit for bit, invalid rays included

@@ -102,8 +102,10 @@ pub struct RenderArgs {
     /// glossy faces (the same image in expectation; for validation).
     #[arg(long)]
     pub no_mirror_sampling: bool,
-    /// Embree packet width for camera rays and first shadow rays: 1 (single rays), 4, 8, 16,
-    /// or auto, the widest this CPU runs natively (16 with AVX-512, 8 with AVX2, else 4)
+    /// Embree packet width for camera rays and first shadow rays, and where no geometry calls
+    /// back into radiant (`--no-robust`'s quads as triangles) for bounce and shadow rays too:
+    /// 1 (single rays), 4, 8, 16, or auto, the widest this CPU runs natively (16 with
+    /// AVX-512, 8 with AVX2, else 4)
     #[arg(long, value_name = "W", default_value = "auto", value_parser = parse_packet)]
     pub packet: usize,
     /// How the embree backend represents quads [default: user, or triangles with

@@ -268,6 +268,9 @@ mod imp {
         quad_mode: QuadMode,
         nquads: u32,
         packet: usize,
+        /// Packet width for incoherent batches (a wavefront's bounce and shadow rays): `packet`
+        /// where no geometry calls back into radiant, else 1 (`EmbreeAccel::build` says why).
+        batch_packet: usize,
         settings: String,
         // Buffers Embree reads while the scene lives: never touched after attachment.
         _quads: Option<Box<PrimSet<crate::geometry::Quad>>>,
@@ -343,6 +346,14 @@ mod imp {
             let device = Device::new()?;
             let quad_mode = opts.quad_mode();
             let packet = if opts.packet == AUTO_PACKET { device.widest_native_packet() } else { opts.packet };
+            // Incoherent rays go as packets only where Embree's own kernels test every
+            // primitive: on an AVX-512 EPYC 16-wide packets of a wavefront's bounce and shadow
+            // rays rendered Mitsuba's box 1.17-1.19x as fast as single rays (on an AVX2 one
+            // 8-wide ones 0.998x), while through the user geometry's callbacks they ran 0.96x
+            // (docs/performance.md, "Incoherent packets on AVX-512").
+            let callbacks = quad_mode == QuadMode::User && !scene.quads.is_empty()
+                || opts.triangles == TriangleMode::User && !scene.triangles.is_empty();
+            let batch_packet = if callbacks { 1 } else { packet };
             // SAFETY: a live device.
             let raw = unsafe { rtcNewScene(device.raw) };
             let mut accel = EmbreeAccel {
@@ -353,6 +364,7 @@ mod imp {
                 quad_mode,
                 nquads: scene.quads.len() as u32,
                 packet,
+                batch_packet,
                 settings: opts.settings(),
                 _quads: None,
                 _triangles: None,
@@ -472,6 +484,11 @@ mod imp {
         #[inline]
         fn hit_of(&self, geom: u32, prim: u32, t: f32, u: f32, v: f32) -> Option<Hit> {
             (geom != INVALID_ID).then(|| Hit { t, prim: self.prim_of(geom, prim), u, v })
+        }
+
+        /// The packet width of `intersect_batch` and `occluded_batch` (1: single rays).
+        pub fn batch_packet(&self) -> usize {
+            self.batch_packet
         }
 
         /// Closest hits of `rays` traced as packets of `width` (4, 8 or 16) lanes.
@@ -660,6 +677,26 @@ mod imp {
                 self.occluded_batch(rays, tmax, blocked)
             } else {
                 self.occluded_packets(self.packet, rays, 0.0, tmax, blocked);
+            }
+        }
+
+        fn intersect_batch(&self, rays: &[Ray], hits: &mut [Option<Hit>]) {
+            if self.batch_packet == 1 {
+                for (r, h) in rays.iter().zip(hits.iter_mut()) {
+                    *h = self.intersect(r, 0.0, f32::INFINITY);
+                }
+            } else {
+                self.intersect_packets(self.batch_packet, rays, 0.0, hits, false);
+            }
+        }
+
+        fn occluded_batch(&self, rays: &[Ray], tmax: &[f32], blocked: &mut [bool]) {
+            if self.batch_packet == 1 {
+                for ((r, &t), b) in rays.iter().zip(tmax).zip(blocked.iter_mut()) {
+                    *b = self.occluded(r, 0.0, t);
+                }
+            } else {
+                self.occluded_packets(self.batch_packet, rays, 0.0, tmax, blocked);
             }
         }
 
