@@ -156,6 +156,14 @@ fn packets_of_4_8_16_agree_with_single_rays() {
     }
 }
 
+/// Each ray's limit just before its closest hit in `single` (or past it, `far`), 1 for misses.
+fn occlusion_limits(rays: &[Ray], single: &[Option<Hit>], far: bool) -> Vec<f32> {
+    rays.iter()
+        .zip(single)
+        .map(|(r, h)| h.map_or(1.0, |h| if far { h.t + t_tol(r, h.t) } else { h.t - t_tol(r, h.t) }))
+        .collect()
+}
+
 #[test]
 fn incoherent_batches_are_packets_only_where_no_geometry_calls_back() {
     // A wavefront's bounce and shadow rays go through `intersect_batch`/`occluded_batch`:
@@ -183,11 +191,7 @@ fn incoherent_batches_are_packets_only_where_no_geometry_calls_back() {
         };
         assert!(bad <= rays.len() / 20_000, "{quads:?} {triangles:?}: {bad} batch hits differ");
         for far in [false, true] {
-            let tmax: Vec<f32> = rays
-                .iter()
-                .zip(&single)
-                .map(|(r, h)| h.map_or(1.0, |h| if far { h.t + t_tol(r, h.t) } else { h.t - t_tol(r, h.t) }))
-                .collect();
+            let tmax = occlusion_limits(&rays, &single, far);
             let mut occ = vec![!far; rays.len()];
             e.occluded_batch(&rays, &tmax, &mut occ);
             let wrong = occ.iter().zip(&single).filter(|(&o, h)| o != (far && h.is_some())).count();
@@ -214,11 +218,7 @@ fn ray_streams_equal_single_rays() {
         assert_eq!(bad, 0, "{mode:?} (user triangles {user_tris}): {bad} stream hits differ");
         assert!(single[5].is_none() && single[700].is_none());
         for far in [false, true] {
-            let tmax: Vec<f32> = rays
-                .iter()
-                .zip(&single)
-                .map(|(r, h)| h.map_or(1.0, |h| if far { h.t + t_tol(r, h.t) } else { h.t - t_tol(r, h.t) }))
-                .collect();
+            let tmax = occlusion_limits(&rays, &single, far);
             let alone: Vec<bool> = rays.iter().zip(&tmax).map(|(r, &t)| e.occluded(r, 0.0, t)).collect();
             let mut occ = vec![true; rays.len()];
             e.occluded_stream(&rays, &tmax, &mut occ);

@@ -486,6 +486,28 @@ mod imp {
             (geom != INVALID_ID).then(|| Hit { t, prim: self.prim_of(geom, prim), u, v })
         }
 
+        /// Closest hits (t in (0, ∞)) of `rays` in packets of `width`, or one at a time (1).
+        fn closest_hits(&self, width: usize, rays: &[Ray], hits: &mut [Option<Hit>], coherent: bool) {
+            if width == 1 {
+                for (r, h) in rays.iter().zip(hits.iter_mut()) {
+                    *h = self.intersect(r, 0.0, f32::INFINITY);
+                }
+            } else {
+                self.intersect_packets(width, rays, 0.0, hits, coherent);
+            }
+        }
+
+        /// Occlusion of `rays` with t in (0, `tmax`) in packets of `width`, or one at a time (1).
+        fn occlusions(&self, width: usize, rays: &[Ray], tmax: &[f32], blocked: &mut [bool]) {
+            if width == 1 {
+                for ((r, &t), b) in rays.iter().zip(tmax).zip(blocked.iter_mut()) {
+                    *b = self.occluded(r, 0.0, t);
+                }
+            } else {
+                self.occluded_packets(width, rays, 0.0, tmax, blocked);
+            }
+        }
+
         /// The packet width of `intersect_batch` and `occluded_batch` (1: single rays).
         pub fn batch_packet(&self) -> usize {
             self.batch_packet
@@ -663,41 +685,19 @@ mod imp {
         }
 
         fn intersect_coherent(&self, rays: &[Ray], hits: &mut [Option<Hit>]) {
-            if self.packet == 1 {
-                for (r, h) in rays.iter().zip(hits.iter_mut()) {
-                    *h = self.intersect(r, 0.0, f32::INFINITY);
-                }
-            } else {
-                self.intersect_packets(self.packet, rays, 0.0, hits, true);
-            }
+            self.closest_hits(self.packet, rays, hits, true);
         }
 
         fn occluded_coherent(&self, rays: &[Ray], tmax: &[f32], blocked: &mut [bool]) {
-            if self.packet == 1 {
-                self.occluded_batch(rays, tmax, blocked)
-            } else {
-                self.occluded_packets(self.packet, rays, 0.0, tmax, blocked);
-            }
+            self.occlusions(self.packet, rays, tmax, blocked);
         }
 
         fn intersect_batch(&self, rays: &[Ray], hits: &mut [Option<Hit>]) {
-            if self.batch_packet == 1 {
-                for (r, h) in rays.iter().zip(hits.iter_mut()) {
-                    *h = self.intersect(r, 0.0, f32::INFINITY);
-                }
-            } else {
-                self.intersect_packets(self.batch_packet, rays, 0.0, hits, false);
-            }
+            self.closest_hits(self.batch_packet, rays, hits, false);
         }
 
         fn occluded_batch(&self, rays: &[Ray], tmax: &[f32], blocked: &mut [bool]) {
-            if self.batch_packet == 1 {
-                for ((r, &t), b) in rays.iter().zip(tmax).zip(blocked.iter_mut()) {
-                    *b = self.occluded(r, 0.0, t);
-                }
-            } else {
-                self.occluded_packets(self.batch_packet, rays, 0.0, tmax, blocked);
-            }
+            self.occlusions(self.batch_packet, rays, tmax, blocked);
         }
 
         fn name(&self) -> &'static str {
