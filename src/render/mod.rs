@@ -400,8 +400,7 @@ pub fn render_shaded(
         let mut rays = Vec::with_capacity(n);
         let mut hits = vec![None; n];
         let mut layers = vec![[crate::Color::ZERO; 3]; n];
-        // The tile's camera rays, traced a row at a time (Embree traces a row as coherent
-        // packets), then shaded together.
+        // The tile's camera rays, traced as coherent packets, then shaded together.
         for batch in order.chunks(n) {
             let m = batch.len();
             let mut lanes = match opts.sampler {
@@ -416,13 +415,10 @@ pub fn render_shaded(
                 let (x, y) = (i as u32 % w, i as u32 / w);
                 rays.push(camera.ray((x0 + x) as f32 + jx, (y0 + y) as f32 + jy));
             }
-            let row = |j: usize| (batch[j].0 / w as usize, batch[j].1);
-            let mut j = 0;
-            while j < m {
-                let k = j + (j..m).take_while(|&k| row(k) == row(j)).count();
-                accel.intersect_coherent(&rays[j..k], &mut hits[j..k]);
-                j = k;
-            }
+            // Every lane's ray leaves the tile's 16x16 pixels, so any run of them is coherent:
+            // packets of consecutive lanes stay full where an adaptive pass has few pixels of a
+            // row at one sample index (split at rows and indices, adaptive renders ran 0.97x).
+            accel.intersect_coherent(&rays[..m], &mut hits[..m]);
             shade(&rays, &hits[..m], &mut lanes, &mut layers[..m]);
             for (l, &(i, index, keep)) in layers[..m].iter().zip(batch) {
                 if keep {
