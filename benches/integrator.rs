@@ -92,7 +92,8 @@ fn lights_and_paths(c: &mut Criterion) {
 
 /// The wavefront's stages, each on the same batch: 256 camera rays of the tile at the centre
 /// of Mitsuba's Cornell box (256×256), Sobol sample 0, advanced to the stage by the stages
-/// before it; and the whole batch, wavefront against one path at a time.
+/// before it; and the whole batch, wavefront against one path at a time. The bounce rays'
+/// trace and the whole batch also without the robust flag, where they go in packets.
 fn wavefront(c: &mut Criterion) {
     use radiant::integrator::wavefront::Batch;
     use radiant::sampler::{Lanes, PixelSeeds, Sobol};
@@ -104,6 +105,11 @@ fn wavefront(c: &mut Criterion) {
     let backend = if radiant::accel::embree::AVAILABLE { Backend::Embree } else { Backend::Bvh };
     let (acc, _) = build(&scene, &BuildOptions::new(backend)).unwrap();
     let acc = acc.as_ref();
+    // Without the robust flag the quads are Embree's triangles, and bounce rays go in packets.
+    let mut fast = BuildOptions::new(backend);
+    fast.embree.robust = false;
+    let (acc_fast, _) = build(&scene, &fast).unwrap();
+    let acc_fast = acc_fast.as_ref();
     let cam = Camera::new(&scene.camera, 256, 256);
     let (x0, y0) = (128, 128);
     let seeds: Vec<PixelSeeds> = (0..256).map(|i| PixelSeeds::new(0, x0 + i % 16, y0 + i / 16, 0)).collect();
@@ -158,9 +164,13 @@ fn wavefront(c: &mut Criterion) {
     stage("shadows", &mut g, &before_shadows, &|b| tracer.stage_shadows(acc, b));
     stage("bounce", &mut g, &before_bounce, &|b| tracer.stage_bounce(&scene, &lights, &mut lanes(), b));
     stage("trace", &mut g, &before_trace, &|b| tracer.stage_trace(acc, b));
+    stage("trace/no-robust", &mut g, &before_trace, &|b| tracer.stage_trace(acc_fast, b));
     let mut out = vec![[Color::ZERO; 3]; 256];
     g.bench_function("batch/wavefront", |bench| {
         bench.iter(|| tracer.li_batch(&scene, &lights, acc, &rays, &hits, &mut lanes(), black_box(&mut out)))
+    });
+    g.bench_function("batch/wavefront-no-robust", |bench| {
+        bench.iter(|| tracer.li_batch(&scene, &lights, acc_fast, &rays, &hits, &mut lanes(), black_box(&mut out)))
     });
     g.bench_function("batch/scalar", |bench| {
         bench.iter(|| {
