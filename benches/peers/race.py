@@ -137,6 +137,27 @@ def reference(path, spp, passes):
     return ref, noise
 
 
+def host_line(radiant):
+    """What the race ran on: the CPU, its widest vector ISA, and what radiant's Embree selected
+    (the renderers' ratios turn on it: Mitsuba's LLVM backend runs 16 lanes with AVX-512)."""
+    model, flags = "unknown CPU", set()
+    try:
+        for line in open("/proc/cpuinfo"):
+            key, _, value = line.partition(":")
+            if key.strip() == "model name":
+                model = value.strip()
+            elif key.strip() == "flags":
+                flags = set(value.split())
+            if flags and model != "unknown CPU":
+                break
+    except OSError:
+        pass
+    isa = "AVX-512" if "avx512f" in flags else "AVX2" if "avx2" in flags else "neither AVX2 nor AVX-512"
+    info = subprocess.run([radiant, "info"], capture_output=True, text=True).stdout
+    embree = next((l.split(":", 1)[1].strip() for l in info.splitlines() if l.startswith("embree:")), "no Embree")
+    return "host: %s, %s, %d threads; radiant's Embree %s" % (model, isa, os.cpu_count() or 0, embree)
+
+
 def main():
     ap = argparse.ArgumentParser()
     ap.add_argument("--radiant", default="target/release/radiant")
@@ -159,6 +180,7 @@ def main():
         XML, args.scene = args.xml, args.xml
         ref_name = "reference-%s-%d.exr" % (os.path.splitext(os.path.basename(args.xml))[0], args.ref_spp)
 
+    print(host_line(args.radiant))
     ref, ref_noise = reference(os.path.join(args.out, ref_name), args.ref_spp, 16)
     print("reference: Mitsuba independent, %d spp, own relMSE %.2e (from its halves)" % (args.ref_spp, ref_noise))
 
