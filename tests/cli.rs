@@ -304,6 +304,17 @@ fn time_limit_writes_the_actual_sample_count() {
 }
 
 #[test]
+fn info_says_how_each_kind_of_ray_is_traced() {
+    let o = radiant().arg("info").output().unwrap();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let text = String::from_utf8_lossy(&o.stdout);
+    if radiant::accel::embree::AVAILABLE {
+        let line = text.lines().find(|l| l.starts_with("bounces:")).unwrap_or_else(|| panic!("{text}"));
+        assert!(line.contains("--no-robust") && line.contains("in packets of"), "{line}");
+    }
+}
+
+#[test]
 fn closed_stdout_is_not_a_panic() {
     // `radiant info | head -1`: the reader is gone before radiant writes.
     let mut child = radiant()

@@ -137,6 +137,11 @@ fn print_embree() -> Result<()> {
                 embree::selected_isa(),
                 d.widest_native_packet()
             );
+            out!(
+                "bounces:    bounce and later shadow rays in packets of {} where Embree's own kernels test \
+                 every primitive (--no-robust's default), one at a time through radiant's callbacks (the default)",
+                d.widest_native_packet()
+            );
         }
         Err(e) => out!("embree:     unavailable: {e}"),
     }
