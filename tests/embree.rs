@@ -171,7 +171,10 @@ fn incoherent_batches_are_packets_only_where_no_geometry_calls_back() {
     // agree with single rays up to rounding), single rays through the user geometry's
     // callbacks (bit for bit), and single rays with `--packet 1`.
     let scene = shipped("cornell_mesh.toml");
-    let rays = random_rays(&scene, 20_000, 4);
+    let mut rays = random_rays(&scene, 20_000, 4);
+    // Rays Embree would assert on stay out of the packets (a masked lane), as out of single calls.
+    rays[5].d = Vec3A::new(f32::NAN, 0.0, 1.0);
+    rays[700].o = Vec3A::splat(f32::INFINITY);
     for (quads, triangles, packet, batch) in [
         (QuadMode::Triangles, TriangleMode::Native, 16, 16),
         (QuadMode::Native, TriangleMode::Native, 8, 8),
@@ -190,6 +193,7 @@ fn incoherent_batches_are_packets_only_where_no_geometry_calls_back() {
             _ => rays.iter().zip(hits.iter().zip(&single)).filter(|(r, (a, b))| !same_hit(r, a, b)).count(),
         };
         assert!(bad <= rays.len() / 20_000, "{quads:?} {triangles:?}: {bad} batch hits differ");
+        assert!(single[5].is_none() && single[700].is_none() && hits[5].is_none() && hits[700].is_none());
         for far in [false, true] {
             let tmax = occlusion_limits(&rays, &single, far);
             let mut occ = vec![!far; rays.len()];
