@@ -164,6 +164,15 @@ fn occlusion_limits(rays: &[Ray], single: &[Option<Hit>], far: bool) -> Vec<f32>
         .collect()
 }
 
+/// 20,000 random rays, of which ray 5 has a NaN direction and ray 700 an infinite origin:
+/// rays Embree would assert on, which every form of tracing must keep away from it (no hit).
+fn rays_with_two_invalid(scene: &Scene, seed: u64) -> Vec<Ray> {
+    let mut rays = random_rays(scene, 20_000, seed);
+    rays[5].d = Vec3A::new(f32::NAN, 0.0, 1.0);
+    rays[700].o = Vec3A::splat(f32::INFINITY);
+    rays
+}
+
 #[test]
 fn incoherent_batches_are_packets_only_where_no_geometry_calls_back() {
     // A wavefront's bounce and shadow rays go through `intersect_batch`/`occluded_batch`:
@@ -171,10 +180,7 @@ fn incoherent_batches_are_packets_only_where_no_geometry_calls_back() {
     // agree with single rays up to rounding), single rays through the user geometry's
     // callbacks (bit for bit), and single rays with `--packet 1`.
     let scene = shipped("cornell_mesh.toml");
-    let mut rays = random_rays(&scene, 20_000, 4);
-    // Rays Embree would assert on stay out of the packets (a masked lane), as out of single calls.
-    rays[5].d = Vec3A::new(f32::NAN, 0.0, 1.0);
-    rays[700].o = Vec3A::splat(f32::INFINITY);
+    let rays = rays_with_two_invalid(&scene, 4);
     for (quads, triangles, packet, batch) in [
         (QuadMode::Triangles, TriangleMode::Native, 16, 16),
         (QuadMode::Native, TriangleMode::Native, 8, 8),
@@ -188,11 +194,15 @@ fn incoherent_batches_are_packets_only_where_no_geometry_calls_back() {
         let single: Vec<Option<Hit>> = rays.iter().map(|r| e.intersect(r, 0.0, f32::INFINITY)).collect();
         let mut hits = vec![None; rays.len()];
         e.intersect_batch(&rays, &mut hits);
-        let bad = match batch {
-            1 => hits.iter().zip(&single).filter(|(a, b)| a != b).count(),
-            _ => rays.iter().zip(hits.iter().zip(&single)).filter(|(r, (a, b))| !same_hit(r, a, b)).count(),
+        // Single rays are the same calls: bit for bit. Packets round otherwise, now and then.
+        let (bad, allowed) = match batch {
+            1 => (hits.iter().zip(&single).filter(|(a, b)| a != b).count(), 0),
+            _ => {
+                let bad = rays.iter().zip(hits.iter().zip(&single)).filter(|(r, (a, b))| !same_hit(r, a, b)).count();
+                (bad, rays.len() / 20_000)
+            }
         };
-        assert!(bad <= rays.len() / 20_000, "{quads:?} {triangles:?}: {bad} batch hits differ");
+        assert!(bad <= allowed, "{quads:?} {triangles:?}: {bad} batch hits differ");
         assert!(single[5].is_none() && single[700].is_none() && hits[5].is_none() && hits[700].is_none());
         for far in [false, true] {
             let tmax = occlusion_limits(&rays, &single, far);
@@ -210,9 +220,7 @@ fn ray_streams_equal_single_rays() {
     // rtcIntersect1 / rtcOccluded1 a ray: the same hits bit for bit, invalid rays included
     // (refused alone, kept out of the stream), and a last chunk shorter than 64.
     let scene = shipped("cornell_mesh.toml");
-    let mut rays = random_rays(&scene, 20_000, 3);
-    rays[5].d = Vec3A::new(f32::NAN, 0.0, 1.0);
-    rays[700].o = Vec3A::splat(f32::INFINITY);
+    let rays = rays_with_two_invalid(&scene, 3);
     for (mode, user_tris) in [(QuadMode::User, false), (QuadMode::Native, false), (QuadMode::User, true)] {
         let e = if user_tris { embree_user_triangles(&scene) } else { embree(&scene, mode) };
         let single: Vec<Option<Hit>> = rays.iter().map(|r| e.intersect(r, 0.0, f32::INFINITY)).collect();

@@ -348,8 +348,8 @@ mod imp {
             let packet = if opts.packet == AUTO_PACKET { device.widest_native_packet() } else { opts.packet };
             // Incoherent rays go as packets only where Embree's own kernels test every
             // primitive: on an AVX-512 EPYC 16-wide packets of a wavefront's bounce and shadow
-            // rays rendered Mitsuba's box 1.17-1.19x as fast as single rays (on an AVX2 one
-            // 8-wide ones 0.998x), while through the user geometry's callbacks they ran 0.96x
+            // rays rendered Mitsuba's box 1.17-1.19x as fast as single rays (on a Zen 2 AVX2
+            // EPYC 8-wide ones 0.998x), while through the user geometry's callbacks they ran 0.96x
             // (docs/performance.md, "Incoherent packets on AVX-512").
             let callbacks = quad_mode == QuadMode::User && !scene.quads.is_empty()
                 || opts.triangles == TriangleMode::User && !scene.triangles.is_empty();
