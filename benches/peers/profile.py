@@ -1,0 +1,112 @@
+#!/usr/bin/env python3
+"""Where each renderer's time goes, per sample, on one thread: radiant and Mitsuba 3 render
+Mitsuba's Cornell box under `perf record`, and each profile's samples are split into Embree
+(any libembree) and the rest (radiant's own code; Mitsuba's JIT kernels and libraries), in
+nanoseconds per camera sample. Both trace with Embree 3, so the split says how much of the
+race is tracing and how much shading (docs/performance.md, "Where Mitsuba's time goes").
+
+    benches/peers/profile.py [--radiant BIN] [--spp 64] [--flags "--adaptive --no-robust"]
+
+Run it with the peers' venv (benches/peers/run sets it up: target/peers/venv/bin/python);
+it needs perf (Debian's linux-perf). Not part of CI. Mitsuba's profile covers its timed
+render alone (perf's control FIFO starts and stops it around the call, after a warm-up
+render has compiled the kernels); radiant's covers the whole process, whose loading and
+writing take milliseconds.
+"""
+
+import argparse
+import os
+import re
+import shlex
+import shutil
+import subprocess
+import sys
+import tempfile
+
+RATE = re.compile(r"at (\d+)x(\d+), (\d+) spp in ([0-9.]+) s \(")
+
+MITSUBA = r"""
+import os, sys, time
+sys.argv = [sys.argv[0]]
+sys.path.insert(0, os.environ["PEERS"])
+import race, mitsuba as mi, drjit as dr
+dr.set_thread_count(1)
+scene = race.mitsuba_scene("multijitter", 5)
+spp = int(os.environ["SPP"])
+mi.render(scene, spp=16, seed=0)  # compiles the kernels, outside the profile
+ctl, ack = open(os.environ["CTL"], "w"), open(os.environ["ACK"])
+ctl.write("enable\n"); ctl.flush(); ack.readline()
+t = time.perf_counter()
+dr.eval(mi.render(scene, spp=spp, seed=1))
+secs = time.perf_counter() - t
+ctl.write("disable\n"); ctl.flush(); ack.readline()
+w, h = scene.sensors()[0].film().crop_size()
+print("mitsuba %d %d %d %.6f" % (w, h, scene.sensors()[0].sampler().sample_count(), secs))
+"""
+
+
+def shares(data):
+    """Percent of a profile's samples by shared object: (Embree's, everyone's)."""
+    out = subprocess.run(["perf", "report", "-i", data, "--no-children", "--sort", "dso", "--stdio"],
+                         capture_output=True, text=True, check=True).stdout
+    embree = total = 0.0
+    for line in out.splitlines():
+        m = re.match(r"\s+([0-9.]+)%\s+(\S+)", line)
+        if m:
+            total += float(m.group(1))
+            if m.group(2).startswith("libembree"):
+                embree += float(m.group(1))
+    return embree, total
+
+
+def report(name, samples, secs, data):
+    embree, total = shares(data)
+    ns = secs / samples * 1e9
+    e = ns * embree / total
+    print("%-8s %7.3f s for %d samples: %6.1f ns a sample, Embree %5.1f ns (%4.1f%%), the rest %5.1f ns"
+          % (name, secs, samples, ns, e, 100 * embree / total, ns - e))
+    return e, ns - e
+
+
+def main():
+    ap = argparse.ArgumentParser()
+    ap.add_argument("--radiant", default="target/release/radiant")
+    ap.add_argument("--scene", default="scenes/mitsuba_cornell_box.toml")
+    ap.add_argument("--spp", type=int, default=64)
+    ap.add_argument("--flags", default="--adaptive --no-robust", help="radiant's render flags")
+    args = ap.parse_args()
+    if shutil.which("perf") is None:
+        sys.exit("profile.py: perf is not installed (apt-get install linux-perf)")
+    tmp = tempfile.mkdtemp(prefix="radiant-profile-")
+    here = os.path.dirname(os.path.abspath(__file__))
+
+    ctl, ack = os.path.join(tmp, "ctl"), os.path.join(tmp, "ack")
+    os.mkfifo(ctl)
+    os.mkfifo(ack)
+    env = dict(os.environ, PEERS=here, SPP=str(args.spp), CTL=ctl, ACK=ack)
+    mdata = os.path.join(tmp, "mitsuba.data")
+    p = subprocess.run(["perf", "record", "-q", "-D", "-1", "--control", "fifo:%s,%s" % (ctl, ack),
+                        "-o", mdata, sys.executable, "-c", MITSUBA],
+                       env=env, capture_output=True, text=True)
+    line = next((l for l in p.stdout.splitlines() if l.startswith("mitsuba ")), None)
+    if p.returncode != 0 or line is None:
+        sys.exit("profile.py: the Mitsuba render failed:\n%s" % p.stderr)
+    _, w, h, spp, secs = line.split()
+    m = report("mitsuba", int(w) * int(h) * int(spp), float(secs), mdata)
+
+    rdata = os.path.join(tmp, "radiant.data")
+    cmd = [args.radiant, "render", args.scene, "--resolution", "%sx%s" % (w, h), "--spp", str(args.spp),
+           "--threads", "1", "--checkpoint", "0", "-o", os.path.join(tmp, "r.exr")] + shlex.split(args.flags)
+    p = subprocess.run(["perf", "record", "-q", "-o", rdata] + cmd, capture_output=True, text=True)
+    rate = RATE.search(p.stderr)
+    if p.returncode != 0 or rate is None:
+        sys.exit("profile.py: the radiant render failed:\n%s" % p.stderr)
+    rw, rh, rspp, rsecs = rate.groups()
+    r = report("radiant", int(rw) * int(rh) * int(rspp), float(rsecs), rdata)
+    print("radiant / mitsuba: Embree %.2f, the rest %.2f, all %.2f (one run each, 1 thread)"
+          % (r[0] / m[0], r[1] / m[1], sum(r) / sum(m)))
+    shutil.rmtree(tmp)
+
+
+if __name__ == "__main__":
+    main()
