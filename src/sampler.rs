@@ -334,12 +334,83 @@ impl<'a> Lanes<'a> {
         self.triples(lanes, vertex.saturating_add(1), 0, choice, out)
     }
 
+    /// `Sampler::pixel` of the first `n` lanes, in order.
+    pub fn pixel_all(&mut self, n: usize, out: &mut Vec<(f32, f32)>) {
+        out.clear();
+        match self {
+            Lanes::Independent(r) => out.extend((0..n).map(|_| r.next_2d())),
+            Lanes::Sobol(v) => {
+                let mut pairs = Vec::with_capacity(n);
+                stratified_pairs(&v[..n], None, 0, 0, &mut pairs);
+                out.extend(pairs.iter().map(|&(_, u, v)| (u, v)));
+            }
+        }
+    }
+
     fn triples(&mut self, lanes: &[u32], set: u32, h: usize, choice: bool, out: &mut Vec<(f32, f32, f32)>) {
         out.clear();
         match self {
             Lanes::Independent(r) => out.extend(lanes.iter().map(|_| independent_triple(r, choice))),
+            // A stratified set is a function of the lane's pixel and index alone: every lane's
+            // pair at once, then the choices from each lane's own stream, which pairs never
+            // draw from (so each lane gets the numbers `choice_and_pair` gives it).
+            Lanes::Sobol(v) if set < STRATIFIED_SETS => {
+                stratified_pairs(v, Some(lanes), set as usize, h, out);
+                if choice {
+                    for (o, &l) in out.iter_mut().zip(lanes) {
+                        o.0 = v[l as usize].next();
+                    }
+                }
+            }
             Lanes::Sobol(v) => out.extend(lanes.iter().map(|&l| v[l as usize].choice_and_pair(set, h, choice))),
         }
+    }
+}
+
+/// (0, dim 2h, dim 2h + 1) of stratified set `set` for each of `lanes` of `v` (every lane of
+/// `v` where `None`), in order: `pairs_in_lanes` compiled a second time for AVX2 and chosen at
+/// run time, since baseline x86-64 (SSE2) has no 32-bit vector multiply, which the scrambles
+/// are made of (docs/performance.md, "Sobol numbers eight lanes at a time": 1.067× whole
+/// renders with AVX2, 1.026× without).
+#[multiversion::multiversion(targets("x86_64+avx2"))]
+fn stratified_pairs(v: &[Sobol], lanes: Option<&[u32]>, set: usize, h: usize, out: &mut Vec<(f32, f32, f32)>) {
+    pairs_in_lanes(v, lanes, set, h, out)
+}
+
+/// `SetSeeds::pair` of `PAIRS` lanes at once, each step a loop over the lanes that the
+/// compiler turns into vector integer arithmetic; the same operations, so the same bits.
+#[inline(always)]
+fn pairs_in_lanes(v: &[Sobol], lanes: Option<&[u32]>, set: usize, h: usize, out: &mut Vec<(f32, f32, f32)>) {
+    use sobol_burley::parts::{owen_scramble_rev, u32_to_f32_norm};
+    // Eight: one AVX2 register of u32 (sixteen lanes with AVX-512 measured 0.97× eight).
+    const PAIRS: usize = 8;
+    let t = tables();
+    let n = lanes.map_or(v.len(), <[u32]>::len);
+    let lane = |k: usize| lanes.map_or(k, |l| l[k] as usize);
+    for start in (0..n).step_by(PAIRS) {
+        let m = PAIRS.min(n - start);
+        // A short last chunk repeats its last lane; the copies are not kept.
+        let (mut idx, mut shuffle, mut s0, mut s1) = ([0u32; PAIRS], [0u32; PAIRS], [0u32; PAIRS], [0u32; PAIRS]);
+        for j in 0..PAIRS {
+            let l = &v[lane(start + j.min(m - 1))];
+            let seeds = &l.seeds.sets[set];
+            (idx[j], shuffle[j], s0[j], s1[j]) = (l.index_rev, seeds.shuffle, seeds.dims[2 * h], seeds.dims[2 * h + 1]);
+        }
+        let mut i = [0u32; PAIRS];
+        for j in 0..PAIRS {
+            i[j] = owen_scramble_rev(idx[j], shuffle[j]);
+        }
+        let (mut a, mut b) = ([0u32; PAIRS], [0u32; PAIRS]);
+        for j in 0..PAIRS {
+            let (top, next) = (&t.top[(i[j] >> 24) as usize], &t.next[(i[j] >> 16 & 255) as usize]);
+            (a[j], b[j]) = (top[2 * h] ^ next[2 * h], top[2 * h + 1] ^ next[2 * h + 1]);
+        }
+        let (mut x, mut y) = ([0f32; PAIRS], [0f32; PAIRS]);
+        for j in 0..PAIRS {
+            x[j] = u32_to_f32_norm(owen_scramble_rev(a[j], s0[j]).reverse_bits());
+            y[j] = u32_to_f32_norm(owen_scramble_rev(b[j], s1[j]).reverse_bits());
+        }
+        out.extend((0..m).map(|j| (0.0, x[j], y[j])));
     }
 }
 
@@ -384,6 +455,51 @@ mod tests {
         let n = values.len();
         let mut seen = vec![false; n];
         values.iter().all(|&v| !std::mem::replace(&mut seen[((v * n as f32) as usize).min(n - 1)], true))
+    }
+
+    #[test]
+    fn batched_numbers_are_each_lanes_own() {
+        // A batch's numbers (`pixel_all`, `light_all`, `bounce_all`, eight lanes at a time)
+        // against each lane drawing its own through `Sampler`, bit for bit: with and without
+        // a choice (which moves the lane's stream), in the stratified sets and past them,
+        // lanes in any order and counts that leave short chunks, indices on both sides of
+        // the 2^16 seam; the dispatched form and the portable one.
+        let index = |p: usize| [3, SEQUENCE - 1, SEQUENCE, 7 * SEQUENCE + 12_345][p % 4] + p as u64;
+        let seeds: Vec<PixelSeeds> =
+            (0..37).map(|p| PixelSeeds::new(5, p as u32 % 7, p as u32 / 7, index(p) / SEQUENCE)).collect();
+        let states = || -> Vec<Sobol> { seeds.iter().enumerate().map(|(p, s)| Sobol::new(s, index(p))).collect() };
+        let bits = |t: &[(f32, f32, f32)]| t.iter().map(|&(a, b, c)| [a, b, c].map(f32::to_bits)).collect::<Vec<_>>();
+        for n in [1usize, 7, 8, 9, 37] {
+            for choice in [false, true] {
+                // Every other lane backwards, then all of them: lanes are places, not counts.
+                let odd: Vec<u32> = (0..n as u32).rev().step_by(2).collect();
+                let all: Vec<u32> = (0..n as u32).collect();
+                let (mut batch, mut single) = (Lanes::Sobol(states()), Lanes::Sobol(states()));
+                let mut jitter = Vec::new();
+                batch.pixel_all(n, &mut jitter);
+                let want: Vec<(f32, f32)> = (0..n).map(|j| single.with(j, |r| r.pixel())).collect();
+                assert_eq!(jitter, want, "pixel jitter of {n} lanes");
+                let mut out = Vec::new();
+                for vertex in 0..STRATIFIED_SETS + 2 {
+                    let lanes = if vertex % 2 == 0 { &odd } else { &all };
+                    batch.light_all(lanes, vertex, choice, &mut out);
+                    let want: Vec<_> =
+                        lanes.iter().map(|&l| single.with(l as usize, |r| r.light(vertex, choice))).collect();
+                    assert_eq!(bits(&out), bits(&want), "light at vertex {vertex}, {n} lanes, choice {choice}");
+                    batch.bounce_all(lanes, vertex, choice, &mut out);
+                    let want: Vec<_> =
+                        lanes.iter().map(|&l| single.with(l as usize, |r| r.bounce(vertex, choice))).collect();
+                    assert_eq!(bits(&out), bits(&want), "bounce at vertex {vertex}, {n} lanes, choice {choice}");
+                }
+                let v = states();
+                for set in 0..STRATIFIED_SETS as usize {
+                    let (mut a, mut b) = (Vec::new(), Vec::new());
+                    stratified_pairs(&v[..n], Some(&odd), set, 1, &mut a);
+                    pairs_in_lanes(&v[..n], Some(&odd), set, 1, &mut b);
+                    assert_eq!(bits(&a), bits(&b), "dispatched and portable forms, set {set}");
+                }
+            }
+        }
     }
 
     #[test]

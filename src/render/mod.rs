@@ -398,6 +398,7 @@ pub fn render_shaded(
             }
         };
         let mut rays = Vec::with_capacity(n);
+        let mut jitter = Vec::with_capacity(n);
         let mut hits = vec![None; n];
         let mut layers = vec![[crate::Color::ZERO; 3]; n];
         // The tile's camera rays, traced as coherent packets, then shaded together.
@@ -410,8 +411,8 @@ pub fn render_shaded(
                 SamplerKind::Independent => Lanes::Independent(&mut stream),
             };
             rays.clear();
-            for (j, &(i, _, _)) in batch.iter().enumerate() {
-                let (jx, jy) = lanes.with(j, |r| r.pixel());
+            lanes.pixel_all(m, &mut jitter);
+            for (&(i, _, _), &(jx, jy)) in batch.iter().zip(&jitter) {
                 let (x, y) = (i as u32 % w, i as u32 / w);
                 rays.push(camera.ray((x0 + x) as f32 + jx, (y0 + y) as f32 + jy));
             }
