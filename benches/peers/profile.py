@@ -5,7 +5,11 @@ Mitsuba's Cornell box under `perf record`, and each profile's samples are split 
 nanoseconds per camera sample. Both trace with Embree 3, so the split says how much of the
 race is tracing and how much shading (docs/performance.md, "Where Mitsuba's time goes").
 
-    benches/peers/profile.py [--radiant BIN] [--spp 64] [--flags "--adaptive --no-robust"]
+    benches/peers/profile.py [--radiant BIN] [--spp 64] [--flags "--adaptive --no-robust"] \
+        [--xml SCENE.xml]
+
+With --xml both renderers read that Mitsuba scene file (as race.py's --xml), e.g. the
+81,920-triangle mesh of benches/peers/mesh_scene.py.
 
 Run it with the peers' venv (benches/peers/run sets it up: target/peers/venv/bin/python);
 it needs perf (Debian's linux-perf). Not part of CI. Mitsuba's profile covers its timed
@@ -30,6 +34,7 @@ import os, sys, time
 sys.argv = [sys.argv[0]]
 sys.path.insert(0, os.environ["PEERS"])
 import race, mitsuba as mi, drjit as dr
+race.XML = os.environ.get("XML") or None
 dr.set_thread_count(1)
 scene = race.mitsuba_scene("multijitter", 5)
 spp = int(os.environ["SPP"])
@@ -74,7 +79,10 @@ def main():
     ap.add_argument("--scene", default="scenes/mitsuba_cornell_box.toml")
     ap.add_argument("--spp", type=int, default=64)
     ap.add_argument("--flags", default="--adaptive --no-robust", help="radiant's render flags")
+    ap.add_argument("--xml", help="a Mitsuba XML scene both renderers read (instead of the dict and --scene)")
     args = ap.parse_args()
+    if args.xml:
+        args.scene = args.xml = os.path.abspath(args.xml)
     if shutil.which("perf") is None:
         sys.exit("profile.py: perf is not installed (apt-get install linux-perf)")
     tmp = tempfile.mkdtemp(prefix="radiant-profile-")
@@ -83,7 +91,7 @@ def main():
     ctl, ack = os.path.join(tmp, "ctl"), os.path.join(tmp, "ack")
     os.mkfifo(ctl)
     os.mkfifo(ack)
-    env = dict(os.environ, PEERS=here, SPP=str(args.spp), CTL=ctl, ACK=ack)
+    env = dict(os.environ, PEERS=here, SPP=str(args.spp), CTL=ctl, ACK=ack, XML=args.xml or "")
     mdata = os.path.join(tmp, "mitsuba.data")
     p = subprocess.run(["perf", "record", "-q", "-D", "-1", "--control", "fifo:%s,%s" % (ctl, ack),
                         "-o", mdata, sys.executable, "-c", MITSUBA],
