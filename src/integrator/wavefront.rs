@@ -148,7 +148,12 @@ impl PathTracer {
         // Lanes whose sample is arithmetic alone go W at a time; the rest one by one.
         let vectorised = self.estimator != Estimator::Bsdf && !lights.emitters().is_empty();
         simple.clear();
-        for (k, &lane) in live.iter().enumerate() {
+        // Every material Lambertian, every light a parallelogram, no mirror lobes: every
+        // lane is simple, and the per-lane sorting below (a third of its cost) is skipped.
+        if vectorised && lobes.is_empty() && !self.phong && lights.all_parallelograms() {
+            simple.extend((0..live.len()).map(|k| (k as u32, lights.choose(nums[k].0) as u32)));
+        }
+        for (k, &lane) in live.iter().enumerate().skip(simple.len()) {
             let path = &paths[lane as usize];
             let lobe = lobes.get(k).and_then(Option::as_ref);
             if vectorised && lobe.is_none() {
@@ -283,7 +288,12 @@ impl PathTracer {
         // one; then every path continues in batch order.
         simple.clear();
         samples.clear();
-        for (k, v) in verts.iter().enumerate() {
+        // Every material Lambertian and no mirror lobes: every lane is simple.
+        if lobes.is_empty() && !self.phong {
+            simple.extend((0..verts.len() as u32).map(|k| (k, 0)));
+            samples.resize(verts.len(), (BsdfSample { wi: Vec3A::ZERO, weight: Color::ZERO, pdf: 0.0 }, false));
+        }
+        for (k, v) in verts.iter().enumerate().skip(simple.len()) {
             let lobe = lobes.get(k).and_then(Option::as_ref);
             if lobe.is_none() && matches!(v.material(scene).bsdf, Bsdf::Lambert(_)) {
                 simple.push((k as u32, 0));

@@ -52,6 +52,7 @@ pub struct Lights {
     /// Index into `emitters` per primitive, or `u32::MAX`.
     of_prim: Vec<u32>,
     points: Vec<PointLight>,
+    all_parallelograms: bool,
     /// Running sum of the point lights' selection probabilities (by power).
     point_cdf: Vec<f32>,
     mirrors: Mirrors,
@@ -116,7 +117,8 @@ impl Lights {
             })
             .collect();
         let mirrors = Mirrors::new(scene, &points);
-        Lights { emitters, pmf, cdf, of_prim, points, point_cdf, mirrors }
+        let all_parallelograms = emitters.iter().all(|e| e.parallelogram.is_some());
+        Lights { emitters, pmf, cdf, of_prim, points, all_parallelograms, point_cdf, mirrors }
     }
 
     /// No light at all, area or point.
@@ -160,6 +162,12 @@ impl Lights {
 
     pub fn emitters(&self) -> &[Emitter] {
         &self.emitters
+    }
+
+    /// Whether every area light is a parallelogram (none is, vacuously, where there are none).
+    #[inline]
+    pub fn all_parallelograms(&self) -> bool {
+        self.all_parallelograms
     }
 
     /// The area light `sample` chooses with `u_sel` (there must be one).
