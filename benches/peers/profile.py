@@ -5,7 +5,7 @@ Mitsuba's Cornell box under `perf record`, and each profile's samples are split 
 nanoseconds per camera sample. Both trace with Embree 3, so the split says how much of the
 race is tracing and how much shading (docs/performance.md, "Where Mitsuba's time goes").
 
-    benches/peers/profile.py [--radiant BIN] [--spp 64] [--flags "--adaptive --no-robust"] \
+    benches/peers/profile.py [--radiant BIN] [--spp 64] [--flags="--adaptive --no-robust"] \
         [--xml SCENE.xml]
 
 With --xml both renderers read that Mitsuba scene file (as race.py's --xml), e.g. the
@@ -15,7 +15,9 @@ Run it with the peers' venv (benches/peers/run sets it up: target/peers/venv/bin
 it needs perf (Debian's linux-perf). Not part of CI. Mitsuba's profile covers its timed
 render alone (perf's control FIFO starts and stops it around the call, after a warm-up
 render has compiled the kernels); radiant's covers the whole process, whose loading and
-writing take milliseconds.
+writing take milliseconds. The split is by shared object, so radiant's user-geometry
+callbacks (the quads of the robust default, without --no-robust) count as its rest, not as
+Embree: they are radiant's code, run from inside Embree's traversal.
 """
 
 import argparse
@@ -78,7 +80,7 @@ def main():
     ap.add_argument("--radiant", default="target/release/radiant")
     ap.add_argument("--scene", default="scenes/mitsuba_cornell_box.toml")
     ap.add_argument("--spp", type=int, default=64)
-    ap.add_argument("--flags", default="--adaptive --no-robust", help="radiant's render flags")
+    ap.add_argument("--flags", default="--adaptive --no-robust", help="radiant's render flags, as one argument: --flags=\"--adaptive\"")
     ap.add_argument("--xml", help="a Mitsuba XML scene both renderers read (instead of the dict and --scene)")
     args = ap.parse_args()
     if args.xml:
