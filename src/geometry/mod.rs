@@ -78,26 +78,75 @@ impl Aabb {
 /// 1e5 (acne) and at 1e-3 (light leaks).
 #[inline]
 pub fn offset_origin(p: Vec3A, n: Vec3A, scale: f32) -> Vec3A {
+    // The three coordinates as lanes of one vector: branch-free, where the coordinate's sign
+    // and size had been two branches each (the sign one unpredictable).
+    let lanes = |v: Vec3A| wide::f32x4::new([v.x, v.y, v.z, 0.0]);
+    let o = offset_lanes(lanes(p), lanes(n), wide::f32x4::splat(scale)).to_array();
+    Vec3A::new(o[0], o[1], o[2])
+}
+
+/// `offset_origin` of one coordinate in each lane: a coordinate within `scale`/32 of zero
+/// moves by `scale`/65536 along `n`, any other by 256·n ulps (|n| ≤ 1, so the truncation to
+/// an integer is in range).
+#[inline(always)]
+pub fn offset_lanes(p: wide::f32x4, n: wide::f32x4, scale: wide::f32x4) -> wide::f32x4 {
+    use wide::{f32x4, i32x4, CmpLt};
     const ORIGIN: f32 = 1.0 / 32.0;
     const FLOAT_SCALE: f32 = 1.0 / 65536.0;
     const INT_SCALE: f32 = 256.0;
-    let (near, step) = (ORIGIN * scale, FLOAT_SCALE * scale);
-    let off = |p: f32, n: f32| -> f32 {
-        if p.abs() < near {
-            p + step * n
-        } else {
-            let of_i = (INT_SCALE * n) as i32;
-            let bits = p.to_bits() as i32;
-            let moved = if p < 0.0 { bits - of_i } else { bits + of_i };
-            f32::from_bits(moved as u32)
-        }
-    };
-    Vec3A::new(off(p.x, n.x), off(p.y, n.y), off(p.z, n.z))
+    let (near, step) = (scale * ORIGIN, scale * FLOAT_SCALE);
+    let close = p.abs().cmp_lt(near);
+    let nudged = p + step * n;
+    let of_i = (n * INT_SCALE).trunc_int();
+    let bits: i32x4 = bytemuck::cast(p);
+    let moved: i32x4 = bytemuck::cast::<f32x4, i32x4>(p.cmp_lt(0.0)).blend(bits - of_i, bits + of_i);
+    close.blend(nudged, bytemuck::cast(moved))
 }
 
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// The offset coordinate by coordinate, with the branches `offset_lanes` replaces.
+    fn offset_by_coordinate(p: Vec3A, n: Vec3A, scale: f32) -> Vec3A {
+        let (near, step) = ((1.0 / 32.0) * scale, (1.0 / 65536.0) * scale);
+        let off = |p: f32, n: f32| -> f32 {
+            if p.abs() < near {
+                p + step * n
+            } else {
+                let of_i = (256.0 * n) as i32;
+                let bits = p.to_bits() as i32;
+                f32::from_bits(if p < 0.0 { bits - of_i } else { bits + of_i } as u32)
+            }
+        };
+        Vec3A::new(off(p.x, n.x), off(p.y, n.y), off(p.z, n.z))
+    }
+
+    #[test]
+    fn offset_in_lanes_is_the_offset_by_coordinate() {
+        // Coordinates over 16 octaves either side of 1, of both signs, exact zeros and values
+        // at the switch (scale/32), with unit normals of every sign: the same bits.
+        let mut rng = crate::rng::Rng::for_stream(7, 8, 9);
+        for i in 0..200_000 {
+            let mut c = || {
+                let s = if rng.next_f32() < 0.5 { -1.0 } else { 1.0 };
+                match i % 7 {
+                    0 => 0.0,
+                    1 => s / 32.0,
+                    _ => s * (rng.next_f32() * 32.0 - 16.0).exp2() * rng.next_f32(),
+                }
+            };
+            let p = Vec3A::new(c(), c(), c());
+            let n = Vec3A::new(c(), c(), c()).try_normalize().unwrap_or(Vec3A::Z);
+            let scale = if i % 3 == 0 { 1.0 } else { 1.0 + rng.next_f32() * 1000.0 };
+            let bits = |v: Vec3A| v.to_array().map(f32::to_bits);
+            assert_eq!(
+                bits(offset_origin(p, n, scale)),
+                bits(offset_by_coordinate(p, n, scale)),
+                "{p} along {n}, scale {scale}"
+            );
+        }
+    }
 
     #[test]
     fn offset_moves_to_the_normal_side_at_every_scale() {

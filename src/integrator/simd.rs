@@ -4,12 +4,11 @@
 //! wavefront is tested bit for bit against the scalar path tracer.
 
 use glam::Vec3A;
-use wide::{CmpEq, CmpGt, CmpLe, CmpLt};
+use wide::{CmpEq, CmpGt, CmpLe};
 
 /// The lane vectors: four f32, one SSE register on the baseline x86-64 target. Eight (`f32x8`,
 /// two SSE halves there) spilled registers: the batch ran 3.5% slower (benches/integrator.rs).
 pub type Vf = wide::f32x4;
-type Vi = wide::i32x4;
 /// Lanes a SIMD stage processes at once.
 pub const W: usize = 4;
 
@@ -100,20 +99,8 @@ impl V3 {
 /// `geometry::offset_origin` of W points.
 #[inline(always)]
 pub fn offset_origin(p: V3, n: V3, scale: Vf) -> V3 {
-    const ORIGIN: f32 = 1.0 / 32.0;
-    const FLOAT_SCALE: f32 = 1.0 / 65536.0;
-    const INT_SCALE: f32 = 256.0;
-    let (near, step) = (scale * ORIGIN, scale * FLOAT_SCALE);
-    let off = |p: Vf, n: Vf| -> Vf {
-        let close = p.abs().cmp_lt(near);
-        let nudged = p + step * n;
-        // |256·n| ≤ 256: the truncation is in range, as `as i32` is in the scalar form.
-        let of_i = (n * INT_SCALE).trunc_int();
-        let bits: Vi = bytemuck::cast(p);
-        let moved: Vi = bytemuck::cast::<Vf, Vi>(p.cmp_lt(0.0)).blend(bits - of_i, bits + of_i);
-        close.blend(nudged, bytemuck::cast(moved))
-    };
-    V3 { x: off(p.x, n.x), y: off(p.y, n.y), z: off(p.z, n.z) }
+    use crate::geometry::offset_lanes;
+    V3 { x: offset_lanes(p.x, n.x, scale), y: offset_lanes(p.y, n.y, scale), z: offset_lanes(p.z, n.z, scale) }
 }
 
 /// `sampling::power_heuristic` of W pairs of densities.
