@@ -213,7 +213,9 @@ impl TileSums {
         if let Some(c) = self.counts.get_mut(i) {
             *c += 1;
         }
-        if !l.iter().all(|c| c.is_finite() && c.abs().max_element() <= MAX_SAMPLE) {
+        // One ordered compare a layer: false for NaN and for ±Inf as for anything above the bound.
+        let bound = Color::splat(MAX_SAMPLE);
+        if !l.iter().fold(glam::BVec3A::splat(true), |ok, c| ok & c.abs().cmple(bound)).all() {
             self.discarded += 1;
             return;
         }
@@ -457,6 +459,27 @@ mod tests {
     use super::*;
 
     const NAMES: [&str; LAYERS] = ["a", "b", "c"];
+
+    #[test]
+    fn samples_not_finite_or_past_the_bound_are_discarded_whole() {
+        // A NaN, an infinity or a value past MAX_SAMPLE in any channel of any layer drops the
+        // whole sample (counted); the bound itself and its negative are kept.
+        let mut t = TileSums::new(0, 0, 1, 1);
+        let good = [Color::new(1.0, 2.0, 3.0), Color::splat(MAX_SAMPLE), Color::splat(-MAX_SAMPLE)];
+        t.add(0, &good);
+        for bad in [f32::NAN, f32::INFINITY, -f32::INFINITY, MAX_SAMPLE * 1.001, -MAX_SAMPLE * 1.001] {
+            for layer in 0..LAYERS {
+                for c in 0..3 {
+                    let mut s = good;
+                    s[layer][c] = bad;
+                    t.add(0, &s);
+                }
+            }
+        }
+        assert_eq!(t.discarded, 5 * LAYERS as u64 * 3);
+        let want: Vec<i128> = good.iter().flat_map(|c| c.to_array()).map(to_fixed).collect();
+        assert_eq!(t.sums[0].to_vec(), want, "only the good sample is summed");
+    }
 
     #[test]
     fn non_finite_samples_are_counted_not_added() {
