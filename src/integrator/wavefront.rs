@@ -288,16 +288,18 @@ impl PathTracer {
         // one; then every path continues in batch order.
         simple.clear();
         samples.clear();
+        // A SIMD lane's place in `samples`, filled by `lambert_samples_simd` below.
+        let unset = (BsdfSample { wi: Vec3A::ZERO, weight: Color::ZERO, pdf: 0.0 }, false);
         // Every material Lambertian and no mirror lobes: every lane is simple.
         if lobes.is_empty() && !self.phong {
             simple.extend((0..verts.len() as u32).map(|k| (k, 0)));
-            samples.resize(verts.len(), (BsdfSample { wi: Vec3A::ZERO, weight: Color::ZERO, pdf: 0.0 }, false));
+            samples.resize(verts.len(), unset);
         }
         for (k, v) in verts.iter().enumerate().skip(simple.len()) {
             let lobe = lobes.get(k).and_then(Option::as_ref);
             if lobe.is_none() && matches!(v.material(scene).bsdf, Bsdf::Lambert(_)) {
                 simple.push((k as u32, 0));
-                samples.push((BsdfSample { wi: Vec3A::ZERO, weight: Color::ZERO, pdf: 0.0 }, false));
+                samples.push(unset);
             } else {
                 samples.push(self.sample_bounce::<MIRRORS>(scene, v, lobe, nums[k]));
             }
