@@ -30,23 +30,20 @@ impl V3 {
     /// W vectors, `f` of each lane.
     #[inline(always)]
     pub fn gather(f: impl Fn(usize) -> Vec3A) -> V3 {
-        let v: [Vec3A; W] = std::array::from_fn(f);
-        V3 {
-            x: Vf::new(std::array::from_fn(|j| v[j].x)),
-            y: Vf::new(std::array::from_fn(|j| v[j].y)),
-            z: Vf::new(std::array::from_fn(|j| v[j].z)),
-        }
+        // Each Vec3A is already a register of four lanes (x, y, z, unused): a 4x4 transpose.
+        let [x, y, z, _] = Vf::transpose(std::array::from_fn(|j| as_lanes(f(j))));
+        V3 { x, y, z }
+    }
+
+    /// Every lane as a `Vec3A` (the transpose back).
+    #[inline(always)]
+    pub fn lanes(&self) -> [Vec3A; W] {
+        Vf::transpose([self.x, self.y, self.z, Vf::ZERO]).map(from_lanes)
     }
 
     #[inline(always)]
     pub fn splat(v: Vec3A) -> V3 {
         V3 { x: Vf::splat(v.x), y: Vf::splat(v.y), z: Vf::splat(v.z) }
-    }
-
-    /// Lane `j` as a `Vec3A`.
-    #[inline(always)]
-    pub fn lane(&self, j: usize) -> Vec3A {
-        Vec3A::new(self.x.as_array_ref()[j], self.y.as_array_ref()[j], self.z.as_array_ref()[j])
     }
 
     /// `Vec3A::dot`: (x·x' + y·y') + z·z', as glam's SSE form adds them.
@@ -94,6 +91,24 @@ impl V3 {
     pub fn max_element(self) -> Vf {
         self.x.max(self.z).max(self.y.max(self.z))
     }
+}
+
+/// A `Vec3A`'s register as lanes (the fourth unspecified).
+#[inline(always)]
+fn as_lanes(v: Vec3A) -> Vf {
+    #[cfg(target_arch = "x86_64")]
+    return bytemuck::cast::<std::arch::x86_64::__m128, Vf>(v.into());
+    #[cfg(not(target_arch = "x86_64"))]
+    return Vf::new([v.x, v.y, v.z, 0.0]);
+}
+
+/// The first three lanes as a `Vec3A`.
+#[inline(always)]
+fn from_lanes(v: Vf) -> Vec3A {
+    #[cfg(target_arch = "x86_64")]
+    return Vec3A::from(bytemuck::cast::<Vf, std::arch::x86_64::__m128>(v));
+    #[cfg(not(target_arch = "x86_64"))]
+    return Vec3A::from_slice(&v.as_array_ref()[..3]);
 }
 
 /// `geometry::offset_origin` of W points.
@@ -225,9 +240,9 @@ mod tests {
             for (j, &(uj, vj)) in ch.iter().enumerate() {
                 let want = crate::sampling::cosine_hemisphere(uj, vj);
                 let bits = |v: Vec3A| v.to_array().map(f32::to_bits);
-                assert_eq!(bits(local.lane(j)), bits(want), "cosine_hemisphere({uj}, {vj})");
-                let w = crate::sampling::Frame::new(n.lane(j)).to_world(want);
-                assert_eq!(bits(world.lane(j)), bits(w), "to_world around {}", n.lane(j));
+                assert_eq!(bits(local.lanes()[j]), bits(want), "cosine_hemisphere({uj}, {vj})");
+                let w = crate::sampling::Frame::new(n.lanes()[j]).to_world(want);
+                assert_eq!(bits(world.lanes()[j]), bits(w), "to_world around {}", n.lanes()[j]);
             }
         }
     }
@@ -247,11 +262,11 @@ mod tests {
             let (a, b) = (gather(|j| c[j].0.x), gather(|j| c[j].1.y));
             let ph = power_heuristic(a, b);
             for (j, &(pj, nj, sj)) in c.iter().enumerate() {
-                assert_eq!(off.lane(j), crate::geometry::offset_origin(pj, nj, sj), "offset of {pj} along {nj}");
+                assert_eq!(off.lanes()[j], crate::geometry::offset_origin(pj, nj, sj), "offset of {pj} along {nj}");
                 assert_eq!(dot.as_array_ref()[j].to_bits(), pj.dot(nj).to_bits());
                 assert_eq!(len.as_array_ref()[j].to_bits(), pj.length().to_bits());
                 let u = pj / pj.length();
-                assert!(unit.lane(j).to_array().iter().zip(u.to_array()).all(|(a, b)| a.to_bits() == b.to_bits()));
+                assert!(unit.lanes()[j].to_array().iter().zip(u.to_array()).all(|(a, b)| a.to_bits() == b.to_bits()));
                 let want = crate::sampling::power_heuristic(pj.x, nj.y);
                 assert_eq!(ph.as_array_ref()[j].to_bits(), want.to_bits(), "power heuristic of {} {}", pj.x, nj.y);
             }

@@ -243,14 +243,14 @@ impl PathTracer {
         let beta = V3::gather(|j| ps[j].beta);
         let le = V3::gather(|j| es[j].le);
         let value = beta.mul(f).mul(le).scale(cos * w / pdf);
-        let d = to.div(sdist);
+        let (so, d, value) = (so.lanes(), to.div(sdist).lanes(), value.lanes());
         for (j, &(k, _)) in chunk.iter().enumerate() {
             if simd::lane_set(ok, j) {
                 shadow_lanes.push(live[k as usize]);
                 shadows.push(ShadowRay {
-                    ray: Ray { o: so.lane(j), d: d.lane(j) },
+                    ray: Ray { o: so[j], d: d[j] },
                     dist: sdist.as_array_ref()[j],
-                    value: value.lane(j),
+                    value: value[j],
                     layer: layer(ps[j].scatters + 1),
                 });
             }
@@ -337,10 +337,11 @@ fn lambert_samples_simd(
     let wo_up = simd::gather(|j| if vs[j].ns.dot(vs[j].wo) > 0.0 { 1.0 } else { 0.0 });
     let up = simd::positive(cos) & simd::positive(wo_up);
     let pdf = cos.max(Vf::ZERO) * FRAC_1_PI;
+    let wi = wi.lanes();
     for (j, &(k, _)) in chunk.iter().enumerate() {
         let Bsdf::Lambert(l) = vs[j].material(scene).bsdf else { unreachable!("Lambertian lanes") };
         let weight = if simd::lane_set(up, j) { l.kd } else { Color::ZERO };
-        samples[k as usize] = (BsdfSample { wi: wi.lane(j), weight, pdf: pdf.as_array_ref()[j] }, false);
+        samples[k as usize] = (BsdfSample { wi: wi[j], weight, pdf: pdf.as_array_ref()[j] }, false);
     }
 }
 
