@@ -397,12 +397,17 @@ pub fn render_shaded(
                 order
             }
         };
-        let mut rays = Vec::with_capacity(n);
-        let mut jitter = Vec::with_capacity(n);
-        let mut hits = vec![None; n];
-        let mut layers = vec![[crate::Color::ZERO; 3]; n];
+        // Sobol lanes draw nothing from a shared stream, so a batch can hold two sample
+        // indices of the tile: the wavefront's last turns, on the paths that end late, run
+        // twice as many (1.014x, docs/performance.md). Independent lanes share the tile's
+        // stream, whose numbers for a sample must not depend on the samples after it.
+        let size = if replay { n } else { 2 * n };
+        let mut rays = Vec::with_capacity(size);
+        let mut jitter = Vec::with_capacity(size);
+        let mut hits = vec![None; size];
+        let mut layers = vec![[crate::Color::ZERO; 3]; size];
         // The tile's camera rays, traced as coherent packets, then shaded together.
-        for batch in order.chunks(n) {
+        for batch in order.chunks(size) {
             let m = batch.len();
             let mut lanes = match opts.sampler {
                 SamplerKind::Sobol => {
