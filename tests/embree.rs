@@ -255,13 +255,18 @@ fn embree_and_bvh_render_the_same_image() {
     // Native quads round differently, so some paths diverge. Statistic: relMSE(native, bvh)
     // at the same seed against relMSE of two bvh renders with different seeds; it must not
     // exceed the independent pair's (a missing wall or a light leak raises it far above).
-    // The same for `--no-robust`'s default, quads as two Embree triangles without the flag.
+    // The same for `--no-robust`'s defaults, without the flag Embree's quads (with its
+    // AVX-512 kernels) or two Embree triangles a quad (elsewhere), both on every CPU.
     let other = render_with(&scene, Backend::Bvh, w, h, spp, 13, 0, 0);
     let independent = rel_mse(&other.beauty(), &bvh.beauty());
     assert!(independent > 0.0);
-    for (what, quads, robust) in [("native", Some(QuadMode::Native), true), ("triangles, not robust", None, false)] {
+    for (what, quads, robust) in [
+        ("native", QuadMode::Native, true),
+        ("native, not robust", QuadMode::Native, false),
+        ("triangles, not robust", QuadMode::Triangles, false),
+    ] {
         let mut opts = BuildOptions::new(Backend::Embree);
-        opts.embree.quads = quads;
+        opts.embree.quads = Some(quads);
         opts.embree.robust = robust;
         let (accel, _) = radiant::accel::build(&scene, &opts).unwrap();
         let ro = RenderOptions { width: w, height: h, spp, seed: 11, ..Default::default() };

@@ -108,10 +108,16 @@ fn merge_command_equals_one_render_and_refuses_bad_sets() {
         assert_eq!(part("20..48", "fast.exr", &["--no-robust", "--quads", "native"]).0, Some(0));
         let fast = radiant::image_io::read_exr(dir.path().join("fast.exr").as_path()).unwrap();
         assert_eq!(fast.attributes["radiant:backend"], "embree, quads native, robust off");
-        // Without the robust flag the quads default to Embree triangles, and the header says so.
+        // Without the robust flag the quads default to Embree's quads or triangles (by the
+        // CPU: `EmbreeOptions::quad_mode`), and the header says which.
         assert_eq!(part("20..48", "no_robust.exr", &["--no-robust"]).0, Some(0));
         let no_robust = radiant::image_io::read_exr(dir.path().join("no_robust.exr").as_path()).unwrap();
-        assert_eq!(no_robust.attributes["radiant:backend"], "embree, quads triangles, robust off");
+        let mut opts = BuildOptions::new(radiant::accel::Backend::Embree);
+        opts.embree.robust = false;
+        let (acc, _) = build(&Scene::cornell_box(), &opts).unwrap();
+        let made = acc.settings();
+        assert!(["embree, quads native, robust off", "embree, quads triangles, robust off"].contains(&made.as_str()));
+        assert_eq!(no_robust.attributes["radiant:backend"], made);
         let a = radiant::image_io::read_exr(dir.path().join("a.exr").as_path()).unwrap();
         assert_eq!(a.attributes["radiant:backend"], "embree");
     }

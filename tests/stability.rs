@@ -218,15 +218,22 @@ fn closed_meshes_are_watertight_on_every_backend() {
         } else {
             // Quads run radiant's own test in Embree's callbacks: none may escape.
             assert_eq!(counts, [0, 0], "embree quads");
-            // `--no-robust`'s default for quads, two Embree triangles each: its rays slip
-            // through shared edges as Embree's triangles' do (docs/stability.md). Printed for
-            // the table; what it asserts is that the default is what the flag documents.
+            // `--no-robust`'s defaults for quads, Embree's own quads with its AVX-512 kernels
+            // and two Embree triangles each elsewhere: their rays slip through shared edges
+            // as Embree's triangles' do (docs/stability.md). Printed for the table; what it
+            // asserts is that the defaults are what the flag documents.
             let mut opts = BuildOptions::new(Backend::Embree);
+            assert_eq!(opts.embree.quad_mode(16), QuadMode::User);
             opts.embree.robust = false;
-            assert_eq!(opts.embree.quad_mode(), QuadMode::Triangles);
-            let (acc, _) = accel::build(&s, &opts).unwrap();
-            let lost = escapes(acc.as_ref(), n, 10_000_000, 1);
-            eprintln!("embree quads as triangles, robust false: {lost} of 1e7 rays escaped");
+            assert_eq!(opts.embree.quad_mode(16), QuadMode::Native);
+            assert_eq!(opts.embree.quad_mode(8), QuadMode::Triangles);
+            assert_eq!(opts.embree.quad_mode(4), QuadMode::Triangles);
+            for mode in [QuadMode::Triangles, QuadMode::Native] {
+                opts.embree.quads = Some(mode);
+                let (acc, _) = accel::build(&s, &opts).unwrap();
+                let lost = escapes(acc.as_ref(), n, 10_000_000, 1);
+                eprintln!("embree quads {mode:?}, robust false: {lost} of 1e7 rays escaped");
+            }
         }
     }
 }
@@ -254,21 +261,30 @@ fn translated_and_scaled_scenes_render_the_same_image() {
             assert!(e < 1.5 * noise, "{b:?} {what}: relMSE {e:e} against noise {noise:e}");
         }
     }
-    // The same without RTC_SCENE_FLAG_ROBUST (`--no-robust`: quads as Embree triangles, whose
-    // own test decides the hits), against the robust user geometry's original.
+    // The same without RTC_SCENE_FLAG_ROBUST (`--no-robust`: quads as Embree's quads or as
+    // its triangles, by the CPU, whose own tests decide the hits: both are rendered here),
+    // against the robust user geometry's original.
     if accel::embree::AVAILABLE {
         let original = render_with(&s, Backend::Embree, w, h, spp, 1, 0, 0);
         let again = render_with(&s, Backend::Embree, w, h, spp, 2, 0, 0);
         let noise = rel_mse(&again.beauty(), &original.beauty());
         let mut opts = BuildOptions::new(Backend::Embree);
         opts.embree.robust = false;
-        for (what, moved) in moved_and_scaled(&s) {
-            let (acc, _) = accel::build(&moved, &opts).unwrap();
+        for ((what, moved), quads) in
+            moved_and_scaled(&s).iter().flat_map(|m| [QuadMode::Native, QuadMode::Triangles].map(|q| (m, q)))
+        {
+            opts.embree.quads = Some(quads);
+            let (acc, _) = accel::build(moved, &opts).unwrap();
             let ro = RenderOptions { width: w, height: h, spp, seed: 3, ..Default::default() };
-            let img = render(&moved, acc.as_ref(), &ro).unwrap();
+            let img = render(moved, acc.as_ref(), &ro).unwrap();
             let e = rel_mse(&img.beauty(), &original.beauty());
-            eprintln!("embree, not robust, {what}: relMSE {e:.3e}, two renders of the original {noise:.3e}");
-            assert!(e < 1.5 * noise, "embree, not robust, {what}: relMSE {e:e} against noise {noise:e}");
+            eprintln!(
+                "embree, not robust, quads {quads:?}, {what}: relMSE {e:.3e}, two renders of the original {noise:.3e}"
+            );
+            assert!(
+                e < 1.5 * noise,
+                "embree, not robust, quads {quads:?}, {what}: relMSE {e:e} against noise {noise:e}"
+            );
         }
     }
     // And the image means, per layer, by a t-test over 8 seeds (a leak or acne of a few

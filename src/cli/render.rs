@@ -103,13 +103,13 @@ pub struct RenderArgs {
     #[arg(long)]
     pub no_mirror_sampling: bool,
     /// Embree packet width for camera rays and first shadow rays, and where no geometry calls
-    /// back into radiant (`--no-robust`'s quads as triangles) for bounce and shadow rays too:
+    /// back into radiant (`--no-robust`'s quads, Embree's own) for bounce and shadow rays too:
     /// 1 (single rays), 4, 8, 16, or auto, the widest this CPU runs natively (16 with
     /// AVX-512, 8 with AVX2, else 4)
     #[arg(long, value_name = "W", default_value = "auto", value_parser = parse_packet)]
     pub packet: usize,
-    /// How the embree backend represents quads [default: user, or triangles with
-    /// --no-robust: the faster exact one for each; native is for comparison]
+    /// How the embree backend represents quads [default: user; with --no-robust native
+    /// where Embree runs AVX-512 kernels, else triangles: the faster exact one for each]
     #[arg(long, value_enum)]
     pub quads: Option<QuadMode>,
     /// How the embree backend represents triangles: Embree's own (fast) or radiant's
@@ -117,9 +117,9 @@ pub struct RenderArgs {
     #[arg(long, value_enum, default_value_t = TriangleMode::Native)]
     pub triangles: TriangleMode,
     /// Build the embree scene without RTC_SCENE_FLAG_ROBUST, as Mitsuba 3 does by default,
-    /// with quads as Embree triangles unless --quads says otherwise: faster (1.05× on
-    /// Mitsuba's box, 1.12× with an 82K-triangle mesh), but rays aimed at the shared edges
-    /// of triangles, a quad's diagonal among them, can slip through (docs/stability.md).
+    /// with quads as Embree's own (AVX-512) or as its triangles unless --quads says
+    /// otherwise: faster (1.13–1.20× on Mitsuba's box, docs/performance.md), but rays aimed at shared
+    /// edges, of triangles and of quads, can slip through (docs/stability.md).
     #[arg(long)]
     pub no_robust: bool,
     /// Move the scene's point light here (a scene with one point light).

@@ -69,10 +69,11 @@ pub enum QuadMode {
     /// One user geometry running radiant's Lagae–Dutré test (the default with
     /// RTC_SCENE_FLAG_ROBUST).
     User,
-    /// Embree's native quads (for comparison and validation only).
+    /// Embree's native quads (the default without RTC_SCENE_FLAG_ROBUST where Embree runs
+    /// its AVX-512 kernels, whose quad test is the fastest there).
     Native,
     /// Each quad as two native triangles in the triangles' BVH (the default without
-    /// RTC_SCENE_FLAG_ROBUST, where Embree's fast triangle kernel beats the callbacks).
+    /// RTC_SCENE_FLAG_ROBUST elsewhere, where Embree's fast triangle kernel beats the rest).
     Triangles,
 }
 
@@ -88,7 +89,8 @@ pub enum TriangleMode {
 
 #[derive(Clone, Copy, Debug)]
 pub struct EmbreeOptions {
-    /// How quads are represented; `None` picks the faster for `robust` (`quad_mode`).
+    /// How quads are represented; `None` picks the faster for `robust` and the CPU
+    /// (`quad_mode`).
     pub quads: Option<QuadMode>,
     pub triangles: TriangleMode,
     /// RTC_SCENE_FLAG_ROBUST: watertight traversal. On by default: the default test lets
@@ -99,19 +101,26 @@ pub struct EmbreeOptions {
 }
 
 impl EmbreeOptions {
-    /// The quads' representation: the one asked for, else the faster exact one for the
-    /// robust flag (docs/performance.md, "Quads without the robust flag"): radiant's user
-    /// geometry with it (Embree's robust triangle kernel is slow), two Embree triangles per
-    /// quad without it (one BVH and Embree's fast kernel, 1.05–1.12× the user geometry).
-    pub fn quad_mode(&self) -> QuadMode {
-        self.quads.unwrap_or(if self.robust { QuadMode::User } else { QuadMode::Triangles })
+    /// The quads' representation on a CPU whose widest native Embree packet is `widest`
+    /// (`Device::widest_native_packet`): the one asked for, else the faster exact one for the
+    /// robust flag (docs/performance.md, "Quads without the robust flag" and "Embree's own
+    /// quads on AVX-512"): radiant's user geometry with it (Embree's robust triangle kernel is
+    /// slow); without it Embree's own quads where its AVX-512 kernels run (1.07x two triangles
+    /// a quad in 16-wide packets, 1.21x in single rays), two Embree triangles a quad elsewhere
+    /// (on AVX2 1.05–1.12× the user geometry, Embree's quads 0.93× the triangles).
+    pub fn quad_mode(&self, widest: usize) -> QuadMode {
+        self.quads.unwrap_or(match (self.robust, widest) {
+            (true, _) => QuadMode::User,
+            (false, 16) => QuadMode::Native,
+            (false, _) => QuadMode::Triangles,
+        })
     }
 
     /// "embree", then each option that changes the bits and is not the default: how images
-    /// and parts record the backend (`Intersector::settings`).
-    pub fn settings(&self) -> String {
+    /// and parts record the backend (`Intersector::settings`), with the quads of `quad_mode`.
+    pub fn settings(&self, widest: usize) -> String {
         let mut s = String::from("embree");
-        match self.quad_mode() {
+        match self.quad_mode(widest) {
             QuadMode::User => {}
             QuadMode::Native => s += ", quads native",
             QuadMode::Triangles => s += ", quads triangles",
@@ -344,8 +353,9 @@ mod imp {
                 return Err(EmbreeError(format!("packet width {} is not 1, 4, 8 or 16", opts.packet)));
             }
             let device = Device::new()?;
-            let quad_mode = opts.quad_mode();
-            let packet = if opts.packet == AUTO_PACKET { device.widest_native_packet() } else { opts.packet };
+            let widest = device.widest_native_packet();
+            let quad_mode = opts.quad_mode(widest);
+            let packet = if opts.packet == AUTO_PACKET { widest } else { opts.packet };
             // Incoherent rays go as packets only where Embree's own kernels test every
             // primitive: on an AVX-512 EPYC 16-wide packets of a wavefront's bounce and shadow
             // rays rendered Mitsuba's box 1.17-1.19x as fast as single rays (on a Zen 2 AVX2
@@ -365,7 +375,7 @@ mod imp {
                 nquads: scene.quads.len() as u32,
                 packet,
                 batch_packet,
-                settings: opts.settings(),
+                settings: opts.settings(widest),
                 _quads: None,
                 _triangles: None,
                 _buffers: Vec::new(),
