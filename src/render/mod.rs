@@ -209,7 +209,7 @@ pub fn rate_text(per_sec: f64) -> String {
     }
 }
 
-/// What the samples of a batch are worth (one sample index over a tile's pixels): the layers
+/// What the samples of a batch are worth (one or two sample indices over a tile's pixels): the layers
 /// of radiance along each camera ray, given its closest hit, drawing each lane's numbers from
 /// `rng` (the path tracer, scalar or wavefront, or the radiance regression renderer).
 pub type Shader<'a> = dyn Fn(&[Ray], &[Option<Hit>], &mut Lanes, &mut [Layers]) + Sync + 'a;
@@ -361,9 +361,10 @@ pub fn render_shaded(
             SamplerKind::Independent => Vec::new(),
         };
         // The (pixel, sample index, kept) lanes to trace, by index then pixel, in batches of a
-        // tile's pixels: one sample index of every pixel, as long as every pixel takes every
-        // sample; where fewer pixels need a sample (adaptive), the batches stay full with the
-        // next ones. Independent numbers replay a block's samples before its range (not kept).
+        // tile's pixels (or twice as many: `size` below): one sample index of every pixel, as
+        // long as every pixel takes every sample; where fewer pixels need a sample (adaptive),
+        // the batches stay full with the next ones. Independent numbers replay a block's
+        // samples before its range (not kept).
         let order: Vec<(usize, u64, bool)> = match span {
             None => blocks
                 .clone()
