@@ -311,6 +311,12 @@ fn info_says_how_each_kind_of_ray_is_traced() {
     if radiant::accel::embree::AVAILABLE {
         let line = text.lines().find(|l| l.starts_with("bounces:")).unwrap_or_else(|| panic!("{text}"));
         assert!(line.contains("--no-robust") && line.contains("in packets of"), "{line}");
+        // And which quad test each setting runs here: by the CPU without the robust flag.
+        let quads = text.lines().find(|l| l.starts_with("quad test:")).unwrap_or_else(|| panic!("{text}"));
+        let packet16 = text.contains("--packet auto = 16");
+        let want =
+            if packet16 { "with --no-robust Embree's own quads" } else { "with --no-robust two Embree triangles" };
+        assert!(quads.contains("Lagae–Dutré") && quads.contains(want), "{quads}");
     }
 }
 

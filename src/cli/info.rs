@@ -142,6 +142,13 @@ fn print_embree() -> Result<()> {
                  every primitive (--no-robust's default), one at a time through radiant's callbacks (the default)",
                 d.widest_native_packet()
             );
+            // What `--no-robust` hands the quads to on this CPU (`EmbreeOptions::quad_mode`).
+            let fast = embree::EmbreeOptions { robust: false, ..Default::default() };
+            let mode = match fast.quad_mode(d.widest_native_packet()) {
+                embree::QuadMode::Native => "Embree's own quads (its AVX-512 kernels)",
+                _ => "two Embree triangles each",
+            };
+            out!("quad test:  radiant's Lagae–Dutré test in Embree's callbacks (the default); with --no-robust {mode}");
         }
         Err(e) => out!("embree:     unavailable: {e}"),
     }
