@@ -8,6 +8,8 @@ race is tracing and how much shading (docs/performance.md, "Where Mitsuba's time
     benches/peers/profile.py [--radiant BIN] [--spp 64] [--flags="--adaptive --no-robust"] \
         [--xml SCENE.xml]
 
+radiant's rest is then split by stage (what its functions do: STAGES), in ns a sample.
+
 With --xml both renderers read that Mitsuba scene file (as race.py's --xml), e.g. the
 81,920-triangle mesh of benches/peers/mesh_scene.py.
 
@@ -66,6 +68,41 @@ def shares(data):
     return embree, total
 
 
+# radiant's rest by what its functions do (first match wins). Inlining moves time between
+# neighbours (a stage's SIMD helpers into the stage), so the split is by function as the
+# compiler left them: the stages' own names, then the helpers they call.
+STAGES = [
+    ("rays to and from Embree", r"accel::embree|trace_bounces|trace_shadows|user::"),
+    ("numbers (Sobol, roulette)", r"radiant::sampler|radiant::rng|rand_mt|sobol_burley"),
+    ("light samples", r"light_samples|light_sample|radiant::light::"),
+    ("bounces", r"bounces|lambert_samples|continue_path|sample_bounce|radiant::bsdf"),
+    ("arrivals (emission, vertices)", r"arrive|PathTracer::shading|lobes"),
+    ("camera, film, tiles", r"render_shaded|radiant::film|radiant::camera|rayon"),
+    ("adaptive sampling", r"render::adaptive|render::add_moments"),
+]
+
+
+# Generic code (Vec growth, iterator adapters, array maps) carries no stage's name once
+# monomorphised; with libc and the kernel it is left unattributed.
+OTHER = "other (generic Vec/iterator code, libc, kernel)"
+
+
+def stages(data):
+    """Percent of a profile's samples in each of STAGES, outside Embree, and in the rest."""
+    out = subprocess.run(["perf", "report", "-i", data, "--no-children", "--sort", "dso,symbol", "--stdio"],
+                         capture_output=True, text=True, check=True).stdout
+    split = {name: 0.0 for name, _ in STAGES}
+    split[OTHER] = 0.0
+    for line in out.splitlines():
+        m = re.match(r"\s+([0-9.]+)%\s+(\S+)\s+\[.\]\s+(.*)", line) or re.match(r"\s+([0-9.]+)%\s+(\S+)\s+(.*)", line)
+        if not m or m.group(2).startswith("libembree"):
+            continue
+        pct, sym = float(m.group(1)), m.group(3)
+        name = next((n for n, pat in STAGES if re.search(pat, sym)), OTHER)
+        split[name] += pct
+    return split
+
+
 def report(name, samples, secs, data):
     embree, total = shares(data)
     ns = secs / samples * 1e9
@@ -115,6 +152,13 @@ def main():
     r = report("radiant", int(rw) * int(rh) * int(rspp), float(rsecs), rdata)
     print("radiant / mitsuba: Embree %.2f, the rest %.2f, all %.2f (one run each, 1 thread)"
           % (r[0] / m[0], r[1] / m[1], sum(r) / sum(m)))
+    # radiant's rest by stage (Mitsuba's JIT kernels have no symbols to split by).
+    ns = float(rsecs) / (int(rw) * int(rh) * int(rspp)) * 1e9
+    split = stages(rdata)
+    _, total = shares(rdata)
+    print("radiant's rest by stage, ns a sample:")
+    for name, pct in split.items():
+        print("  %-48s %6.1f" % (name, ns * pct / total))
     shutil.rmtree(tmp)
 
 
