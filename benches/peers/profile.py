@@ -72,7 +72,9 @@ def shares(data):
 # neighbours (a stage's SIMD helpers into the stage), so the split is by function as the
 # compiler left them: the stages' own names, then the helpers they call.
 STAGES = [
-    ("rays to and from Embree", r"accel::embree|trace_bounces|trace_shadows|user::"),
+    # The robust default's quads: radiant's test, run from inside Embree's traversal.
+    ("quad and triangle tests (Embree's callbacks)", r"embree::user|geometry::quad|geometry::triangle"),
+    ("rays to and from Embree", r"accel::embree|trace_bounces|trace_shadows"),
     ("numbers (Sobol, roulette)", r"radiant::sampler|radiant::rng|rand_mt|sobol_burley"),
     ("light samples", r"light_samples|light_sample|radiant::light::"),
     ("bounces", r"bounces|lambert_samples|continue_path|sample_bounce|radiant::bsdf"),
@@ -158,7 +160,7 @@ def main():
     _, total = shares(rdata)
     print("radiant's rest by stage, ns a sample:")
     for name, pct in split.items():
-        print("  %-48s %6.1f" % (name, ns * pct / total))
+        print("  %-50s %6.1f" % (name, ns * pct / total))
     shutil.rmtree(tmp)
 
 
