@@ -197,7 +197,7 @@ fn closed_meshes_are_watertight_on_every_backend() {
             let mut opts = BuildOptions::new(Backend::Embree);
             opts.embree.robust = robust;
             // Quads in radiant's user geometry at both settings (without the flag they
-            // default to Embree triangles, measured below).
+            // default to Embree's quads or triangles, measured below).
             opts.embree.quads = Some(QuadMode::User);
             let (acc, _) = accel::build(&s, &opts).unwrap();
             counts[i] = escapes(acc.as_ref(), n, 10_000_000, 1);
@@ -228,11 +228,15 @@ fn closed_meshes_are_watertight_on_every_backend() {
             assert_eq!(opts.embree.quad_mode(16), QuadMode::Native);
             assert_eq!(opts.embree.quad_mode(8), QuadMode::Triangles);
             assert_eq!(opts.embree.quad_mode(4), QuadMode::Triangles);
-            for mode in [QuadMode::Triangles, QuadMode::Native] {
+            // With the flag too, for the table (`--quads native|triangles` keep it).
+            for (mode, robust) in
+                [QuadMode::Triangles, QuadMode::Native].into_iter().flat_map(|m| [(m, false), (m, true)])
+            {
                 opts.embree.quads = Some(mode);
+                opts.embree.robust = robust;
                 let (acc, _) = accel::build(&s, &opts).unwrap();
                 let lost = escapes(acc.as_ref(), n, 10_000_000, 1);
-                eprintln!("embree quads {mode:?}, robust false: {lost} of 1e7 rays escaped");
+                eprintln!("embree quads {mode:?}, robust {robust}: {lost} of 1e7 rays escaped");
             }
         }
     }
