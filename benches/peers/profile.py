@@ -90,7 +90,7 @@ OTHER = "other (generic Vec/iterator code, libc, kernel)"
 
 
 def stages(data):
-    """Percent of a profile's samples in each of STAGES, outside Embree, and in the rest."""
+    """Percent of a profile's samples in each of STAGES, outside Embree (of all of them)."""
     out = subprocess.run(["perf", "report", "-i", data, "--no-children", "--sort", "dso,symbol", "--stdio"],
                          capture_output=True, text=True, check=True).stdout
     split = {name: 0.0 for name, _ in STAGES}
@@ -106,12 +106,13 @@ def stages(data):
 
 
 def report(name, samples, secs, data):
+    """Prints and returns (Embree's, the rest's) ns a sample, and the profile's total percent."""
     embree, total = shares(data)
     ns = secs / samples * 1e9
     e = ns * embree / total
     print("%-8s %7.3f s for %d samples: %6.1f ns a sample, Embree %5.1f ns (%4.1f%%), the rest %5.1f ns"
           % (name, secs, samples, ns, e, 100 * embree / total, ns - e))
-    return e, ns - e
+    return e, ns - e, total
 
 
 def main():
@@ -141,7 +142,7 @@ def main():
     if p.returncode != 0 or line is None:
         sys.exit("profile.py: the Mitsuba render failed:\n%s" % p.stderr)
     _, w, h, spp, secs = line.split()
-    m = report("mitsuba", int(w) * int(h) * int(spp), float(secs), mdata)
+    m = report("mitsuba", int(w) * int(h) * int(spp), float(secs), mdata)[:2]
 
     rdata = os.path.join(tmp, "radiant.data")
     cmd = [args.radiant, "render", args.scene, "--resolution", "%sx%s" % (w, h), "--spp", str(args.spp),
@@ -151,13 +152,12 @@ def main():
     if p.returncode != 0 or rate is None:
         sys.exit("profile.py: the radiant render failed:\n%s" % p.stderr)
     rw, rh, rspp, rsecs = rate.groups()
-    r = report("radiant", int(rw) * int(rh) * int(rspp), float(rsecs), rdata)
+    *r, total = report("radiant", int(rw) * int(rh) * int(rspp), float(rsecs), rdata)
     print("radiant / mitsuba: Embree %.2f, the rest %.2f, all %.2f (one run each, 1 thread)"
           % (r[0] / m[0], r[1] / m[1], sum(r) / sum(m)))
     # radiant's rest by stage (Mitsuba's JIT kernels have no symbols to split by).
-    ns = float(rsecs) / (int(rw) * int(rh) * int(rspp)) * 1e9
+    ns = sum(r)
     split = stages(rdata)
-    _, total = shares(rdata)
     print("radiant's rest by stage, ns a sample:")
     for name, pct in split.items():
         print("  %-50s %6.1f" % (name, ns * pct / total))

@@ -118,8 +118,8 @@ pub struct RenderArgs {
     pub triangles: TriangleMode,
     /// Build the embree scene without RTC_SCENE_FLAG_ROBUST, as Mitsuba 3 does by default,
     /// with quads as Embree's own (AVX-512) or as its triangles unless --quads says
-    /// otherwise: faster (1.13–1.20× on Mitsuba's box, docs/performance.md), but rays aimed at shared
-    /// edges, of triangles and of quads, can slip through (docs/stability.md).
+    /// otherwise: faster (1.13–1.20× on Mitsuba's box, docs/performance.md), but rays aimed
+    /// at shared edges, of triangles and of quads, can slip through (docs/stability.md).
     #[arg(long)]
     pub no_robust: bool,
     /// Move the scene's point light here (a scene with one point light).

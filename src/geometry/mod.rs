@@ -80,9 +80,26 @@ impl Aabb {
 pub fn offset_origin(p: Vec3A, n: Vec3A, scale: f32) -> Vec3A {
     // The three coordinates as lanes of one vector: branch-free, where the coordinate's sign
     // and size had been two branches each (the sign one unpredictable).
-    let lanes = |v: Vec3A| wide::f32x4::new([v.x, v.y, v.z, 0.0]);
-    let o = offset_lanes(lanes(p), lanes(n), wide::f32x4::splat(scale)).to_array();
-    Vec3A::new(o[0], o[1], o[2])
+    from_lanes(offset_lanes(as_lanes(p), as_lanes(n), wide::f32x4::splat(scale)))
+}
+
+/// A `Vec3A`'s register as four lanes (x, y, z, and the fourth unspecified): no copy where
+/// glam keeps it in an SSE register.
+#[inline(always)]
+pub fn as_lanes(v: Vec3A) -> wide::f32x4 {
+    #[cfg(target_arch = "x86_64")]
+    return bytemuck::cast::<std::arch::x86_64::__m128, wide::f32x4>(v.into());
+    #[cfg(not(target_arch = "x86_64"))]
+    return wide::f32x4::new([v.x, v.y, v.z, 0.0]);
+}
+
+/// The first three lanes as a `Vec3A`.
+#[inline(always)]
+pub fn from_lanes(v: wide::f32x4) -> Vec3A {
+    #[cfg(target_arch = "x86_64")]
+    return Vec3A::from(bytemuck::cast::<wide::f32x4, std::arch::x86_64::__m128>(v));
+    #[cfg(not(target_arch = "x86_64"))]
+    return Vec3A::from_slice(&v.as_array_ref()[..3]);
 }
 
 /// `offset_origin` of one coordinate in each lane: a coordinate within `scale`/32 of zero

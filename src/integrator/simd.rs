@@ -3,6 +3,7 @@
 //! (glam's `Vec3A` and the functions named), so a lane gets the scalar form's bits: the
 //! wavefront is tested bit for bit against the scalar path tracer.
 
+use crate::geometry::{as_lanes, from_lanes};
 use glam::Vec3A;
 use wide::{CmpEq, CmpGt, CmpLe};
 
@@ -91,24 +92,6 @@ impl V3 {
     pub fn max_element(self) -> Vf {
         self.x.max(self.z).max(self.y.max(self.z))
     }
-}
-
-/// A `Vec3A`'s register as lanes (the fourth unspecified).
-#[inline(always)]
-fn as_lanes(v: Vec3A) -> Vf {
-    #[cfg(target_arch = "x86_64")]
-    return bytemuck::cast::<std::arch::x86_64::__m128, Vf>(v.into());
-    #[cfg(not(target_arch = "x86_64"))]
-    return Vf::new([v.x, v.y, v.z, 0.0]);
-}
-
-/// The first three lanes as a `Vec3A`.
-#[inline(always)]
-fn from_lanes(v: Vf) -> Vec3A {
-    #[cfg(target_arch = "x86_64")]
-    return Vec3A::from(bytemuck::cast::<Vf, std::arch::x86_64::__m128>(v));
-    #[cfg(not(target_arch = "x86_64"))]
-    return Vec3A::from_slice(&v.as_array_ref()[..3]);
 }
 
 /// `geometry::offset_origin` of W points.

@@ -1,6 +1,6 @@
 //! The wavefront schedule of the path tracer: a batch of paths (a tile's pixels at one sample
-//! index, or two with Sobol numbers) advanced stage by stage, each stage run over every live path before the next, and
-//! each stage's rays handed to the backend as one batch.
+//! index, or two with Sobol numbers) advanced stage by stage, each stage run over every live
+//! path before the next, and each stage's rays handed to the backend as one batch.
 //!
 //! The stages are the scalar loop's (`PathTracer::arrive`, `light_sample`, `point_lights`,
 //! `sample_bounce`, `continue_path`), and each path draws its numbers in the scalar order

@@ -209,9 +209,10 @@ pub fn rate_text(per_sec: f64) -> String {
     }
 }
 
-/// What the samples of a batch are worth (one or two sample indices over a tile's pixels): the layers
-/// of radiance along each camera ray, given its closest hit, drawing each lane's numbers from
-/// `rng` (the path tracer, scalar or wavefront, or the radiance regression renderer).
+/// What the samples of a batch are worth (one or two sample indices over a tile's pixels):
+/// the layers of radiance along each camera ray, given its closest hit, drawing each lane's
+/// numbers from `rng` (the path tracer, scalar or wavefront, or the radiance regression
+/// renderer).
 pub type Shader<'a> = dyn Fn(&[Ray], &[Option<Hit>], &mut Lanes, &mut [Layers]) + Sync + 'a;
 
 /// A batch shader from one that shades a sample at a time, lane after lane.
