@@ -138,10 +138,12 @@ def main():
     p = subprocess.run(["perf", "record", "-q", "-D", "-1", "--control", "fifo:%s,%s" % (ctl, ack),
                         "-o", mdata, sys.executable, "-c", MITSUBA],
                        env=env, capture_output=True, text=True)
-    line = next((l for l in p.stdout.splitlines() if l.startswith("mitsuba ")), None)
-    if p.returncode != 0 or line is None:
-        sys.exit("profile.py: the Mitsuba render failed:\n%s" % p.stderr)
-    _, w, h, spp, secs = line.split()
+    # Mitsuba's log (a rounded sample count, say) shares stdout and ends in a colour reset
+    # just before our line: search for it rather than match a line's start.
+    found = re.search(r"mitsuba (\d+) (\d+) (\d+) ([0-9.]+)", p.stdout)
+    if p.returncode != 0 or found is None:
+        sys.exit("profile.py: the Mitsuba render failed:\n%s%s" % (p.stdout, p.stderr))
+    w, h, spp, secs = found.groups()
     m = report("mitsuba", int(w) * int(h) * int(spp), float(secs), mdata)[:2]
 
     rdata = os.path.join(tmp, "radiant.data")
