@@ -174,6 +174,42 @@ fn rays_with_two_invalid(scene: &Scene, seed: u64) -> Vec<Ray> {
 }
 
 #[test]
+fn packets_of_every_length_fill_their_lanes_as_single_rays() {
+    // A batch is cut into packets with a shorter last one, whose lanes are filled four at a
+    // time: every length from 1 to 37 (each remainder of 4, 8 and 16, and more than one
+    // packet), with an invalid ray (NaN direction, infinite origin) at the start, the middle
+    // or the end of the batch: it gets no hit, and every other lane the single ray's.
+    let scene = shipped("cornell_mesh.toml");
+    let pool = random_rays(&scene, 64, 9);
+    let e = embree(&scene, QuadMode::User);
+    for len in 1..=37 {
+        for bad_at in [0, len / 2, len - 1] {
+            let mut rays = pool[..len].to_vec();
+            rays[bad_at] = if len % 2 == 0 {
+                Ray { d: Vec3A::new(f32::NAN, 0.0, 1.0), ..rays[bad_at] }
+            } else {
+                Ray { o: Vec3A::splat(f32::INFINITY), ..rays[bad_at] }
+            };
+            let single: Vec<Option<Hit>> = rays.iter().map(|r| e.intersect(r, 0.0, f32::INFINITY)).collect();
+            assert!(single[bad_at].is_none());
+            for width in [4, 8, 16] {
+                let mut hits = vec![Some(Hit { t: 1.0, prim: 0, u: 0.0, v: 0.0 }); len];
+                e.intersect_packets(width, &rays, 0.0, &mut hits, false);
+                // User quads compute every lane as a single ray does: bit for bit.
+                assert_eq!(hits, single, "{len} rays, invalid at {bad_at}, width {width}");
+                for far in [false, true] {
+                    let tmax = occlusion_limits(&rays, &single, far);
+                    let alone: Vec<bool> = rays.iter().zip(&tmax).map(|(r, &t)| e.occluded(r, 0.0, t)).collect();
+                    let mut occ = vec![!far; len];
+                    e.occluded_packets(width, &rays, 0.0, &tmax, &mut occ);
+                    assert_eq!(occ, alone, "{len} rays, invalid at {bad_at}, width {width}, past the hit {far}");
+                }
+            }
+        }
+    }
+}
+
+#[test]
 fn incoherent_batches_are_packets_only_where_no_geometry_calls_back() {
     // A wavefront's bounce and shadow rays go through `intersect_batch`/`occluded_batch`:
     // packets of `--packet`'s width where Embree's own kernels test every primitive (they

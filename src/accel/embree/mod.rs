@@ -611,19 +611,50 @@ mod imp {
     #[repr(C, align(64))]
     struct Valid16([i32; 16]);
 
-    /// Fills lane `i` of a structure-of-arrays ray.
-    macro_rules! set_lane {
-        ($r:expr, $i:expr, $ray:expr, $tmin:expr, $tmax:expr) => {{
-            let (r, i, ray) = (&mut $r, $i, $ray);
-            r.org_x[i] = ray.o.x;
-            r.org_y[i] = ray.o.y;
-            r.org_z[i] = ray.o.z;
-            r.dir_x[i] = ray.d.x;
-            r.dir_y[i] = ray.d.y;
-            r.dir_z[i] = ray.d.z;
-            r.tnear[i] = $tmin;
-            r.tfar[i] = $tmax;
-            r.mask[i] = u32::MAX;
+    /// Fills the lanes of a structure-of-arrays ray from `rays` (at most the packet's width),
+    /// four at a time: each ray's origin and direction are a register of four lanes already,
+    /// so a 4×4 transpose writes four lanes of a coordinate with one store, where lane by lane
+    /// took nine stores a ray. Sets `valid` as `valid_ray` decides, lanes past `rays` off;
+    /// `tmax(i)` is lane i's far end.
+    macro_rules! set_lanes {
+        ($r:expr, $valid:expr, $rays:expr, $tmin:expr, $tmax:expr) => {{
+            use crate::geometry::as_lanes;
+            use wide::{f32x4, CmpLe};
+            let (r, valid, rays) = (&mut $r, &mut $valid, $rays);
+            const FLT_LARGE: f32 = 1.844e18;
+            for (c, chunk) in rays.chunks(4).enumerate() {
+                let i = 4 * c;
+                // A short last chunk repeats its last ray in lanes that stay off.
+                let ray = |j: usize| &chunk[j.min(chunk.len() - 1)];
+                let [ox, oy, oz, _] = f32x4::transpose(std::array::from_fn(|j| as_lanes(ray(j).o)));
+                let [dx, dy, dz, _] = f32x4::transpose(std::array::from_fn(|j| as_lanes(ray(j).d)));
+                let tfar = f32x4::new(std::array::from_fn(|j| $tmax(i + j.min(chunk.len() - 1))));
+                let tnear = f32x4::splat($tmin);
+                // valid_ray, lane by lane: compares are false for NaN, so NaN is refused.
+                let (large, max) = (f32x4::splat(FLT_LARGE), f32x4::splat(f32::MAX));
+                let ok = ox.abs().cmp_le(large)
+                    & oy.abs().cmp_le(large)
+                    & oz.abs().cmp_le(large)
+                    & dx.abs().cmp_le(max)
+                    & dy.abs().cmp_le(max)
+                    & dz.abs().cmp_le(max)
+                    & f32x4::ZERO.cmp_le(tnear)
+                    & tnear.cmp_le(tfar);
+                let ok = ok.move_mask();
+                let four = i..i + 4;
+                r.org_x[four.clone()].copy_from_slice(ox.as_array_ref());
+                r.org_y[four.clone()].copy_from_slice(oy.as_array_ref());
+                r.org_z[four.clone()].copy_from_slice(oz.as_array_ref());
+                r.dir_x[four.clone()].copy_from_slice(dx.as_array_ref());
+                r.dir_y[four.clone()].copy_from_slice(dy.as_array_ref());
+                r.dir_z[four.clone()].copy_from_slice(dz.as_array_ref());
+                r.tnear[four.clone()].copy_from_slice(tnear.as_array_ref());
+                r.tfar[four.clone()].copy_from_slice(tfar.as_array_ref());
+                r.mask[four.clone()].fill(u32::MAX);
+                for j in 0..4 {
+                    valid.0[i + j] = if j < chunk.len() && ok & (1 << j) != 0 { -1 } else { 0 };
+                }
+            }
         }};
     }
 
@@ -633,10 +664,7 @@ mod imp {
                 // SAFETY: RTCRayHitN is plain old data (floats and integers): all-zero is valid.
                 let mut rh: $rh = unsafe { std::mem::zeroed() };
                 let mut valid = $valid([0; $n]);
-                for (i, ray) in rays.iter().enumerate() {
-                    set_lane!(rh.ray, i, ray, $tmin, f32::INFINITY);
-                    valid.0[i] = if valid_ray(ray, $tmin, f32::INFINITY) { -1 } else { 0 };
-                }
+                set_lanes!(rh.ray, valid, rays, $tmin, |_| f32::INFINITY);
                 rh.hit.geomID = [INVALID_ID; $n];
                 let mut ctx = context($flags);
                 // SAFETY: `valid` and `rh` have the alignment Embree requires for this width
@@ -656,10 +684,7 @@ mod imp {
                 // SAFETY: RTCRayN is plain old data: all-zero is valid.
                 let mut r: $r = unsafe { std::mem::zeroed() };
                 let mut valid = $valid([0; $n]);
-                for (i, ray) in rays.iter().enumerate() {
-                    set_lane!(r, i, ray, $tmin, tmax[i]);
-                    valid.0[i] = if valid_ray(ray, $tmin, tmax[i]) { -1 } else { 0 };
-                }
+                set_lanes!(r, valid, rays, $tmin, |i: usize| tmax[i]);
                 let mut ctx = context(RTC_INTERSECT_CONTEXT_FLAG_INCOHERENT);
                 // SAFETY: as for the intersection packets.
                 unsafe { $call(valid.0.as_ptr(), $self.scene, &mut ctx, &mut r) };
@@ -669,7 +694,7 @@ mod imp {
             }
         }};
     }
-    use {occlusion_packet, packet, set_lane};
+    use {occlusion_packet, packet, set_lanes};
 
     impl Intersector for EmbreeAccel {
         fn intersect(&self, ray: &Ray, tmin: f32, tmax: f32) -> Option<Hit> {
