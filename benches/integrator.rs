@@ -165,12 +165,19 @@ fn wavefront(c: &mut Criterion) {
     stage("bounce", &mut g, &before_bounce, &|b| tracer.stage_bounce(&scene, &lights, &mut lanes(), b));
     stage("trace", &mut g, &before_trace, &|b| tracer.stage_trace(acc, b));
     stage("trace/no-robust", &mut g, &before_trace, &|b| tracer.stage_trace(acc_fast, b));
+    // arrive, light and bounce in one pass: what this plain scene runs in place of the three.
+    stage("fused", &mut g, &before_arrive, &|b| assert!(tracer.stage_fused(&scene, &lights, &mut lanes(), b)));
+    let mut staged = tracer.clone();
+    staged.fuse = false;
     let mut out = vec![[Color::ZERO; 3]; 256];
     g.bench_function("batch/wavefront", |bench| {
         bench.iter(|| tracer.li_batch(&scene, &lights, acc, &rays, &hits, &mut lanes(), black_box(&mut out)))
     });
     g.bench_function("batch/wavefront-no-robust", |bench| {
         bench.iter(|| tracer.li_batch(&scene, &lights, acc_fast, &rays, &hits, &mut lanes(), black_box(&mut out)))
+    });
+    g.bench_function("batch/staged-no-robust", |bench| {
+        bench.iter(|| staged.li_batch(&scene, &lights, acc_fast, &rays, &hits, &mut lanes(), black_box(&mut out)))
     });
     g.bench_function("batch/scalar", |bench| {
         bench.iter(|| {

@@ -109,3 +109,64 @@ fn wavefront_and_scalar_agree_in_mean_with_independent_numbers() {
         assert_ne!(a, w, "{name}: independent numbers should be drawn in another order");
     }
 }
+
+/// The fused turn (`PathTracer::fuse`, what plain scenes with Sobol numbers run) against the
+/// same batch stage by stage: the same operations, so the same layers bit for bit, for every
+/// estimator it takes, roulette from the first vertex, and a depth bound; on both of the
+/// plain scenes (Mitsuba's one-sided box and the built-in box with its rotated blocks), with
+/// both Embree settings and the BVH.
+#[test]
+fn fused_turns_equal_the_stages_bit_for_bit() {
+    use radiant::camera::Camera;
+    use radiant::integrator::PathTracer;
+    use radiant::light::Lights;
+    use radiant::sampler::{Lanes, PixelSeeds, Sobol};
+    for (name, s) in [("mitsuba", scene("mitsuba_cornell_box.toml")), ("built-in", Scene::cornell_box())] {
+        let lights = Lights::new(&s);
+        let cam = Camera::new(&s.camera, 64, 64);
+        // Two sample indices of every pixel of the image, in batches of a 16x16 tile.
+        let seeds: Vec<PixelSeeds> = (0..64 * 64).map(|i| PixelSeeds::new(5, i % 64, i / 64, 0)).collect();
+        for b in backends() {
+            for robust in [true, false] {
+                let mut o = accel::BuildOptions::new(b);
+                o.embree.robust = robust;
+                let (acc, _) = accel::build(&s, &o).expect("accelerator");
+                for (what, estimator, rr, depth) in [
+                    ("mis", Estimator::Mis, Some(5), 0),
+                    ("light", Estimator::Light, Some(5), 0),
+                    ("roulette from 1", Estimator::Mis, Some(1), 0),
+                    ("depth 3, no roulette", Estimator::Mis, None, 3),
+                ] {
+                    let mut fused = PathTracer::new(&s, depth);
+                    (fused.estimator, fused.rr_depth) = (estimator, rr);
+                    let mut staged = fused.clone();
+                    staged.fuse = false;
+                    for tile in 0..16u32 {
+                        let pixels: Vec<u32> =
+                            (0..256).map(|i| (tile / 4 * 16 + i / 16) * 64 + tile % 4 * 16 + i % 16).collect();
+                        for index in 0..2 {
+                            let lanes = || {
+                                Lanes::Sobol(pixels.iter().map(|&p| Sobol::new(&seeds[p as usize], index)).collect())
+                            };
+                            let mut rng = lanes();
+                            let mut jitter = Vec::new();
+                            rng.pixel_all(pixels.len(), &mut jitter);
+                            let rays: Vec<_> = pixels
+                                .iter()
+                                .zip(&jitter)
+                                .map(|(&p, &(jx, jy))| cam.ray((p % 64) as f32 + jx, (p / 64) as f32 + jy))
+                                .collect();
+                            let mut hits = vec![None; rays.len()];
+                            acc.intersect_coherent(&rays, &mut hits);
+                            let mut a = vec![[radiant::Color::ZERO; 3]; rays.len()];
+                            let mut z = a.clone();
+                            fused.li_batch(&s, &lights, acc.as_ref(), &rays, &hits, &mut lanes(), &mut a);
+                            staged.li_batch(&s, &lights, acc.as_ref(), &rays, &hits, &mut lanes(), &mut z);
+                            assert!(a == z, "{name} {b:?} robust {robust} {what}: tile {tile}, index {index}");
+                        }
+                    }
+                }
+            }
+        }
+    }
+}

@@ -116,6 +116,9 @@ pub struct PathTracer {
     pub estimator: Estimator,
     /// Bounces also aim at point lights' mirror images in glossy quads (`light::mirror`).
     pub mirror_sampling: bool,
+    /// The wavefront runs a batch of plain vertices as one fused pass (`wavefront::fused`; on
+    /// by default); off, stage by stage, as for every other batch (for benches and tests).
+    pub fuse: bool,
     prims: Vec<PrimInfo>,
     smooth: Vec<SmoothFace>,
     /// Some material is Phong, whose bounces choose a lobe.
@@ -149,6 +152,7 @@ impl PathTracer {
             rr_depth: Some(5),
             estimator: Estimator::Mis,
             mirror_sampling: true,
+            fuse: true,
             prims,
             smooth,
             phong,

@@ -12,17 +12,20 @@
 //! order, go to the backend as packets.
 //!
 //! One turn of `wavefront` is one vertex of every live path: `arrive_all`, `light_samples`,
-//! `trace_shadows`, `point_lights_all`, `bounces`, `trace_bounces`.
+//! `trace_shadows`, `point_lights_all`, `bounces`, `trace_bounces`. A plain batch (Lambertian,
+//! flat, lit by parallelograms, Sobol numbers: `fused`) runs `arrive`, the light sample and the
+//! bounce of W lanes in one pass instead (`fused_turn`), its values kept in registers from
+//! stage to stage rather than written to each stage's records and gathered back.
 
 use super::simd::{self, Vf, V3, W};
-use super::{layer, Estimator, Layers, Path, PathTracer, ShadowRay, Vertex};
+use super::{layer, Estimator, Layers, Path, PathTracer, PrimInfo, ShadowRay, Vertex};
 use crate::accel::Intersector;
 use crate::bsdf::{Bsdf, BsdfSample};
 use crate::geometry::{Hit, Ray};
 use crate::light::mirror::Active;
 use crate::light::{Emitter, Lights};
 use crate::sampler::Lanes;
-use crate::scene::Scene;
+use crate::scene::{Material, Scene};
 use crate::Color;
 use glam::Vec3A;
 use std::f32::consts::FRAC_1_PI;
@@ -48,8 +51,10 @@ pub struct Batch {
     simple: Vec<(u32, u32)>,
     /// Each live path's bounce, and whether it aimed at the mirror lobes.
     samples: Vec<(BsdfSample, bool)>,
-    /// The numbers of the current stage, one triple a live path.
+    /// The numbers of the current stage, one triple a live path (and the bounces' beside the
+    /// light samples' in a fused turn).
     nums: Vec<(f32, f32, f32)>,
+    bounce_nums: Vec<(f32, f32, f32)>,
     shadow_rays: Vec<Ray>,
     shadow_dist: Vec<f32>,
     blocked: Vec<bool>,
@@ -100,6 +105,15 @@ impl PathTracer {
         st: &mut Batch,
     ) {
         st.begin(rays, hits);
+        if !MIRRORS && self.fused(lights, rng) {
+            while !st.live.is_empty() {
+                self.fused_turn(scene, lights, rng, st);
+                trace_shadows(accel, st);
+                trace_bounces(accel, st);
+            }
+            st.end(out);
+            return;
+        }
         while !st.live.is_empty() {
             self.arrive_all::<MIRRORS>(scene, lights, st);
             self.light_samples(scene, lights, rng, st);
@@ -109,6 +123,171 @@ impl PathTracer {
             trace_bounces(accel, st);
         }
         st.end(out);
+    }
+
+    /// Whether the batches take `fused_turn`: every material Lambertian, every primitive flat,
+    /// every light a parallelogram (and no point lights), light samples taken (not
+    /// `--estimator bsdf`), and Sobol numbers, which a lane draws by its pixel and index alone
+    /// (so drawing them before `arrive` decides which paths go on changes nothing).
+    fn fused(&self, lights: &Lights, rng: &Lanes) -> bool {
+        self.fuse
+            && !self.phong
+            && self.smooth.is_empty()
+            && self.estimator != Estimator::Bsdf
+            && !lights.emitters().is_empty()
+            && lights.all_parallelograms()
+            && lights.points().is_empty()
+            && matches!(rng, Lanes::Sobol(_))
+    }
+
+    /// One vertex of every live path, W lanes at a time, from its hit to its next ray:
+    /// `arrive`, `light_sample`, `Lambert::sample` and `continue_path` one after the other on
+    /// the lanes' registers, the same operations as theirs (the same bits), with no vertex or
+    /// bounce records between them. Emission, rare, is added lane by lane.
+    fn fused_turn(&self, scene: &Scene, lights: &Lights, rng: &mut Lanes, st: &mut Batch) {
+        let Batch { paths, live, hits, shadow_lanes, shadows, nums, bounce_nums, next, next_rays, .. } = st;
+        shadow_lanes.clear();
+        shadows.clear();
+        next.clear();
+        next_rays.clear();
+        let Some(&first) = live.first() else { return };
+        let vertex = paths[first as usize].scatters;
+        debug_assert!(live.iter().all(|&l| paths[l as usize].scatters == vertex));
+        // As in `arrive_all`: the hits' records in one pass, their cache misses overlapping.
+        std::hint::black_box(hits.iter().fold(0, |a, h| a ^ self.prims[h.prim as usize].material));
+        rng.light_all(live, vertex, self.light_choice(lights), nums);
+        rng.bounce_all(live, vertex, false, bounce_nums);
+        let ends = self.max_depth != 0 && vertex >= self.max_depth;
+        let roulette = self.rr_depth.is_some_and(|d| vertex + 1 >= d);
+        let neg = |v: V3| {
+            let s = Vf::splat(-0.0);
+            V3 { x: v.x ^ s, y: v.y ^ s, z: v.z ^ s }
+        };
+        for start in (0..live.len()).step_by(W) {
+            let m = W.min(live.len() - start);
+            // A short chunk repeats its last lane; the copies are dropped at the end.
+            let at: [usize; W] = std::array::from_fn(|j| start + j.min(m - 1));
+            let lane: [usize; W] = std::array::from_fn(|j| live[at[j]] as usize);
+            let info: [PrimInfo; W] = std::array::from_fn(|j| self.prims[hits[at[j]].prim as usize]);
+            let mats: [&Material; W] = std::array::from_fn(|j| &scene.materials[info[j].material as usize]);
+            let kd = |j: usize| match mats[j].bsdf {
+                Bsdf::Lambert(l) => l.kd,
+                _ => unreachable!("fused turns take Lambertian scenes"),
+            };
+
+            // arrive: the hit point, emission (lane by lane), the vertex.
+            let o = V3::gather(|j| paths[lane[j]].ray.o);
+            let d = V3::gather(|j| paths[lane[j]].ray.d);
+            let x = o.add(d.scale(simd::gather(|j| hits[at[j]].t)));
+            let wo = neg(d);
+            let ng = V3::gather(|j| info[j].normal);
+            let front = simd::positive(ng.dot(wo));
+            let xs = x.lanes();
+            for j in 0..m {
+                let (mat, p) = (mats[j], &mut paths[lane[j]]);
+                if simd::lane_set(front, j) && mat.emission.max_element() > 0.0 {
+                    let w = match (vertex, self.estimator) {
+                        (0, _) | (_, Estimator::Bsdf) => 1.0,
+                        (_, Estimator::Light) => 0.0,
+                        (_, Estimator::Mis) => {
+                            super::power_heuristic(p.prev_pdf, lights.pdf(hits[at[j]].prim, p.prev_x, xs[j]))
+                        }
+                    };
+                    p.out[layer(vertex)] += p.beta * mat.emission * w;
+                }
+            }
+            if ends {
+                continue;
+            }
+            // A one-sided BSDF seen from behind absorbs: those lanes end here.
+            let alive: [bool; W] = std::array::from_fn(|j| mats[j].reflects(simd::lane_set(front, j)));
+            let n = V3::select(front, ng, neg(ng));
+            let origin = simd::offset_origin(x, n, simd::gather(|j| info[j].scale));
+
+            // light_sample, as `light_samples_simd`, at a flat vertex (ns = n, shadow rays
+            // leaving from `origin`).
+            let chosen: [usize; W] = std::array::from_fn(|j| lights.choose(nums[at[j]].0));
+            let es: [&Emitter; W] = std::array::from_fn(|j| &lights.emitters()[chosen[j]]);
+            let corners: [[Vec3A; 3]; W] =
+                std::array::from_fn(|j| es[j].parallelogram().expect("a parallelogram light"));
+            let (u, v) = (simd::gather(|j| nums[at[j]].1), simd::gather(|j| nums[at[j]].2));
+            let p = V3::gather(|j| corners[j][0])
+                .add(V3::gather(|j| corners[j][1]).scale(u))
+                .add(V3::gather(|j| corners[j][2]).scale(v));
+            let to = p.sub(x);
+            let d2 = to.dot(to);
+            let dist = d2.sqrt();
+            let wi = to.div(dist);
+            let ne = V3::gather(|j| es[j].normal);
+            let cos_l = -ne.dot(wi);
+            let pmf_area = simd::gather(|j| lights.pmf(chosen[j]) / es[j].area);
+            let pdf = pmf_area * d2 / cos_l;
+            let mut ok = simd::not_le_zero(cos_l) & simd::nonzero(dist) & pdf.is_finite();
+            let cos = n.dot(wi);
+            let wo_up = simd::positive(n.dot(wo));
+            let kd_v = V3::gather(kd);
+            let f = V3::select(simd::positive(cos) & wo_up, kd_v.scale(Vf::splat(FRAC_1_PI)), V3::splat(Vec3A::ZERO));
+            ok = ok & simd::not_le_zero(cos) & simd::positive(f.max_element());
+            let target = simd::offset_origin(p, ne, simd::gather(|j| self.prims[es[j].prim as usize].scale));
+            let to = target.sub(origin);
+            let sdist = to.dot(to).sqrt();
+            let w = match self.estimator {
+                Estimator::Mis => simd::power_heuristic(pdf, cos.max(Vf::ZERO) * FRAC_1_PI),
+                _ => Vf::ONE,
+            };
+            let beta = V3::gather(|j| paths[lane[j]].beta);
+            let value = beta.mul(f).mul(V3::gather(|j| es[j].le)).scale(cos * w / pdf);
+            let (so, sd, value) = (origin.lanes(), to.div(sdist).lanes(), value.lanes());
+            for j in 0..m {
+                if alive[j] && simd::lane_set(ok, j) {
+                    shadow_lanes.push(lane[j] as u32);
+                    shadows.push(ShadowRay {
+                        ray: Ray { o: so[j], d: sd[j] },
+                        dist: sdist.as_array_ref()[j],
+                        value: value[j],
+                        layer: layer(vertex + 1),
+                    });
+                }
+            }
+
+            // Lambert::sample with the bounce numbers, then continue_path.
+            let (u, v) = (simd::gather(|j| bounce_nums[at[j]].1), simd::gather(|j| bounce_nums[at[j]].2));
+            let wi = simd::to_world(n, simd::cosine_hemisphere(u, v));
+            let cos = n.dot(wi);
+            let up = simd::positive(cos) & wo_up;
+            let bsdf_pdf = cos.max(Vf::ZERO) * FRAC_1_PI;
+            let weight = V3::select(up, kd_v, V3::splat(Vec3A::ZERO));
+            let goes = simd::not_le_zero(weight.max_element());
+            let beta = beta.mul(weight);
+            let q = beta.max_element().min(Vf::ONE);
+            let (bs, bq, wis) = (beta.lanes(), beta.div(q).lanes(), wi.lanes());
+            for j in 0..m {
+                if !alive[j] || !simd::lane_set(goes, j) {
+                    continue;
+                }
+                let l = lane[j];
+                let mut b = bs[j];
+                if roulette {
+                    let qj = q.as_array_ref()[j];
+                    if rng.with(l, |r| r.roulette(vertex)) >= qj {
+                        continue;
+                    }
+                    b = bq[j];
+                }
+                // Without roulette only the depth bound ends a path, or a throughput of zero.
+                if self.rr_depth.is_none() && b == Color::ZERO {
+                    continue;
+                }
+                let path = &mut paths[l];
+                path.beta = b;
+                path.scatters = vertex + 1;
+                path.prev_pdf = bsdf_pdf.as_array_ref()[j];
+                path.prev_x = xs[j];
+                path.ray = Ray { o: so[j], d: wis[j] };
+                next.push(l as u32);
+                next_rays.push(path.ray);
+            }
+        }
     }
 
     /// Stage 1 for every live path: emission, then the vertex and its mirror lobes; paths
@@ -415,6 +594,7 @@ impl Batch {
         self.simple.clone_from(&other.simple);
         self.samples.clone_from(&other.samples);
         self.nums.clone_from(&other.nums);
+        self.bounce_nums.clone_from(&other.bounce_nums);
         self.shadow_rays.clone_from(&other.shadow_rays);
         self.shadow_dist.clone_from(&other.shadow_dist);
         self.blocked.clone_from(&other.blocked);
@@ -438,7 +618,8 @@ impl Batch {
 
 /// The stages one at a time, for benches: `li_batch` is `Batch::begin`, then while paths are
 /// live `stage_arrive`, `stage_light`, `stage_shadows`, `stage_points`, `stage_bounce`,
-/// `stage_trace`, then `Batch::end`.
+/// `stage_trace` (or, for a plain batch, `stage_fused`, `stage_shadows`, `stage_trace`), then
+/// `Batch::end`.
 impl PathTracer {
     pub fn stage_arrive(&self, scene: &Scene, lights: &Lights, b: &mut Batch) {
         match self.mirrors(lights) {
@@ -475,5 +656,15 @@ impl PathTracer {
 
     pub fn stage_trace(&self, accel: &dyn Intersector, b: &mut Batch) {
         trace_bounces(accel, b)
+    }
+
+    /// `fused_turn`, the stages from `stage_arrive` to `stage_bounce` in one pass, where the
+    /// batch takes it (`fuse`, a plain scene, Sobol numbers); false (nothing run) elsewhere.
+    pub fn stage_fused(&self, scene: &Scene, lights: &Lights, rng: &mut Lanes, b: &mut Batch) -> bool {
+        let fused = !self.mirrors(lights) && self.fused(lights, rng);
+        if fused {
+            self.fused_turn(scene, lights, rng, b);
+        }
+        fused
     }
 }
