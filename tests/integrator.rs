@@ -110,7 +110,7 @@ fn wavefront_and_scalar_agree_in_mean_with_independent_numbers() {
     }
 }
 
-/// The fused turn (`PathTracer::fuse`, what plain scenes with Sobol numbers run) against the
+/// The fused turn (`PathTracer::fuse`, what plain scenes run) against the
 /// same batch stage by stage: the same operations, so the same layers bit for bit, for every
 /// estimator it takes, roulette from the first vertex, and a depth bound; on both of the
 /// plain scenes (Mitsuba's one-sided box and the built-in box with its rotated blocks), with

@@ -13,7 +13,7 @@
 //!
 //! One turn of `wavefront` is one vertex of every live path: `arrive_all`, `light_samples`,
 //! `trace_shadows`, `point_lights_all`, `bounces`, `trace_bounces`. A plain batch (Lambertian,
-//! flat, lit by parallelograms, Sobol numbers: `fused`) runs `arrive`, the light sample and the
+//! flat, lit by parallelograms: `fused`) runs `arrive`, the light sample and the
 //! bounce of W lanes in one pass instead (`fused_turn`), its values kept in registers from
 //! stage to stage rather than written to each stage's records and gathered back.
 
@@ -105,7 +105,7 @@ impl PathTracer {
         st: &mut Batch,
     ) {
         st.begin(rays, hits);
-        if !MIRRORS && self.fused(lights, rng) {
+        if !MIRRORS && self.fused(lights) {
             while !st.live.is_empty() {
                 self.fused_turn(scene, lights, rng, st);
                 trace_shadows(accel, st);
@@ -126,10 +126,13 @@ impl PathTracer {
     }
 
     /// Whether the batches take `fused_turn`: every material Lambertian, every primitive flat,
-    /// every light a parallelogram (and no point lights), light samples taken (not
-    /// `--estimator bsdf`), and Sobol numbers, which a lane draws by its pixel and index alone
-    /// (so drawing them before `arrive` decides which paths go on changes nothing).
-    fn fused(&self, lights: &Lights, rng: &Lanes) -> bool {
+    /// every light a parallelogram (and no point lights), and light samples taken (not
+    /// `--estimator bsdf`). A turn draws its numbers before `arrive` decides which paths go
+    /// on: a Sobol lane's depend on its pixel and index alone, so nothing changes; the
+    /// independent sampler's shared stream is then drawn for the paths that end at their hit
+    /// too (its order is the wavefront's own either way, tested against the scalar loop in
+    /// expectation).
+    fn fused(&self, lights: &Lights) -> bool {
         self.fuse
             && !self.phong
             && self.smooth.is_empty()
@@ -137,7 +140,6 @@ impl PathTracer {
             && !lights.emitters().is_empty()
             && lights.all_parallelograms()
             && lights.points().is_empty()
-            && matches!(rng, Lanes::Sobol(_))
     }
 
     /// One vertex of every live path, W lanes at a time, from its hit to its next ray:
@@ -372,11 +374,12 @@ impl PathTracer {
         // A short chunk repeats its last lane; the copies are dropped at the end.
         let at: [(u32, u32); W] = std::array::from_fn(|j| chunk[j.min(chunk.len() - 1)]);
         // Each lane's records, looked up once (the gathers below index these arrays).
-        let vs: [&Vertex; W] = at.map(|(k, _)| &verts[k as usize]);
-        let ps: [&Path; W] = at.map(|(k, _)| &paths[live[k as usize] as usize]);
-        let es: [&Emitter; W] = at.map(|(_, e)| &lights.emitters()[e as usize]);
-        let corners: [[Vec3A; 3]; W] = es.map(|e| e.parallelogram().expect("a parallelogram light"));
-        let lane_nums: [(f32, f32, f32); W] = at.map(|(k, _)| nums[k as usize]);
+        // `from_fn`, not `array::map`, whose calls were left out of line (2% of a sample).
+        let vs: [&Vertex; W] = std::array::from_fn(|j| &verts[at[j].0 as usize]);
+        let ps: [&Path; W] = std::array::from_fn(|j| &paths[live[at[j].0 as usize] as usize]);
+        let es: [&Emitter; W] = std::array::from_fn(|j| &lights.emitters()[at[j].1 as usize]);
+        let corners: [[Vec3A; 3]; W] = std::array::from_fn(|j| es[j].parallelogram().expect("a parallelogram light"));
+        let lane_nums: [(f32, f32, f32); W] = std::array::from_fn(|j| nums[at[j].0 as usize]);
         let kd = |j: usize| match vs[j].material(scene).bsdf {
             Bsdf::Lambert(l) => l.kd,
             _ => unreachable!("light_samples_simd takes Lambertian lanes"),
@@ -508,7 +511,7 @@ fn lambert_samples_simd(
     samples: &mut [(BsdfSample, bool)],
 ) {
     let at: [usize; W] = std::array::from_fn(|j| chunk[j.min(chunk.len() - 1)].0 as usize);
-    let vs: [&Vertex; W] = at.map(|k| &verts[k]);
+    let vs: [&Vertex; W] = std::array::from_fn(|j| &verts[at[j]]);
     let (u, v) = (simd::gather(|j| nums[at[j]].1), simd::gather(|j| nums[at[j]].2));
     let n = V3::gather(|j| vs[j].ns);
     let wi = simd::to_world(n, simd::cosine_hemisphere(u, v));
@@ -659,9 +662,9 @@ impl PathTracer {
     }
 
     /// `fused_turn`, the stages from `stage_arrive` to `stage_bounce` in one pass, where the
-    /// batch takes it (`fuse`, a plain scene, Sobol numbers); false (nothing run) elsewhere.
+    /// batch takes it (`fuse`, a plain scene); false (nothing run) elsewhere.
     pub fn stage_fused(&self, scene: &Scene, lights: &Lights, rng: &mut Lanes, b: &mut Batch) -> bool {
-        let fused = !self.mirrors(lights) && self.fused(lights, rng);
+        let fused = !self.mirrors(lights) && self.fused(lights);
         if fused {
             self.fused_turn(scene, lights, rng, b);
         }
