@@ -76,6 +76,8 @@ STAGES = [
     ("quad and triangle tests (Embree's callbacks)", r"embree::user|geometry::quad|geometry::triangle"),
     ("rays to and from Embree", r"accel::embree|trace_bounces|trace_shadows"),
     ("numbers (Sobol, roulette)", r"radiant::sampler|radiant::rng|rand_mt|sobol_burley"),
+    # A plain scene's vertices in one pass (arrival, light sample and bounce together).
+    ("fused turns (arrivals, light samples, bounces)", r"fused_turn"),
     ("light samples", r"light_samples|light_sample|radiant::light::"),
     ("bounces", r"bounces|lambert_samples|continue_path|sample_bounce|radiant::bsdf"),
     ("arrivals (emission, vertices)", r"arrive|PathTracer::shading|lobes"),
