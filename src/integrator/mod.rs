@@ -13,7 +13,7 @@ use crate::light::mirror::{self, Active};
 use crate::light::Lights;
 use crate::sampler::Sampler;
 use crate::sampling::power_heuristic;
-use crate::scene::{Scene, Shape, FLAT};
+use crate::scene::{Material, Scene, Shape, FLAT};
 use crate::Color;
 use glam::Vec3A;
 
@@ -283,14 +283,9 @@ impl PathTracer {
         let mat = &scene.materials[info.material as usize];
         let front = ng.dot(wo) > 0.0;
 
-        // Emission, one-sided. A BRDF-sampled hit is weighted against light sampling.
+        // Emission, one-sided.
         if front && mat.emission.max_element() > 0.0 {
-            let w = match (path.scatters, self.estimator) {
-                (0, _) | (_, Estimator::Bsdf) => 1.0,
-                (_, Estimator::Light) => 0.0,
-                (_, Estimator::Mis) => power_heuristic(path.prev_pdf, lights.pdf(hit.prim, path.prev_x, x)),
-            };
-            path.out[layer(path.scatters)] += path.beta * mat.emission * w;
+            self.add_emission(lights, path, mat, hit.prim, x);
         }
         if self.max_depth != 0 && path.scatters >= self.max_depth {
             return None;
@@ -318,6 +313,19 @@ impl PathTracer {
             material: info.material,
             smooth: info.smooth != FLAT,
         })
+    }
+
+    /// What an emitter's front at `x` (on `prim`) sends back along the path, added to its
+    /// layer; a BRDF-sampled hit is weighted against light sampling. Out of line: few hits
+    /// are on a light.
+    #[inline(never)]
+    pub(crate) fn add_emission(&self, lights: &Lights, path: &mut Path, mat: &Material, prim: u32, x: Vec3A) {
+        let w = match (path.scatters, self.estimator) {
+            (0, _) | (_, Estimator::Bsdf) => 1.0,
+            (_, Estimator::Light) => 0.0,
+            (_, Estimator::Mis) => power_heuristic(path.prev_pdf, lights.pdf(prim, path.prev_x, x)),
+        };
+        path.out[layer(path.scatters)] += path.beta * mat.emission * w;
     }
 
     /// Stage 2, next-event estimation with the numbers `Sampler::light` drew: a point on an

@@ -186,16 +186,8 @@ impl PathTracer {
             let front = simd::positive(ng.dot(wo));
             let xs = x.lanes();
             for j in 0..m {
-                let (mat, p) = (mats[j], &mut paths[lane[j]]);
-                if simd::lane_set(front, j) && mat.emission.max_element() > 0.0 {
-                    let w = match (vertex, self.estimator) {
-                        (0, _) | (_, Estimator::Bsdf) => 1.0,
-                        (_, Estimator::Light) => 0.0,
-                        (_, Estimator::Mis) => {
-                            super::power_heuristic(p.prev_pdf, lights.pdf(hits[at[j]].prim, p.prev_x, xs[j]))
-                        }
-                    };
-                    p.out[layer(vertex)] += p.beta * mat.emission * w;
+                if simd::lane_set(front, j) && mats[j].emission.max_element() > 0.0 {
+                    self.add_emission(lights, &mut paths[lane[j]], mats[j], hits[at[j]].prim, xs[j]);
                 }
             }
             if ends {
