@@ -201,28 +201,13 @@ impl PathTracer {
             // light_sample, as `light_samples_simd`, at a flat vertex (ns = n, shadow rays
             // leaving from `origin`).
             let chosen: [usize; W] = std::array::from_fn(|j| lights.choose(nums[at[j]].0));
-            let es: [&Emitter; W] = std::array::from_fn(|j| &lights.emitters()[chosen[j]]);
-            let corners: [[Vec3A; 3]; W] =
-                std::array::from_fn(|j| es[j].parallelogram().expect("a parallelogram light"));
             let (u, v) = (simd::gather(|j| nums[at[j]].1), simd::gather(|j| nums[at[j]].2));
-            let p = V3::gather(|j| corners[j][0])
-                .add(V3::gather(|j| corners[j][1]).scale(u))
-                .add(V3::gather(|j| corners[j][2]).scale(v));
-            let to = p.sub(x);
-            let d2 = to.dot(to);
-            let dist = d2.sqrt();
-            let wi = to.div(dist);
-            let ne = V3::gather(|j| es[j].normal);
-            let cos_l = -ne.dot(wi);
-            let pmf_area = simd::gather(|j| lights.pmf(chosen[j]) / es[j].area);
-            let pdf = pmf_area * d2 / cos_l;
-            let mut ok = simd::not_le_zero(cos_l) & simd::nonzero(dist) & pdf.is_finite();
+            let LightLanes { wi, pdf, mut ok, target, le } = self.parallelogram_samples(lights, chosen, x, u, v);
             let cos = n.dot(wi);
             let wo_up = simd::positive(n.dot(wo));
             let kd_v = V3::gather(kd);
             let f = V3::select(simd::positive(cos) & wo_up, kd_v.scale(Vf::splat(FRAC_1_PI)), V3::splat(Vec3A::ZERO));
             ok = ok & simd::not_le_zero(cos) & simd::positive(f.max_element());
-            let target = simd::offset_origin(p, ne, simd::gather(|j| self.prims[es[j].prim as usize].scale));
             let to = target.sub(origin);
             let sdist = to.dot(to).sqrt();
             let w = match self.estimator {
@@ -230,7 +215,7 @@ impl PathTracer {
                 _ => Vf::ONE,
             };
             let beta = V3::gather(|j| paths[lane[j]].beta);
-            let value = beta.mul(f).mul(V3::gather(|j| es[j].le)).scale(cos * w / pdf);
+            let value = beta.mul(f).mul(le).scale(cos * w / pdf);
             let (so, sd, value) = (origin.lanes(), to.div(sdist).lanes(), value.lanes());
             for j in 0..m {
                 if alive[j] && simd::lane_set(ok, j) {
@@ -369,8 +354,6 @@ impl PathTracer {
         // `from_fn`, not `array::map`, whose calls were left out of line (2% of a sample).
         let vs: [&Vertex; W] = std::array::from_fn(|j| &verts[at[j].0 as usize]);
         let ps: [&Path; W] = std::array::from_fn(|j| &paths[live[at[j].0 as usize] as usize]);
-        let es: [&Emitter; W] = std::array::from_fn(|j| &lights.emitters()[at[j].1 as usize]);
-        let corners: [[Vec3A; 3]; W] = std::array::from_fn(|j| es[j].parallelogram().expect("a parallelogram light"));
         let lane_nums: [(f32, f32, f32); W] = std::array::from_fn(|j| nums[at[j].0 as usize]);
         let kd = |j: usize| match vs[j].material(scene).bsdf {
             Bsdf::Lambert(l) => l.kd,
@@ -380,27 +363,14 @@ impl PathTracer {
         let x = V3::gather(|j| vs[j].x);
         let ns = V3::gather(|j| vs[j].ns);
         let (u, v) = (simd::gather(|j| lane_nums[j].1), simd::gather(|j| lane_nums[j].2));
-        // Lights::sample.
-        let p = V3::gather(|j| corners[j][0])
-            .add(V3::gather(|j| corners[j][1]).scale(u))
-            .add(V3::gather(|j| corners[j][2]).scale(v));
-        let to = p.sub(x);
-        let d2 = to.dot(to);
-        let dist = d2.sqrt();
-        let wi = to.div(dist);
-        let ne = V3::gather(|j| es[j].normal);
-        let cos_l = -ne.dot(wi);
-        let pmf_area = simd::gather(|j| lights.pmf(at[j].1 as usize) / es[j].area);
-        let pdf = pmf_area * d2 / cos_l;
-        let mut ok = simd::not_le_zero(cos_l) & simd::nonzero(dist) & pdf.is_finite();
+        let chosen: [usize; W] = std::array::from_fn(|j| at[j].1 as usize);
+        let LightLanes { wi, pdf, mut ok, target, le } = self.parallelogram_samples(lights, chosen, x, u, v);
         // light_sample: the Lambertian BRDF toward the light.
         let cos = ns.dot(wi);
         let wo_up = simd::gather(|j| if vs[j].ns.dot(vs[j].wo) > 0.0 { 1.0 } else { 0.0 });
         let f = V3::gather(|j| kd(j) * FRAC_1_PI);
         let f = V3::select(simd::positive(cos) & simd::positive(wo_up), f, V3::splat(Vec3A::ZERO));
         ok = ok & simd::not_le_zero(cos) & simd::positive(f.max_element());
-        let scale = simd::gather(|j| self.prims[es[j].prim as usize].scale);
-        let target = simd::offset_origin(p, ne, scale);
         let so = V3::gather(|j| vs[j].shadow_origin);
         let to = target.sub(so);
         let sdist = to.dot(to).sqrt();
@@ -415,7 +385,6 @@ impl PathTracer {
             _ => Vf::ONE,
         };
         let beta = V3::gather(|j| ps[j].beta);
-        let le = V3::gather(|j| es[j].le);
         let value = beta.mul(f).mul(le).scale(cos * w / pdf);
         let (so, d, value) = (so.lanes(), to.div(sdist).lanes(), value.lanes());
         for (j, &(k, _)) in chunk.iter().enumerate() {
@@ -429,6 +398,28 @@ impl PathTracer {
                 });
             }
         }
+    }
+
+    /// `Lights::sample` on W lanes: a point on lane j's parallelogram light `chosen[j]` at
+    /// (u, v), seen from x, with the shadow ray's target just off the light (`offset_origin`).
+    #[inline(always)]
+    fn parallelogram_samples(&self, lights: &Lights, chosen: [usize; W], x: V3, u: Vf, v: Vf) -> LightLanes {
+        let es: [&Emitter; W] = std::array::from_fn(|j| &lights.emitters()[chosen[j]]);
+        let corners: [[Vec3A; 3]; W] = std::array::from_fn(|j| es[j].parallelogram().expect("a parallelogram light"));
+        let p = V3::gather(|j| corners[j][0])
+            .add(V3::gather(|j| corners[j][1]).scale(u))
+            .add(V3::gather(|j| corners[j][2]).scale(v));
+        let to = p.sub(x);
+        let d2 = to.dot(to);
+        let dist = d2.sqrt();
+        let wi = to.div(dist);
+        let ne = V3::gather(|j| es[j].normal);
+        let cos_l = -ne.dot(wi);
+        let pmf_area = simd::gather(|j| lights.pmf(chosen[j]) / es[j].area);
+        let pdf = pmf_area * d2 / cos_l;
+        let ok = simd::not_le_zero(cos_l) & simd::nonzero(dist) & pdf.is_finite();
+        let target = simd::offset_origin(p, ne, simd::gather(|j| self.prims[es[j].prim as usize].scale));
+        LightLanes { wi, pdf, ok, target, le: V3::gather(|j| es[j].le) }
     }
 
     /// Stage 2b for every live path (each point light's shadow ray is traced on its own).
@@ -491,6 +482,16 @@ impl PathTracer {
             }
         }
     }
+}
+
+/// W light samples (`PathTracer::parallelogram_samples`): direction, density by solid angle,
+/// which lanes have one, the shadow ray's target, and the light's radiance.
+struct LightLanes {
+    wi: V3,
+    pdf: Vf,
+    ok: Vf,
+    target: V3,
+    le: V3,
 }
 
 /// `Lambert::sample` at up to W vertices (`chunk`: their places in the batch), each with
