@@ -144,6 +144,16 @@ pub fn to_world(n: V3, v: V3) -> V3 {
     s.scale(v.x).add(t.scale(v.y)).add(n.scale(v.z))
 }
 
+/// `Lambert::sample` around the shading normals `n` with the numbers (u, v), where `wo_up`
+/// masks the lanes whose viewer is above `n`: the directions, the lanes that keep their
+/// weight (the direction above `n` too), and the densities.
+#[inline(always)]
+pub fn lambert_sample(n: V3, wo_up: Vf, u: Vf, v: Vf) -> (V3, Vf, Vf) {
+    let wi = to_world(n, cosine_hemisphere(u, v));
+    let cos = n.dot(wi);
+    (wi, positive(cos) & wo_up, cos.max(Vf::ZERO) * std::f32::consts::FRAC_1_PI)
+}
+
 /// `x > 0` as a lane mask (false for NaN, as the scalar comparison is).
 #[inline(always)]
 pub fn positive(x: Vf) -> Vf {

@@ -231,10 +231,7 @@ impl PathTracer {
 
             // Lambert::sample with the bounce numbers, then continue_path.
             let (u, v) = (simd::gather(|j| bounce_nums[at[j]].1), simd::gather(|j| bounce_nums[at[j]].2));
-            let wi = simd::to_world(n, simd::cosine_hemisphere(u, v));
-            let cos = n.dot(wi);
-            let up = simd::positive(cos) & wo_up;
-            let bsdf_pdf = cos.max(Vf::ZERO) * FRAC_1_PI;
+            let (wi, up, bsdf_pdf) = simd::lambert_sample(n, wo_up, u, v);
             let weight = V3::select(up, kd_v, V3::splat(Vec3A::ZERO));
             let goes = simd::not_le_zero(weight.max_element());
             let beta = beta.mul(weight);
@@ -507,11 +504,8 @@ fn lambert_samples_simd(
     let vs: [&Vertex; W] = std::array::from_fn(|j| &verts[at[j]]);
     let (u, v) = (simd::gather(|j| nums[at[j]].1), simd::gather(|j| nums[at[j]].2));
     let n = V3::gather(|j| vs[j].ns);
-    let wi = simd::to_world(n, simd::cosine_hemisphere(u, v));
-    let cos = n.dot(wi);
     let wo_up = simd::gather(|j| if vs[j].ns.dot(vs[j].wo) > 0.0 { 1.0 } else { 0.0 });
-    let up = simd::positive(cos) & simd::positive(wo_up);
-    let pdf = cos.max(Vf::ZERO) * FRAC_1_PI;
+    let (wi, up, pdf) = simd::lambert_sample(n, simd::positive(wo_up), u, v);
     let wi = wi.lanes();
     for (j, &(k, _)) in chunk.iter().enumerate() {
         let Bsdf::Lambert(l) = vs[j].material(scene).bsdf else { unreachable!("Lambertian lanes") };
