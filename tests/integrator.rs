@@ -14,6 +14,19 @@ fn scene(name: &str) -> Scene {
     Scene::load(&std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("scenes").join(name)).unwrap()
 }
 
+/// The PLY box with its Phong torus made Lambertian: a plain scene (`PathTracer::fused`) with
+/// vertex normals, whose shading normals and lifted shadow origins the fused turn must take.
+fn lambertian_ply() -> Scene {
+    use radiant::bsdf::{Bsdf, Lambert};
+    let mut s = scene("cornell_ply.toml");
+    for m in &mut s.materials {
+        if let Bsdf::Phong(p) = m.bsdf {
+            m.bsdf = Bsdf::Lambert(Lambert { kd: p.kd });
+        }
+    }
+    s
+}
+
 fn render_opts(scene: &Scene, backend: Backend, opts: &RenderOptions) -> Film {
     let (accel, _) = accel::build(scene, &accel::BuildOptions::new(backend)).expect("accelerator");
     render(scene, accel.as_ref(), opts).expect("render")
@@ -33,13 +46,15 @@ fn wavefront_equals_scalar_bit_for_bit_with_sobol() {
         ("crop", RenderOptions { crop: Some(radiant::film::Window { x0: 5, y0: 17, x1: 33, y1: 30 }), ..base }),
     ];
     // The built-in box (rotated blocks), Mitsuba's (one-sided BSDFs), point lights with
-    // mirror sampling in glossy quads, a mesh with vertex normals, and two area lights over
-    // a Phong panel (where light samples and bounces both draw their choices).
+    // mirror sampling in glossy quads, a mesh with vertex normals (glossy, and Lambertian:
+    // the fused turn's smooth vertices), and two area lights over a Phong panel (where light
+    // samples and bounces both draw their choices).
     let scenes = [
         ("built-in", Scene::cornell_box()),
         ("mitsuba", scene("mitsuba_cornell_box.toml")),
         ("glossy point", scene("cornell_glossy_point.toml")),
         ("ply", scene("cornell_ply.toml")),
+        ("ply, Lambertian", lambertian_ply()),
         ("two lights", scene("stability/both.toml")),
     ];
     for (name, s) in &scenes {
@@ -112,16 +127,20 @@ fn wavefront_and_scalar_agree_in_mean_with_independent_numbers() {
 
 /// The fused turn (`PathTracer::fuse`, what plain scenes run) against the
 /// same batch stage by stage: the same operations, so the same layers bit for bit, for every
-/// estimator it takes, roulette from the first vertex, and a depth bound; on both of the
-/// plain scenes (Mitsuba's one-sided box and the built-in box with its rotated blocks), with
-/// both Embree settings and the BVH.
+/// estimator it takes, roulette from the first vertex, and a depth bound; on the plain scenes
+/// (Mitsuba's one-sided box, the built-in box with its rotated blocks, a mesh with vertex
+/// normals), with both Embree settings and the BVH.
 #[test]
 fn fused_turns_equal_the_stages_bit_for_bit() {
     use radiant::camera::Camera;
     use radiant::integrator::PathTracer;
     use radiant::light::Lights;
     use radiant::sampler::{Lanes, PixelSeeds, Sobol};
-    for (name, s) in [("mitsuba", scene("mitsuba_cornell_box.toml")), ("built-in", Scene::cornell_box())] {
+    for (name, s) in [
+        ("mitsuba", scene("mitsuba_cornell_box.toml")),
+        ("built-in", Scene::cornell_box()),
+        ("ply, Lambertian", lambertian_ply()),
+    ] {
         let lights = Lights::new(&s);
         let cam = Camera::new(&s.camera, 64, 64);
         // Two sample indices of every pixel of the image, in batches of a 16x16 tile.

@@ -25,7 +25,7 @@ use crate::geometry::{Hit, Ray};
 use crate::light::mirror::Active;
 use crate::light::{Emitter, Lights};
 use crate::sampler::Lanes;
-use crate::scene::{Material, Scene};
+use crate::scene::{Material, Scene, FLAT};
 use crate::Color;
 use glam::Vec3A;
 use std::f32::consts::FRAC_1_PI;
@@ -107,7 +107,7 @@ impl PathTracer {
         st.begin(rays, hits);
         if !MIRRORS && self.fused(lights) {
             while !st.live.is_empty() {
-                self.fused_turn(scene, lights, rng, st);
+                self.fused_turn_any(scene, lights, rng, st);
                 trace_shadows(accel, st);
                 trace_bounces(accel, st);
             }
@@ -125,8 +125,8 @@ impl PathTracer {
         st.end(out);
     }
 
-    /// Whether the batches take `fused_turn`: every material Lambertian, every primitive flat,
-    /// every light a parallelogram (and no point lights), and light samples taken (not
+    /// Whether the batches take `fused_turn`: every material Lambertian, every light a
+    /// parallelogram (and no point lights), and light samples taken (not
     /// `--estimator bsdf`). A turn draws its numbers before `arrive` decides which paths go
     /// on: a Sobol lane's depend on its pixel and index alone, so nothing changes; the
     /// independent sampler's shared stream is then drawn for the paths that end at their hit
@@ -135,18 +135,26 @@ impl PathTracer {
     fn fused(&self, lights: &Lights) -> bool {
         self.fuse
             && !self.phong
-            && self.smooth.is_empty()
             && self.estimator != Estimator::Bsdf
             && !lights.emitters().is_empty()
             && lights.all_parallelograms()
             && lights.points().is_empty()
     }
 
+    /// `fused_turn` for this scene: with the shading-normal steps where it has meshes with
+    /// vertex normals, without them (the flat scenes' turn unchanged) where not.
+    fn fused_turn_any(&self, scene: &Scene, lights: &Lights, rng: &mut Lanes, st: &mut Batch) {
+        match self.smooth.is_empty() {
+            true => self.fused_turn::<false>(scene, lights, rng, st),
+            false => self.fused_turn::<true>(scene, lights, rng, st),
+        }
+    }
+
     /// One vertex of every live path, W lanes at a time, from its hit to its next ray:
     /// `arrive`, `light_sample`, `Lambert::sample` and `continue_path` one after the other on
     /// the lanes' registers, the same operations as theirs (the same bits), with no vertex or
     /// bounce records between them. Emission, rare, is added lane by lane.
-    fn fused_turn(&self, scene: &Scene, lights: &Lights, rng: &mut Lanes, st: &mut Batch) {
+    fn fused_turn<const SMOOTH: bool>(&self, scene: &Scene, lights: &Lights, rng: &mut Lanes, st: &mut Batch) {
         let Batch { paths, live, hits, shadow_lanes, shadows, nums, bounce_nums, next, next_rays, .. } = st;
         shadow_lanes.clear();
         shadows.clear();
@@ -197,26 +205,47 @@ impl PathTracer {
             let alive: [bool; W] = std::array::from_fn(|j| mats[j].reflects(simd::lane_set(front, j)));
             let n = V3::select(front, ng, neg(ng));
             let origin = simd::offset_origin(x, n, simd::gather(|j| info[j].scale));
+            // The shading normal and where shadow rays leave from: at a flat vertex `n` and
+            // `origin`, on a mesh with vertex normals `shading`'s, lane by lane.
+            // (`SMOOTH`: the scene has such meshes; without, none of this is compiled in.)
+            let smooth: [bool; W] = std::array::from_fn(|j| SMOOTH && info[j].smooth != FLAT);
+            let smooth_lanes = simd::positive(simd::gather(|j| if smooth[j] { 1.0 } else { 0.0 }));
+            let (ns, shadow_origin) = if SMOOTH && smooth.iter().any(|&s| s) {
+                let (nl, ol, wl) = (n.lanes(), origin.lanes(), wo.lanes());
+                let shaded: [(Vec3A, Vec3A); W] =
+                    std::array::from_fn(|j| self.shading(scene, hits[at[j]].prim, info[j], xs[j], nl[j], ol[j], wl[j]));
+                (V3::gather(|j| shaded[j].0), V3::gather(|j| shaded[j].1))
+            } else {
+                (n, origin)
+            };
 
-            // light_sample, as `light_samples_simd`, at a flat vertex (ns = n, shadow rays
-            // leaving from `origin`).
+            // light_sample, as `light_samples_simd`.
             let chosen: [usize; W] = std::array::from_fn(|j| lights.choose(nums[at[j]].0));
             let (u, v) = (simd::gather(|j| nums[at[j]].1), simd::gather(|j| nums[at[j]].2));
             let LightLanes { wi, pdf, mut ok, target, le } = self.parallelogram_samples(lights, chosen, x, u, v);
-            let cos = n.dot(wi);
-            let wo_up = simd::positive(n.dot(wo));
+            let cos = ns.dot(wi);
+            let wo_up = simd::positive(ns.dot(wo));
             let kd_v = V3::gather(kd);
             let f = V3::select(simd::positive(cos) & wo_up, kd_v.scale(Vf::splat(FRAC_1_PI)), V3::splat(Vec3A::ZERO));
             ok = ok & simd::not_le_zero(cos) & simd::positive(f.max_element());
-            let to = target.sub(origin);
+            let to = target.sub(shadow_origin);
             let sdist = to.dot(to).sqrt();
             let w = match self.estimator {
-                Estimator::Mis => simd::power_heuristic(pdf, cos.max(Vf::ZERO) * FRAC_1_PI),
+                Estimator::Mis => {
+                    let w = simd::power_heuristic(pdf, cos.max(Vf::ZERO) * FRAC_1_PI);
+                    // Bounces never leave below the surface: there light sampling is alone.
+                    let reachable = !smooth_lanes | simd::positive(n.dot(wi));
+                    if SMOOTH {
+                        reachable.blend(w, Vf::ONE)
+                    } else {
+                        w
+                    }
+                }
                 _ => Vf::ONE,
             };
             let beta = V3::gather(|j| paths[lane[j]].beta);
             let value = beta.mul(f).mul(le).scale(cos * w / pdf);
-            let (so, sd, value) = (origin.lanes(), to.div(sdist).lanes(), value.lanes());
+            let (so, sd, value) = (shadow_origin.lanes(), to.div(sdist).lanes(), value.lanes());
             for j in 0..m {
                 if alive[j] && simd::lane_set(ok, j) {
                     shadow_lanes.push(lane[j] as u32);
@@ -231,12 +260,16 @@ impl PathTracer {
 
             // Lambert::sample with the bounce numbers, then continue_path.
             let (u, v) = (simd::gather(|j| bounce_nums[at[j]].1), simd::gather(|j| bounce_nums[at[j]].2));
-            let (wi, up, bsdf_pdf) = simd::lambert_sample(n, wo_up, u, v);
+            let (wi, up, bsdf_pdf) = simd::lambert_sample(ns, wo_up, u, v);
             let weight = V3::select(up, kd_v, V3::splat(Vec3A::ZERO));
+            // Around a shading normal a sample can point into the surface: it ends the path.
             let goes = simd::not_le_zero(weight.max_element());
+            let goes = if SMOOTH { goes & !(smooth_lanes & !simd::not_le_zero(n.dot(wi))) } else { goes };
             let beta = beta.mul(weight);
             let q = beta.max_element().min(Vf::ONE);
             let (bs, bq, wis) = (beta.lanes(), beta.div(q).lanes(), wi.lanes());
+            // Bounces leave from `origin`; shadow rays left from the same point unless smooth.
+            let origins = if SMOOTH { origin.lanes() } else { so };
             for j in 0..m {
                 if !alive[j] || !simd::lane_set(goes, j) {
                     continue;
@@ -259,7 +292,7 @@ impl PathTracer {
                 path.scatters = vertex + 1;
                 path.prev_pdf = bsdf_pdf.as_array_ref()[j];
                 path.prev_x = xs[j];
-                path.ray = Ray { o: so[j], d: wis[j] };
+                path.ray = Ray { o: origins[j], d: wis[j] };
                 next.push(l as u32);
                 next_rays.push(path.ray);
             }
@@ -653,7 +686,7 @@ impl PathTracer {
     pub fn stage_fused(&self, scene: &Scene, lights: &Lights, rng: &mut Lanes, b: &mut Batch) -> bool {
         let fused = !self.mirrors(lights) && self.fused(lights);
         if fused {
-            self.fused_turn(scene, lights, rng, b);
+            self.fused_turn_any(scene, lights, rng, b);
         }
         fused
     }
