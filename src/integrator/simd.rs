@@ -81,6 +81,14 @@ impl V3 {
         V3 { x: self.x / s, y: self.y / s, z: self.z / s }
     }
 
+    /// `-Vec3A`: the sign bits flipped, as glam does (`wide`'s negation is 0 − x, which
+    /// turns −0 into +0, and a zero's sign decides the frame `to_world` builds).
+    #[inline(always)]
+    pub fn neg(self) -> V3 {
+        let s = Vf::splat(-0.0);
+        V3 { x: self.x ^ s, y: self.y ^ s, z: self.z ^ s }
+    }
+
     /// `mask ? self : o`, lane by lane.
     #[inline(always)]
     pub fn select(mask: Vf, t: V3, f: V3) -> V3 {

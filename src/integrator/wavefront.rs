@@ -163,16 +163,11 @@ impl PathTracer {
         let Some(&first) = live.first() else { return };
         let vertex = paths[first as usize].scatters;
         debug_assert!(live.iter().all(|&l| paths[l as usize].scatters == vertex));
-        // As in `arrive_all`: the hits' records in one pass, their cache misses overlapping.
-        std::hint::black_box(hits.iter().fold(0, |a, h| a ^ self.prims[h.prim as usize].material));
+        self.touch_prims(hits);
         rng.light_all(live, vertex, self.light_choice(lights), nums);
         rng.bounce_all(live, vertex, false, bounce_nums);
         let ends = self.max_depth != 0 && vertex >= self.max_depth;
         let roulette = self.rr_depth.is_some_and(|d| vertex + 1 >= d);
-        let neg = |v: V3| {
-            let s = Vf::splat(-0.0);
-            V3 { x: v.x ^ s, y: v.y ^ s, z: v.z ^ s }
-        };
         for start in (0..live.len()).step_by(W) {
             let m = W.min(live.len() - start);
             // A short chunk repeats its last lane; the copies are dropped at the end.
@@ -189,7 +184,7 @@ impl PathTracer {
             let o = V3::gather(|j| paths[lane[j]].ray.o);
             let d = V3::gather(|j| paths[lane[j]].ray.d);
             let x = o.add(d.scale(simd::gather(|j| hits[at[j]].t)));
-            let wo = neg(d);
+            let wo = d.neg();
             let ng = V3::gather(|j| info[j].normal);
             let front = simd::positive(ng.dot(wo));
             let xs = x.lanes();
@@ -203,7 +198,7 @@ impl PathTracer {
             }
             // A one-sided BSDF seen from behind absorbs: those lanes end here.
             let alive: [bool; W] = std::array::from_fn(|j| mats[j].reflects(simd::lane_set(front, j)));
-            let n = V3::select(front, ng, neg(ng));
+            let n = V3::select(front, ng, ng.neg());
             let origin = simd::offset_origin(x, n, simd::gather(|j| info[j].scale));
             // The shading normal and where shadow rays leave from: at a flat vertex `n` and
             // `origin`, on a mesh with vertex normals `shading`'s, lane by lane.
@@ -299,14 +294,20 @@ impl PathTracer {
         }
     }
 
+    /// Reads the hits' primitive records in one tight pass before a turn shades them: on a
+    /// large mesh each is a cache miss, and here the misses overlap instead of stalling the
+    /// shading lane by lane.
+    #[inline(always)]
+    fn touch_prims(&self, hits: &[Hit]) {
+        std::hint::black_box(hits.iter().fold(0, |a, h| a ^ self.prims[h.prim as usize].material));
+    }
+
     /// Stage 1 for every live path: emission, then the vertex and its mirror lobes; paths
     /// that end here leave the batch.
     fn arrive_all<const MIRRORS: bool>(&self, scene: &Scene, lights: &Lights, st: &mut Batch) {
         let Batch { paths, live, hits, verts, lobes, .. } = st;
         verts.clear();
-        // The hits' primitive records first, in one tight pass: on a large mesh each is a
-        // cache miss, and here the misses overlap instead of stalling `arrive` lane by lane.
-        std::hint::black_box(hits.iter().fold(0, |a, h| a ^ self.prims[h.prim as usize].material));
+        self.touch_prims(hits);
         let mut k = 0;
         for i in 0..live.len() {
             let lane = live[i];

@@ -293,11 +293,13 @@ mod imp {
     // SAFETY: as above.
     unsafe impl Sync for EmbreeAccel {}
 
+    /// The largest origin coordinate Embree takes (its `FLT_LARGE`).
+    const FLT_LARGE: f32 = 1.844e18;
+
     /// Whether Embree accepts the ray: Debian's build asserts (aborting the process) on a
     /// non-finite origin or direction or on tfar < tnear, so such rays never reach it.
     #[inline]
     fn valid_ray(ray: &Ray, tmin: f32, tmax: f32) -> bool {
-        const FLT_LARGE: f32 = 1.844e18;
         // Lane-wise compares, which are false for NaN (a max over the lanes can drop a NaN).
         let finite = |v: Vec3A, bound: f32| v.abs().cmple(Vec3A::splat(bound)).all();
         finite(ray.o, FLT_LARGE) && finite(ray.d, f32::MAX) && tmin >= 0.0 && tmin <= tmax
@@ -621,7 +623,6 @@ mod imp {
             use crate::geometry::as_lanes;
             use wide::{f32x4, CmpLe};
             let (r, valid, rays) = (&mut $r, &mut $valid, $rays);
-            const FLT_LARGE: f32 = 1.844e18;
             for (c, chunk) in rays.chunks(4).enumerate() {
                 let i = 4 * c;
                 // A short last chunk repeats its last ray in lanes that stay off.
