@@ -42,6 +42,21 @@ fn to_fixed(x: f32) -> i128 {
     }
 }
 
+/// Below this magnitude a sample's components are below 2⁵¹ once scaled (`fixed_small`).
+const SMALL: f32 = 2048.0;
+
+/// `to_fixed` of a sample's nine components, each of magnitude below `SMALL`: adding 1.5·2⁵²
+/// rounds y to an integer in the low bits of the sum's mantissa, so the difference of the two
+/// bit patterns is that integer, with no conversion instruction: one loop of f64 and i64
+/// arithmetic that the compiler vectorises (the same bits as `to_fixed`, tested).
+#[inline(always)]
+fn fixed_small(l: &Sample) -> [i64; CHANNELS] {
+    const MAGIC: f64 = 6_755_399_441_055_744.0;
+    let scale = (FRAC_BITS as f64).exp2();
+    let x: [f32; CHANNELS] = std::array::from_fn(|k| l[k / 3][k % 3]);
+    std::array::from_fn(|k| ((x[k] as f64 * scale + MAGIC).to_bits() as i64).wrapping_sub(MAGIC.to_bits() as i64))
+}
+
 /// `x` as a fixed-point number of `FRAC_BITS` fractional bits, rounded to nearest even, and
 /// saturated beyond i128's range (an absurd radiance, squared).
 fn f64_to_fixed(x: f64) -> i128 {
@@ -220,10 +235,19 @@ impl TileSums {
             return;
         }
         let s = &mut self.sums[i];
-        for (k, c) in l.iter().enumerate() {
-            s[3 * k] += to_fixed(c.x);
-            s[3 * k + 1] += to_fixed(c.y);
-            s[3 * k + 2] += to_fixed(c.z);
+        // Every sample of a lit scene lies below 2¹¹: all nine convert at once there.
+        let small = Color::splat(SMALL);
+        if l.iter().all(|c| c.abs().cmplt(small).all()) {
+            let f = fixed_small(l);
+            for k in 0..CHANNELS {
+                s[k] += f[k] as i128;
+            }
+        } else {
+            for (k, c) in l.iter().enumerate() {
+                s[3 * k] += to_fixed(c.x);
+                s[3 * k + 1] += to_fixed(c.y);
+                s[3 * k + 2] += to_fixed(c.z);
+            }
         }
         if let Some(g) = self.group.get_mut(i) {
             let b = l.iter().fold(Color::ZERO, |a, c| a + *c);
@@ -495,6 +519,27 @@ mod tests {
         assert_eq!(film.discarded, 3);
         assert!(film.beauty().iter().all(|c| c.is_finite()));
         assert_eq!(film.beauty()[0], Color::splat(0.5));
+    }
+
+    #[test]
+    fn nine_at_once_conversion_equals_one_by_one() {
+        let unit = (-FRAC_BITS as f64).exp2() as f32;
+        let mut xs = vec![0.0f32, -0.0, 1.0, -1.0, 0.1, -0.1, 3.3e-7, 1e-13, 1e-40, 2047.9, -2047.99, unit];
+        // Ties between fixed-point neighbours, both signs, and a spread of magnitudes.
+        xs.extend([2.5, 3.5, -2.5, -3.5, 1e6 + 0.5].map(|k| k * unit));
+        let mut r = crate::rng::Rng::for_stream(7, 0, 0);
+        xs.extend((0..3000).map(|i| (r.next_f32() - 0.5) * [1e-9, 1e-3, 1.0, 40.0, 2047.0][i % 5]));
+        for chunk in xs.chunks(CHANNELS) {
+            let x: [f32; CHANNELS] = std::array::from_fn(|k| chunk[k % chunk.len()]);
+            let l: Sample = std::array::from_fn(|k| Color::new(x[3 * k], x[3 * k + 1], x[3 * k + 2]));
+            let got = fixed_small(&l).map(i128::from);
+            assert_eq!(got, x.map(to_fixed), "{x:?}");
+        }
+        // A sample with a component past `SMALL` takes the one-by-one path: still exact.
+        let mut t = TileSums::new(0, 0, 1, 1);
+        let big = [Color::new(1.0, 4096.5, 0.25), Color::ZERO, Color::splat(-3.0)];
+        t.add(0, &big);
+        assert_eq!(t.sums[0].to_vec(), big.iter().flat_map(|c| c.to_array()).map(to_fixed).collect::<Vec<_>>());
     }
 
     #[test]
