@@ -661,9 +661,11 @@ mod imp {
 
     macro_rules! packet {
         ($self:ident, $rays:ident, $tmin:ident, $hits:ident, $flags:ident, $n:literal, $rh:ident, $valid:ident, $call:ident) => {{
+            // One packet for the batch, zeroed once: each chunk sets every field that Embree
+            // reads (`set_lanes`, and geomID), the rest (time, id, flags) stay zero.
+            // SAFETY: RTCRayHitN is plain old data (floats and integers): all-zero is valid.
+            let mut rh: $rh = unsafe { std::mem::zeroed() };
             for (rays, hits) in $rays.chunks($n).zip($hits.chunks_mut($n)) {
-                // SAFETY: RTCRayHitN is plain old data (floats and integers): all-zero is valid.
-                let mut rh: $rh = unsafe { std::mem::zeroed() };
                 let mut valid = $valid([0; $n]);
                 set_lanes!(rh.ray, valid, rays, $tmin, |_| f32::INFINITY);
                 rh.hit.geomID = [INVALID_ID; $n];
@@ -681,9 +683,10 @@ mod imp {
 
     macro_rules! occlusion_packet {
         ($self:ident, $rays:ident, $tmin:ident, $tmax:ident, $out:ident, $n:literal, $r:ident, $valid:ident, $call:ident) => {{
+            // Zeroed once, as for the intersection packets.
+            // SAFETY: RTCRayN is plain old data: all-zero is valid.
+            let mut r: $r = unsafe { std::mem::zeroed() };
             for ((rays, tmax), out) in $rays.chunks($n).zip($tmax.chunks($n)).zip($out.chunks_mut($n)) {
-                // SAFETY: RTCRayN is plain old data: all-zero is valid.
-                let mut r: $r = unsafe { std::mem::zeroed() };
                 let mut valid = $valid([0; $n]);
                 set_lanes!(r, valid, rays, $tmin, |i: usize| tmax[i]);
                 let mut ctx = context(RTC_INTERSECT_CONTEXT_FLAG_INCOHERENT);
