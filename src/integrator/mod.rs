@@ -72,9 +72,11 @@ pub struct PrimInfo {
     /// Its material's index in `Scene::materials` (in what was the record's padding, so a
     /// hit's shading reads one record, not a second array too).
     pub material: u32,
+    /// Whether that material emits (a fused turn tests every hit for emission).
+    pub emits: bool,
 }
 
-// The material index rides in the padding: the record stays 32 bytes.
+// The material index and the emission flag ride in the padding: the record stays 32 bytes.
 const _: () = assert!(std::mem::size_of::<PrimInfo>() == 32);
 
 /// Radiance reflected toward `wo` at `x` from one point light chosen with `u_sel`, divided by
@@ -143,6 +145,7 @@ impl PathTracer {
                     scale: scene.prim_scale(p),
                     smooth: index,
                     material: scene.material_index(p),
+                    emits: scene.materials[scene.material_index(p) as usize].emission.max_element() > 0.0,
                 }
             })
             .collect();

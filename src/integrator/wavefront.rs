@@ -170,10 +170,11 @@ impl PathTracer {
         let roulette = self.rr_depth.is_some_and(|d| vertex + 1 >= d);
         for start in (0..live.len()).step_by(W) {
             let m = W.min(live.len() - start);
-            // A short chunk repeats its last lane; the copies are dropped at the end.
-            let at: [usize; W] = std::array::from_fn(|j| start + j.min(m - 1));
-            let lane: [usize; W] = std::array::from_fn(|j| live[at[j]] as usize);
-            let info: [PrimInfo; W] = std::array::from_fn(|j| self.prims[hits[at[j]].prim as usize]);
+            // The chunk's records, each array one range check rather than one a lane.
+            let (lane, hit, num, bounce_num) =
+                (chunk(live, start), chunk(hits, start), chunk(nums, start), chunk(bounce_nums, start));
+            let lane = lane.map(|l| l as usize);
+            let info: [PrimInfo; W] = std::array::from_fn(|j| self.prims[hit[j].prim as usize]);
             let mats: [&Material; W] = std::array::from_fn(|j| &scene.materials[info[j].material as usize]);
             let kd = |j: usize| match mats[j].bsdf {
                 Bsdf::Lambert(l) => l.kd,
@@ -183,14 +184,14 @@ impl PathTracer {
             // arrive: the hit point, emission (lane by lane), the vertex.
             let o = V3::gather(|j| paths[lane[j]].ray.o);
             let d = V3::gather(|j| paths[lane[j]].ray.d);
-            let x = o.add(d.scale(simd::gather(|j| hits[at[j]].t)));
+            let x = o.add(d.scale(simd::gather(|j| hit[j].t)));
             let wo = d.neg();
             let ng = V3::gather(|j| info[j].normal);
             let front = simd::positive(ng.dot(wo));
             let xs = x.lanes();
             for j in 0..m {
-                if simd::lane_set(front, j) && mats[j].emission.max_element() > 0.0 {
-                    self.add_emission(lights, &mut paths[lane[j]], mats[j], hits[at[j]].prim, xs[j]);
+                if info[j].emits && simd::lane_set(front, j) {
+                    self.add_emission(lights, &mut paths[lane[j]], mats[j], hit[j].prim, xs[j]);
                 }
             }
             if ends {
@@ -208,15 +209,15 @@ impl PathTracer {
             let (ns, shadow_origin) = if SMOOTH && smooth.iter().any(|&s| s) {
                 let (nl, ol, wl) = (n.lanes(), origin.lanes(), wo.lanes());
                 let shaded: [(Vec3A, Vec3A); W] =
-                    std::array::from_fn(|j| self.shading(scene, hits[at[j]].prim, info[j], xs[j], nl[j], ol[j], wl[j]));
+                    std::array::from_fn(|j| self.shading(scene, hit[j].prim, info[j], xs[j], nl[j], ol[j], wl[j]));
                 (V3::gather(|j| shaded[j].0), V3::gather(|j| shaded[j].1))
             } else {
                 (n, origin)
             };
 
             // light_sample, as `light_samples_simd`.
-            let chosen: [usize; W] = std::array::from_fn(|j| lights.choose(nums[at[j]].0));
-            let (u, v) = (simd::gather(|j| nums[at[j]].1), simd::gather(|j| nums[at[j]].2));
+            let chosen: [usize; W] = std::array::from_fn(|j| lights.choose(num[j].0));
+            let (u, v) = (simd::gather(|j| num[j].1), simd::gather(|j| num[j].2));
             let LightLanes { wi, pdf, mut ok, target, le } = self.parallelogram_samples(lights, chosen, x, u, v);
             let cos = ns.dot(wi);
             let wo_up = simd::positive(ns.dot(wo));
@@ -254,7 +255,7 @@ impl PathTracer {
             }
 
             // Lambert::sample with the bounce numbers, then continue_path.
-            let (u, v) = (simd::gather(|j| bounce_nums[at[j]].1), simd::gather(|j| bounce_nums[at[j]].2));
+            let (u, v) = (simd::gather(|j| bounce_num[j].1), simd::gather(|j| bounce_num[j].2));
             let (wi, up, bsdf_pdf) = simd::lambert_sample(ns, wo_up, u, v);
             let weight = V3::select(up, kd_v, V3::splat(Vec3A::ZERO));
             // Around a shading normal a sample can point into the surface: it ends the path.
@@ -512,6 +513,16 @@ impl PathTracer {
                 next_rays.push(path.ray);
             }
         }
+    }
+}
+
+/// Lanes `start..start + W` of `v`; a short last chunk repeats its last lane (copies that the
+/// caller drops).
+#[inline(always)]
+fn chunk<T: Copy>(v: &[T], start: usize) -> [T; W] {
+    match v.get(start..start + W) {
+        Some(s) => std::array::from_fn(|j| s[j]),
+        None => std::array::from_fn(|j| v[(start + j).min(v.len() - 1)]),
     }
 }
 
