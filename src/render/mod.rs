@@ -367,15 +367,19 @@ pub fn render_shaded(
         // the batches stay full with the next ones. Independent numbers replay a block's
         // samples before its range (not kept).
         let order: Vec<(usize, u64, bool)> = match span {
-            None => blocks
-                .clone()
-                .flat_map(|block| {
+            // Plain loops: a chain of flat_maps here cost 0.9% of a small render's instructions.
+            None => {
+                let mut order = Vec::new();
+                for block in blocks.clone() {
                     let (lo, hi) = range(block, end);
                     let s0 = if replay { 0 } else { lo };
-                    (s0..hi).map(move |s| (block * BLOCK as u64 + s as u64, s >= lo))
-                })
-                .flat_map(|(index, keep)| (0..n).map(move |i| (i, index, keep)))
-                .collect(),
+                    for s in s0..hi {
+                        let index = block * BLOCK as u64 + s as u64;
+                        order.extend((0..n).map(|i| (i, index, s >= lo)));
+                    }
+                }
+                order
+            }
             // Each pixel's indices in its span, by index then pixel: a counting sort, since the
             // spans differ by up to 8x and a scan of every pixel at every index would cost more.
             Some(_) => {
