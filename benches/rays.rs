@@ -111,10 +111,27 @@ fn bench_scene(c: &mut Criterion, label: &str, scene: &Scene, quad_modes: bool) 
                 }
             }
         }
+        // Triangles one Embree triangle each (`--triangles native`) against the default's
+        // pairs as Embree's quads (the `embree-user` rows above), single rays and packets.
+        if !scene.triangles.is_empty() {
+            let one = EmbreeAccel::build(
+                scene,
+                EmbreeOptions { triangles: Some(TriangleMode::Native), ..Default::default() },
+            )
+            .unwrap();
+            for (kind, rays) in &sets {
+                let id = format!("{kind}/embree-triangles-one-each");
+                g.bench_function(BenchmarkId::new(&id, 1), |b| b.iter(|| trace_single(&one, rays, &mut hits)));
+                g.bench_function(BenchmarkId::new(&id, 16), |b| {
+                    b.iter(|| one.intersect_packets(16, rays, 0.0, &mut hits, *kind == "coherent"))
+                });
+            }
+        }
         // Triangles through radiant's watertight test in a user geometry (`--triangles user`).
         if !scene.triangles.is_empty() {
-            let user = EmbreeAccel::build(scene, EmbreeOptions { triangles: TriangleMode::User, ..Default::default() })
-                .unwrap();
+            let user =
+                EmbreeAccel::build(scene, EmbreeOptions { triangles: Some(TriangleMode::User), ..Default::default() })
+                    .unwrap();
             for (kind, rays) in &sets {
                 g.bench_function(BenchmarkId::new(format!("{kind}/embree-user-triangles"), 1), |b| {
                     b.iter(|| trace_single(&user, rays, &mut hits))

@@ -15,13 +15,12 @@ fn shipped(name: &str) -> Scene {
     Scene::load(&std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("scenes").join(name)).unwrap()
 }
 
-fn embree(scene: &Scene, quads: QuadMode) -> EmbreeAccel {
-    EmbreeAccel::build(scene, EmbreeOptions { quads: Some(quads), ..EmbreeOptions::default() }).unwrap()
-}
-
-/// Embree with radiant's own tests for both quads and triangles (`--triangles user`).
-fn embree_user_triangles(scene: &Scene) -> EmbreeAccel {
-    EmbreeAccel::build(scene, EmbreeOptions { triangles: TriangleMode::User, ..EmbreeOptions::default() }).unwrap()
+fn embree(scene: &Scene, quads: QuadMode, triangles: TriangleMode) -> EmbreeAccel {
+    EmbreeAccel::build(
+        scene,
+        EmbreeOptions { quads: Some(quads), triangles: Some(triangles), ..EmbreeOptions::default() },
+    )
+    .unwrap()
 }
 
 /// Distance from `p` to the nearest edge of a primitive.
@@ -74,10 +73,42 @@ fn disagreements(scene: &Scene, rays: &[Ray], a: &[Option<Hit>], b: &[Option<Hit
     (bad, edge)
 }
 
+/// The built-in box with a bumpy height field of 2×24×24 triangles over its floor, each cell
+/// split on a diagonal: a mesh whose triangles pair (`geometry::pairs`) as its cells, and two
+/// triangles that pair with nothing.
+fn box_with_height_field() -> Scene {
+    let mut s = Scene::cornell_box();
+    let n = 24;
+    let p = |i: usize, j: usize| {
+        let (x, z) = (80.0 + 400.0 * i as f32 / n as f32, 80.0 + 400.0 * j as f32 / n as f32);
+        Vec3A::new(x, 30.0 + 20.0 * (x / 40.0).sin() * (z / 55.0).cos(), z)
+    };
+    for j in 0..n {
+        for i in 0..n {
+            let (a, b, c, d) = (p(i, j), p(i + 1, j), p(i + 1, j + 1), p(i, j + 1));
+            s.triangles.extend([radiant::geometry::Triangle::new(a, b, c), radiant::geometry::Triangle::new(a, c, d)]);
+            s.triangle_materials.extend([0, 0]);
+        }
+    }
+    // And two that pair with nothing, after the grid: they stay Embree triangles, whose
+    // primitive numbers are not their indices in the scene.
+    let lone = |x: f32| {
+        radiant::geometry::Triangle::new(
+            Vec3A::new(x, 250.0, 150.0),
+            Vec3A::new(x + 120.0, 260.0, 170.0),
+            Vec3A::new(x + 30.0, 300.0, 330.0),
+        )
+    };
+    s.triangles.extend([lone(100.0), lone(300.0)]);
+    s.triangle_materials.extend([0, 0]);
+    s
+}
+
 #[test]
 fn embree_user_native_and_bvh_agree_on_random_rays() {
-    for name in ["cornell_box.toml", "cornell_glossy.toml", "cornell_mesh.toml", "cornell_ply.toml"] {
-        let scene = shipped(name);
+    let names = ["cornell_box.toml", "cornell_glossy.toml", "cornell_mesh.toml", "cornell_ply.toml", "height field"];
+    for name in names {
+        let scene = if name == "height field" { box_with_height_field() } else { shipped(name) };
         let rays = random_rays(&scene, 1_000_000, 1);
         let trace = |acc: &dyn Intersector| -> Vec<Option<Hit>> {
             rays.iter().map(|r| acc.intersect(r, 0.0, f32::INFINITY)).collect()
@@ -85,13 +116,20 @@ fn embree_user_native_and_bvh_agree_on_random_rays() {
         let bvh = Bvh::build(&scene);
         let reference = trace(&bvh);
         let tol = 1e-4 * scene.bounds().extent().length();
-        // (quads, triangles): user/native, native/native, user/user.
-        for (mode, user_tris) in [(QuadMode::User, false), (QuadMode::Native, false), (QuadMode::User, true)] {
-            if user_tris && scene.triangles.is_empty() {
+        // (quads, triangles): the default (user, pairs), then native/pairs, user/native and
+        // user/user. Paired triangles must hit as the mesh's own: each hit names the
+        // triangle of its quad that it lies in.
+        for (mode, tris) in [
+            (QuadMode::User, TriangleMode::Pairs),
+            (QuadMode::Native, TriangleMode::Pairs),
+            (QuadMode::User, TriangleMode::Native),
+            (QuadMode::User, TriangleMode::User),
+        ] {
+            if tris != TriangleMode::Pairs && scene.triangles.is_empty() {
                 continue;
             }
-            let e = if user_tris { embree_user_triangles(&scene) } else { embree(&scene, mode) };
-            let mode = format!("{mode:?}{}", if user_tris { " + user triangles" } else { "" });
+            let e = embree(&scene, mode, tris);
+            let mode = format!("{mode:?} quads, {tris:?} triangles");
             let hits = trace(&e);
             let (bad, edge) = disagreements(&scene, &rays, &hits, &reference, tol);
             assert_eq!(bad, 0, "{name} {mode:?}: {bad} disagreements away from edges ({edge} at edges)");
@@ -117,10 +155,13 @@ fn packets_of_4_8_16_agree_with_single_rays() {
     let cam = radiant::camera::Camera::new(&scene.camera, 64, 64);
     let camera_rays: Vec<Ray> = (0..64 * 64).map(|i| cam.ray((i % 64) as f32 + 0.5, (i / 64) as f32 + 0.5)).collect();
     let random = random_rays(&scene, 20_000, 2);
-    for (mode, user_tris) in
-        [(QuadMode::User, false), (QuadMode::Native, false), (QuadMode::Triangles, false), (QuadMode::User, true)]
-    {
-        let e = if user_tris { embree_user_triangles(&scene) } else { embree(&scene, mode) };
+    for (mode, tris) in [
+        (QuadMode::User, TriangleMode::Pairs),
+        (QuadMode::Native, TriangleMode::Pairs),
+        (QuadMode::Triangles, TriangleMode::Native),
+        (QuadMode::User, TriangleMode::User),
+    ] {
+        let e = embree(&scene, mode, tris);
         for (kind, rays) in [("camera", &camera_rays), ("random", &random)] {
             let single: Vec<Option<Hit>> = rays.iter().map(|r| e.intersect(r, 0.0, f32::INFINITY)).collect();
             let tmax: Vec<f32> =
@@ -129,10 +170,16 @@ fn packets_of_4_8_16_agree_with_single_rays() {
                 for coherent in [true, false] {
                     let mut hits = vec![None; rays.len()];
                     e.intersect_packets(width, rays, 0.0, &mut hits, coherent);
-                    // Our quad callback computes every lane as a single ray does: bit-identical.
-                    // Embree's own packet kernels round differently from its single-ray ones.
+                    // Our quad callback computes every lane as a single ray does: bit-identical
+                    // where the ray hits a quad of the scene. Embree's own packet kernels
+                    // (its quads, and the mesh's triangles in pairs) round differently from
+                    // its single-ray ones.
+                    let quad_hit = |h: &Option<Hit>| h.is_none_or(|h| (h.prim as usize) < scene.quads.len());
                     let bad = if mode == QuadMode::User && kind == "camera" {
-                        hits.iter().zip(&single).filter(|(a, b)| a != b).count()
+                        rays.iter()
+                            .zip(hits.iter().zip(&single))
+                            .filter(|(r, (a, b))| if quad_hit(b) { a != b } else { !same_hit(r, a, b) })
+                            .count()
                     } else {
                         rays.iter().zip(hits.iter().zip(&single)).filter(|(r, (a, b))| !same_hit(r, a, b)).count()
                     };
@@ -181,7 +228,7 @@ fn packets_of_every_length_fill_their_lanes_as_single_rays() {
     // or the end of the batch: it gets no hit, and every other lane the single ray's.
     let scene = shipped("cornell_mesh.toml");
     let pool = random_rays(&scene, 64, 9);
-    let e = embree(&scene, QuadMode::User);
+    let e = embree(&scene, QuadMode::User, TriangleMode::Pairs);
     for len in 1..=37 {
         for bad_at in [0, len / 2, len - 1] {
             let mut rays = pool[..len].to_vec();
@@ -218,13 +265,13 @@ fn incoherent_batches_are_packets_only_where_no_geometry_calls_back() {
     let scene = shipped("cornell_mesh.toml");
     let rays = rays_with_two_invalid(&scene, 4);
     for (quads, triangles, packet, batch) in [
-        (QuadMode::Triangles, TriangleMode::Native, 16, 16),
+        (QuadMode::Triangles, TriangleMode::Pairs, 16, 16),
         (QuadMode::Native, TriangleMode::Native, 8, 8),
-        (QuadMode::Triangles, TriangleMode::Native, 1, 1),
-        (QuadMode::User, TriangleMode::Native, 16, 1),
+        (QuadMode::Triangles, TriangleMode::Pairs, 1, 1),
+        (QuadMode::User, TriangleMode::Pairs, 16, 1),
         (QuadMode::Triangles, TriangleMode::User, 16, 1),
     ] {
-        let opts = EmbreeOptions { quads: Some(quads), triangles, robust: false, packet };
+        let opts = EmbreeOptions { quads: Some(quads), triangles: Some(triangles), robust: false, packet };
         let e = EmbreeAccel::build(&scene, opts).unwrap();
         assert_eq!(e.batch_packet(), batch, "{quads:?} {triangles:?} --packet {packet}");
         let single: Vec<Option<Hit>> = rays.iter().map(|r| e.intersect(r, 0.0, f32::INFINITY)).collect();
@@ -257,8 +304,13 @@ fn ray_streams_equal_single_rays() {
     // (refused alone, kept out of the stream), and a last chunk shorter than 64.
     let scene = shipped("cornell_mesh.toml");
     let rays = rays_with_two_invalid(&scene, 3);
-    for (mode, user_tris) in [(QuadMode::User, false), (QuadMode::Native, false), (QuadMode::User, true)] {
-        let e = if user_tris { embree_user_triangles(&scene) } else { embree(&scene, mode) };
+    for (mode, tris) in [
+        (QuadMode::User, TriangleMode::Pairs),
+        (QuadMode::Native, TriangleMode::Native),
+        (QuadMode::User, TriangleMode::User),
+    ] {
+        let e = embree(&scene, mode, tris);
+        let user_tris = tris == TriangleMode::User;
         let single: Vec<Option<Hit>> = rays.iter().map(|r| e.intersect(r, 0.0, f32::INFINITY)).collect();
         let mut hits = vec![Some(Hit { t: 1.0, prim: 0, u: 0.0, v: 0.0 }); rays.len()];
         e.intersect_stream(&rays, &mut hits);

@@ -208,9 +208,23 @@ fn closed_meshes_are_watertight_on_every_backend() {
             // aimed exactly at vertices through (measured: 31 of 1e7, all at vertices; see
             // docs/stability.md). Bound it so a regression shows.
             assert!(counts[0] <= 100, "embree triangles, robust: {} escapes", counts[0]);
+            // Those were the CPU's default; both of Embree's own forms by name too, for the
+            // table, bounded alike: two triangles a quad (`--triangles pairs`, whose
+            // diagonals lie inside one primitive) and one each (`--triangles native`).
+            for mode in [radiant::accel::embree::TriangleMode::Pairs, radiant::accel::embree::TriangleMode::Native] {
+                for robust in [true, false] {
+                    let mut opts = BuildOptions::new(Backend::Embree);
+                    (opts.embree.robust, opts.embree.quads) = (robust, Some(QuadMode::User));
+                    opts.embree.triangles = Some(mode);
+                    let (acc, _) = accel::build(&s, &opts).unwrap();
+                    let lost = escapes(acc.as_ref(), n, 10_000_000, 1);
+                    eprintln!("embree triangles {mode:?}, robust {robust}: {lost} of 1e7 rays escaped");
+                    assert!(!robust || lost <= 100, "embree triangles {mode:?}, robust: {lost} escapes");
+                }
+            }
             // `--triangles user`: radiant's watertight test inside Embree's traversal.
             let mut opts = BuildOptions::new(Backend::Embree);
-            opts.embree.triangles = radiant::accel::embree::TriangleMode::User;
+            opts.embree.triangles = Some(radiant::accel::embree::TriangleMode::User);
             let (acc, _) = accel::build(&s, &opts).unwrap();
             let lost = escapes(acc.as_ref(), n, 10_000_000, 1);
             eprintln!("embree user triangles: {lost} of 1e7 rays escaped");

@@ -112,10 +112,12 @@ pub struct RenderArgs {
     /// where Embree runs AVX-512 kernels, else triangles: the faster exact one for each]
     #[arg(long, value_enum)]
     pub quads: Option<QuadMode>,
-    /// How the embree backend represents triangles: Embree's own (fast) or radiant's
-    /// watertight test in a user geometry (no ray escapes a closed mesh).
-    #[arg(long, value_enum, default_value_t = TriangleMode::Native)]
-    pub triangles: TriangleMode,
+    /// How the embree backend represents triangles: Embree's own, two that share an edge
+    /// as one of its quads or one each, or radiant's watertight test in a user geometry (no
+    /// ray escapes a closed mesh) [default: pairs where Embree runs AVX-512 kernels, else
+    /// native: the faster for each]
+    #[arg(long, value_enum)]
+    pub triangles: Option<TriangleMode>,
     /// Build the embree scene without RTC_SCENE_FLAG_ROBUST, as Mitsuba 3 does by default,
     /// with quads as Embree's own (AVX-512) or as its triangles unless --quads says
     /// otherwise: faster (1.13–1.20× on Mitsuba's box, docs/performance.md), but rays aimed

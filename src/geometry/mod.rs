@@ -1,5 +1,6 @@
 //! Rays, hits, bounds, and the two primitive tests radiant has: triangles and quads.
 
+pub mod pairs;
 pub mod quad;
 pub mod shading;
 pub mod triangle;

@@ -1,7 +1,9 @@
 //! The Intel Embree 3 backend (Debian's libembree-dev 3.13): a thin safe layer over our own
 //! FFI (`sys`, generated from the installed headers). Embree builds the BVH and traverses
-//! it; triangles are Embree's native triangles on shared buffers; quads are ONE user geometry
-//! whose callbacks run radiant's Lagae–Dutré test over 1, 4, 8 or 16 lanes (`quads`).
+//! it; triangles are Embree's native primitives on shared buffers (with AVX-512 two
+//! triangles that share an edge as one of its quads, `geometry::pairs`); quads are ONE user
+//! geometry whose callbacks run radiant's Lagae–Dutré test over 1, 4, 8 or 16 lanes
+//! (`quads`).
 //!
 //! All of radiant's `unsafe` lives in this module, each block with a `// SAFETY:` line.
 
@@ -80,7 +82,10 @@ pub enum QuadMode {
 /// How the backend represents triangles.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, clap::ValueEnum)]
 pub enum TriangleMode {
-    /// Embree's native triangles (the default: its fastest kernels).
+    /// Embree's native quads, each two triangles that share an edge (`geometry::pairs`): the
+    /// default where Embree runs its AVX-512 kernels (`triangle_mode`).
+    Pairs,
+    /// Embree's native triangles, one each: the default elsewhere.
     Native,
     /// One user geometry running radiant's watertight test (Woop et al.): no ray escapes
     /// closed meshes, where Embree's own test lets ~3 in 1e6 vertex-aimed rays through.
@@ -92,7 +97,8 @@ pub struct EmbreeOptions {
     /// How quads are represented; `None` picks the faster for `robust` and the CPU
     /// (`quad_mode`).
     pub quads: Option<QuadMode>,
-    pub triangles: TriangleMode,
+    /// How triangles are represented; `None` picks the faster for the CPU (`triangle_mode`).
+    pub triangles: Option<TriangleMode>,
     /// RTC_SCENE_FLAG_ROBUST: watertight traversal. On by default: the default test lets
     /// rays escape closed meshes (DESIGN §7: 1–3 per 1M), for a few percent of speed.
     pub robust: bool,
@@ -116,17 +122,31 @@ impl EmbreeOptions {
         })
     }
 
+    /// The triangles' representation on a CPU whose widest native Embree packet is `widest`:
+    /// the one asked for, else two triangles a quad where Embree's AVX-512 kernels run (on a
+    /// 500,000-triangle height field 1.23× one Embree triangle each without the robust flag,
+    /// 1.045× with it; on the 81,920-triangle blob level, docs/performance.md, "Triangles in
+    /// pairs"), one each elsewhere (its quads lose to its triangles without AVX-512, as the
+    /// quads' default says).
+    pub fn triangle_mode(&self, widest: usize) -> TriangleMode {
+        self.triangles.unwrap_or(if widest == 16 { TriangleMode::Pairs } else { TriangleMode::Native })
+    }
+
     /// "embree", then each option that changes the bits and is not the default: how images
-    /// and parts record the backend (`Intersector::settings`), with the quads of `quad_mode`.
-    pub fn settings(&self, widest: usize) -> String {
+    /// and parts record the backend (`Intersector::settings`), with the quads of `quad_mode`
+    /// and, for a scene with triangles (`triangles`), those of `triangle_mode`.
+    pub fn settings(&self, widest: usize, triangles: bool) -> String {
         let mut s = String::from("embree");
         match self.quad_mode(widest) {
             QuadMode::User => {}
             QuadMode::Native => s += ", quads native",
             QuadMode::Triangles => s += ", quads triangles",
         }
-        if self.triangles == TriangleMode::User {
-            s += ", triangles user";
+        match self.triangle_mode(widest) {
+            _ if !triangles => {}
+            TriangleMode::Pairs => s += ", triangles in pairs",
+            TriangleMode::Native => {}
+            TriangleMode::User => s += ", triangles user",
         }
         if !self.robust {
             s += ", robust off";
@@ -137,7 +157,7 @@ impl EmbreeOptions {
 
 impl Default for EmbreeOptions {
     fn default() -> Self {
-        EmbreeOptions { quads: None, triangles: TriangleMode::Native, robust: true, packet: AUTO_PACKET }
+        EmbreeOptions { quads: None, triangles: None, robust: true, packet: AUTO_PACKET }
     }
 }
 
@@ -281,6 +301,8 @@ mod imp {
         /// where no geometry calls back into radiant, else 1 (`EmbreeAccel::build` says why).
         batch_packet: usize,
         settings: String,
+        /// Where triangles go to Embree in pairs (as quads): each quad's two triangles.
+        tri_pairs: Option<Vec<[u32; 2]>>,
         // Buffers Embree reads while the scene lives: never touched after attachment.
         _quads: Option<Box<PrimSet<crate::geometry::Quad>>>,
         _triangles: Option<Box<PrimSet<crate::geometry::Triangle>>>,
@@ -357,6 +379,7 @@ mod imp {
             let device = Device::new()?;
             let widest = device.widest_native_packet();
             let quad_mode = opts.quad_mode(widest);
+            let triangle_mode = opts.triangle_mode(widest);
             let packet = if opts.packet == AUTO_PACKET { widest } else { opts.packet };
             // Incoherent rays go as packets only where Embree's own kernels test every
             // primitive: on an AVX-512 EPYC 16-wide packets of a wavefront's bounce and shadow
@@ -364,7 +387,7 @@ mod imp {
             // EPYC 8-wide ones 0.998x), while through the user geometry's callbacks they ran 0.96x
             // (docs/performance.md, "Incoherent packets on AVX-512").
             let callbacks = quad_mode == QuadMode::User && !scene.quads.is_empty()
-                || opts.triangles == TriangleMode::User && !scene.triangles.is_empty();
+                || triangle_mode == TriangleMode::User && !scene.triangles.is_empty();
             let batch_packet = if callbacks { 1 } else { packet };
             // SAFETY: a live device.
             let raw = unsafe { rtcNewScene(device.raw) };
@@ -377,7 +400,8 @@ mod imp {
                 nquads: scene.quads.len() as u32,
                 packet,
                 batch_packet,
-                settings: opts.settings(widest),
+                settings: opts.settings(widest, !scene.triangles.is_empty()),
+                tri_pairs: None,
                 _quads: None,
                 _triangles: None,
                 _buffers: Vec::new(),
@@ -413,13 +437,31 @@ mod imp {
                 };
             }
             if !scene.triangles.is_empty() {
-                accel.tri_geom = match opts.triangles {
-                    TriangleMode::Native => {
+                // Where at least half the triangles pair, all go as Embree's quads (a triangle
+                // alone as the quad (v0, v1, v2, v2)): one BVH. Elsewhere the pairs are too
+                // few to pay, and the triangles go one each, as `Native` (the same bits); a
+                // second BVH for the triangles left alone rendered a height field 0.87× as fast.
+                let pairing = (triangle_mode == TriangleMode::Pairs)
+                    .then(|| crate::geometry::pairs::pair_triangles(&scene.triangles))
+                    .filter(|p| 2 * p.pairs.len() >= p.alone.len());
+                accel.tri_geom = match (triangle_mode, pairing) {
+                    (TriangleMode::Pairs, Some(mut p)) => {
+                        for &i in &p.alone {
+                            let v = scene.triangles[i as usize].v;
+                            p.quads.push([v[0], v[1], v[2], v[2]]);
+                            p.pairs.push([i; 2]);
+                        }
+                        let verts = padded(p.quads.iter().flat_map(|q| q.iter().flat_map(|&v| f(v))));
+                        let index = padded(0..4 * p.quads.len() as u32);
+                        accel.tri_pairs = Some(p.pairs);
+                        accel.attach_mesh(RTC_GEOMETRY_TYPE_QUAD, verts, index, 4, p.quads.len())
+                    }
+                    (TriangleMode::Pairs | TriangleMode::Native, _) => {
                         let verts = padded(scene.triangles.iter().flat_map(|t| t.v.into_iter().flat_map(f)));
                         let index = padded(0..3 * scene.triangles.len() as u32);
                         accel.attach_mesh(RTC_GEOMETRY_TYPE_TRIANGLE, verts, index, 3, scene.triangles.len())
                     }
-                    TriangleMode::User => {
+                    (TriangleMode::User, _) => {
                         let set = Box::new(PrimSet { prims: scene.triangles.clone() });
                         let id = user::attach(&device, raw, &set);
                         accel._triangles = Some(set);
@@ -481,13 +523,17 @@ mod imp {
 
         /// Global primitive index of an Embree hit.
         #[inline]
-        fn prim_of(&self, geom: u32, prim: u32) -> u32 {
+        fn prim_of(&self, geom: u32, prim: u32, u: f32, v: f32) -> u32 {
             if geom == self.quad_geom {
                 if self.quad_mode == QuadMode::Triangles {
                     prim / 2
                 } else {
                     prim
                 }
+            } else if let Some(pairs) = &self.tri_pairs {
+                // Embree's quad (v0, v1, v2, v3) is the triangles (v0, v1, v3), where
+                // u + v <= 1, and (v2, v3, v1).
+                self.nquads + pairs[prim as usize][(u + v > 1.0) as usize]
             } else {
                 self.nquads + prim
             }
@@ -495,7 +541,7 @@ mod imp {
 
         #[inline]
         fn hit_of(&self, geom: u32, prim: u32, t: f32, u: f32, v: f32) -> Option<Hit> {
-            (geom != INVALID_ID).then(|| Hit { t, prim: self.prim_of(geom, prim), u, v })
+            (geom != INVALID_ID).then(|| Hit { t, prim: self.prim_of(geom, prim, u, v), u, v })
         }
 
         /// Closest hits (t in (0, ∞)) of `rays` in packets of `width`, or one at a time (1).
