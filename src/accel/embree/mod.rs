@@ -124,10 +124,10 @@ impl EmbreeOptions {
 
     /// The triangles' representation on a CPU whose widest native Embree packet is `widest`:
     /// the one asked for, else two triangles a quad where Embree's AVX-512 kernels run (on a
-    /// 500,000-triangle height field 1.23× one Embree triangle each without the robust flag,
-    /// 1.045× with it; on the 81,920-triangle blob level, docs/performance.md, "Triangles in
-    /// pairs"), one each elsewhere (its quads lose to its triangles without AVX-512, as the
-    /// quads' default says).
+    /// 500,000-triangle height field 1.245× one Embree triangle each without the robust flag,
+    /// 1.027× with it; the 81,920-triangle blob pairs nothing and keeps its bits,
+    /// docs/performance.md, "Triangles in pairs"), one each elsewhere (its quads lose to its
+    /// triangles without AVX-512, as the quads' default says).
     pub fn triangle_mode(&self, widest: usize) -> TriangleMode {
         self.triangles.unwrap_or(if widest == 16 { TriangleMode::Pairs } else { TriangleMode::Native })
     }
