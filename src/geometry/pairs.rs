@@ -1,8 +1,9 @@
 //! Triangles joined in pairs across their shared edges, each pair one quad whose two
 //! triangles are the pair's: Embree's quad (v0, v1, v2, v3) is the triangles (v0, v1, v3) and
 //! (v2, v3, v1), tested together, and a BVH over half as many primitives (docs/performance.md,
-//! "Triangles in pairs": 1.03–1.05× on an 81,920-triangle mesh). The triangles stay exactly
-//! the mesh's, vertex for vertex; only how the backend groups them changes.
+//! "Triangles in pairs": a 500,000-triangle height field 1.245× as fast without the robust
+//! flag). The triangles stay exactly the mesh's, vertex for vertex; only how the backend
+//! groups them changes.
 
 use super::{Aabb, Triangle};
 use glam::Vec3A;
@@ -25,9 +26,8 @@ pub struct Pairing {
     pub alone: Vec<u32>,
 }
 
-/// The pairs of `tris`: shared edges are those whose end points
-/// are equal bit for bit, in either direction (the winding does not matter to a two-sided
-/// test). Greedy in index order: each unpaired triangle takes, of its unpaired neighbours
+/// The pairs of `tris`: shared edges are those whose end points are equal bit for bit, in
+/// either direction (the winding does not matter to a two-sided test). Greedy in index order: each unpaired triangle takes, of its unpaired neighbours
 /// whose union with it is `TIGHT`, the one that saves the most bounding-box surface area
 /// (what a BVH's cost counts), ties to the lowest index, so a mesh always pairs the same way.
 /// A grid's cell split on its diagonal becomes that cell again, where joining across the
@@ -45,7 +45,8 @@ pub fn pair_triangles(tris: &[Triangle]) -> Pairing {
     };
     // Every edge by a 64-bit hash of its end points, with its triangle and which edge it is,
     // sorted so that the edges a triangle shares lie side by side (a sort of 16-byte keys:
-    // the end points themselves made a 1M-triangle mesh's pairing twice as slow).
+    // the end points themselves as keys, and a second sort of the candidate pairs, took 3×
+    // as long on a 500,000-triangle mesh).
     let mut edges: Vec<(u64, u64)> = Vec::with_capacity(3 * tris.len());
     for i in 0..tris.len() {
         for e in 0..3 {
