@@ -854,5 +854,23 @@ mod imp {
             }
             assert!(EmbreeAccel::build(&scene, EmbreeOptions { packet: 2, ..Default::default() }).is_err());
         }
+
+        #[test]
+        fn triangles_pair_by_default_only_with_avx512_kernels() {
+            // Embree's quads beat its triangles only in its AVX-512 kernels; a choice made is
+            // kept; the header names the pairs only where a scene has triangles.
+            let d = EmbreeOptions::default();
+            assert_eq!(
+                (d.triangle_mode(16), d.triangle_mode(8), d.triangle_mode(4)),
+                (TriangleMode::Pairs, TriangleMode::Native, TriangleMode::Native)
+            );
+            for m in [TriangleMode::Pairs, TriangleMode::Native, TriangleMode::User] {
+                assert_eq!(EmbreeOptions { triangles: Some(m), ..d }.triangle_mode(16), m);
+                assert_eq!(EmbreeOptions { triangles: Some(m), ..d }.triangle_mode(8), m);
+            }
+            assert_eq!(d.settings(16, true), "embree, triangles in pairs");
+            assert_eq!(d.settings(16, false), "embree");
+            assert_eq!(d.settings(8, true), "embree");
+        }
     }
 }
