@@ -111,19 +111,17 @@ fn bench_scene(c: &mut Criterion, label: &str, scene: &Scene, quad_modes: bool) 
                 }
             }
         }
-        // Triangles one Embree triangle each (`--triangles native`) against the default's
-        // pairs as Embree's quads (the `embree-user` rows above), single rays and packets.
+        // Triangles in pairs as Embree's quads (`--triangles pairs`) against the robust
+        // default's one each (the `embree-user` rows above), single rays and packets.
         if !scene.triangles.is_empty() {
-            let one = EmbreeAccel::build(
-                scene,
-                EmbreeOptions { triangles: Some(TriangleMode::Native), ..Default::default() },
-            )
-            .unwrap();
+            let pairs =
+                EmbreeAccel::build(scene, EmbreeOptions { triangles: Some(TriangleMode::Pairs), ..Default::default() })
+                    .unwrap();
             for (kind, rays) in &sets {
-                let id = format!("{kind}/embree-triangles-one-each");
-                g.bench_function(BenchmarkId::new(&id, 1), |b| b.iter(|| trace_single(&one, rays, &mut hits)));
+                let id = format!("{kind}/embree-triangles-in-pairs");
+                g.bench_function(BenchmarkId::new(&id, 1), |b| b.iter(|| trace_single(&pairs, rays, &mut hits)));
                 g.bench_function(BenchmarkId::new(&id, 16), |b| {
-                    b.iter(|| one.intersect_packets(16, rays, 0.0, &mut hits, *kind == "coherent"))
+                    b.iter(|| pairs.intersect_packets(16, rays, 0.0, &mut hits, *kind == "coherent"))
                 });
             }
         }

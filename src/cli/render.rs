@@ -114,8 +114,8 @@ pub struct RenderArgs {
     pub quads: Option<QuadMode>,
     /// How the embree backend represents triangles: Embree's own, two that share an edge
     /// as one of its quads or one each, or radiant's watertight test in a user geometry (no
-    /// ray escapes a closed mesh) [default: pairs where Embree runs AVX-512 kernels, else
-    /// native: the faster for each]
+    /// ray escapes a closed mesh) [default: native; with --no-robust, pairs where Embree runs
+    /// AVX-512 kernels: the faster for each]
     #[arg(long, value_enum)]
     pub triangles: Option<TriangleMode>,
     /// Build the embree scene without RTC_SCENE_FLAG_ROBUST, as Mitsuba 3 does by default,

@@ -1,9 +1,9 @@
 //! The Intel Embree 3 backend (Debian's libembree-dev 3.13): a thin safe layer over our own
 //! FFI (`sys`, generated from the installed headers). Embree builds the BVH and traverses
-//! it; triangles are Embree's native primitives on shared buffers (with AVX-512 two
-//! triangles that share an edge as one of its quads, `geometry::pairs`); quads are ONE user
-//! geometry whose callbacks run radiant's Lagae–Dutré test over 1, 4, 8 or 16 lanes
-//! (`quads`).
+//! it; triangles are Embree's native primitives on shared buffers (with AVX-512 and without
+//! the robust flag, two triangles that share an edge as one of its quads, `geometry::pairs`);
+//! quads are ONE user geometry whose callbacks run radiant's Lagae–Dutré test over 1, 4, 8 or
+//! 16 lanes (`quads`).
 //!
 //! All of radiant's `unsafe` lives in this module, each block with a `// SAFETY:` line.
 
@@ -83,7 +83,8 @@ pub enum QuadMode {
 #[derive(Clone, Copy, Debug, PartialEq, Eq, clap::ValueEnum)]
 pub enum TriangleMode {
     /// Embree's native quads, each two triangles that share an edge (`geometry::pairs`): the
-    /// default where Embree runs its AVX-512 kernels (`triangle_mode`).
+    /// default without the robust flag where Embree runs its AVX-512 kernels
+    /// (`triangle_mode`).
     Pairs,
     /// Embree's native triangles, one each: the default elsewhere.
     Native,
@@ -123,13 +124,15 @@ impl EmbreeOptions {
     }
 
     /// The triangles' representation on a CPU whose widest native Embree packet is `widest`:
-    /// the one asked for, else two triangles a quad where Embree's AVX-512 kernels run (on a
-    /// 500,000-triangle height field 1.245× one Embree triangle each without the robust flag,
-    /// 1.027× with it; the 81,920-triangle blob pairs nothing and keeps its bits,
-    /// docs/performance.md, "Triangles in pairs"), one each elsewhere (its quads lose to its
-    /// triangles without AVX-512, as the quads' default says).
+    /// the one asked for, else two triangles a quad without the robust flag where Embree's
+    /// AVX-512 kernels run (a 500,000-triangle height field 1.245× one Embree triangle each;
+    /// the 81,920-triangle blob pairs nothing and keeps its bits; docs/performance.md,
+    /// "Triangles in pairs"), one each elsewhere: with the flag the height field rendered
+    /// 0.99–1.05× and a million-triangle one's single rays traced 0.87–0.99× as fast, and
+    /// without AVX-512 Embree's quads lose to its triangles, as the quads' default says.
     pub fn triangle_mode(&self, widest: usize) -> TriangleMode {
-        self.triangles.unwrap_or(if widest == 16 { TriangleMode::Pairs } else { TriangleMode::Native })
+        let pairs = widest == 16 && !self.robust;
+        self.triangles.unwrap_or(if pairs { TriangleMode::Pairs } else { TriangleMode::Native })
     }
 
     /// "embree", then each option that changes the bits and is not the default: how images
@@ -856,21 +859,25 @@ mod imp {
         }
 
         #[test]
-        fn triangles_pair_by_default_only_with_avx512_kernels() {
-            // Embree's quads beat its triangles only in its AVX-512 kernels; a choice made is
-            // kept; the header names the pairs only where a scene has triangles.
+        fn triangles_pair_by_default_only_without_the_robust_flag_on_avx512() {
+            // Embree's quads beat its triangles only in its AVX-512 kernels and without the
+            // robust flag; a choice made is kept; the header names the pairs only where a
+            // scene has triangles.
             let d = EmbreeOptions::default();
-            assert_eq!(
-                (d.triangle_mode(16), d.triangle_mode(8), d.triangle_mode(4)),
-                (TriangleMode::Pairs, TriangleMode::Native, TriangleMode::Native)
-            );
+            let fast = EmbreeOptions { robust: false, ..d };
+            assert_eq!([16, 8, 4].map(|w| d.triangle_mode(w)), [TriangleMode::Native; 3]);
+            let want = [TriangleMode::Pairs, TriangleMode::Native, TriangleMode::Native];
+            assert_eq!([16, 8, 4].map(|w| fast.triangle_mode(w)), want);
             for m in [TriangleMode::Pairs, TriangleMode::Native, TriangleMode::User] {
-                assert_eq!(EmbreeOptions { triangles: Some(m), ..d }.triangle_mode(16), m);
-                assert_eq!(EmbreeOptions { triangles: Some(m), ..d }.triangle_mode(8), m);
+                for o in [d, fast] {
+                    assert_eq!(EmbreeOptions { triangles: Some(m), ..o }.triangle_mode(16), m);
+                    assert_eq!(EmbreeOptions { triangles: Some(m), ..o }.triangle_mode(8), m);
+                }
             }
-            assert_eq!(d.settings(16, true), "embree, triangles in pairs");
-            assert_eq!(d.settings(16, false), "embree");
-            assert_eq!(d.settings(8, true), "embree");
+            assert_eq!(fast.settings(16, true), "embree, quads native, triangles in pairs, robust off");
+            assert_eq!(fast.settings(16, false), "embree, quads native, robust off");
+            assert_eq!(fast.settings(8, true), "embree, quads triangles, robust off");
+            assert_eq!(d.settings(16, true), "embree");
         }
     }
 }
