@@ -27,13 +27,16 @@ pub const MAX_SAMPLE: f32 = 1e13;
 
 pub type Sums = [i128; CHANNELS];
 
+/// 1.5·2⁵²: adding it to a float below 2⁵¹ in magnitude rounds the float to an integer, to
+/// nearest even, held in the sum's low mantissa bits (`to_fixed`, `fixed_small`).
+const MAGIC: f64 = 6_755_399_441_055_744.0;
+
 #[inline]
 fn to_fixed(x: f32) -> i128 {
     // Scaling by a power of two is exact in f64; only bits below 2⁻⁴⁰ are rounded away, to
     // nearest even. Below 2⁵¹ (radiance up to 2¹¹) adding and subtracting 1.5·2⁵² rounds in
     // the FPU and the hardware conversion to i64 is exact: f64::round and the f64 → i128
     // conversion are library calls that cost 5% of a render.
-    const MAGIC: f64 = 6_755_399_441_055_744.0;
     let y = x as f64 * (FRAC_BITS as f64).exp2();
     if y.abs() < 2_251_799_813_685_248.0 {
         ((y + MAGIC) - MAGIC) as i64 as i128
@@ -51,7 +54,6 @@ const SMALL: f32 = 2048.0;
 /// arithmetic that the compiler vectorises (the same bits as `to_fixed`, tested).
 #[inline(always)]
 fn fixed_small(l: &Sample) -> [i64; CHANNELS] {
-    const MAGIC: f64 = 6_755_399_441_055_744.0;
     let scale = (FRAC_BITS as f64).exp2();
     let x: [f32; CHANNELS] = std::array::from_fn(|k| l[k / 3][k % 3]);
     std::array::from_fn(|k| ((x[k] as f64 * scale + MAGIC).to_bits() as i64).wrapping_sub(MAGIC.to_bits() as i64))

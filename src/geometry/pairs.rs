@@ -70,10 +70,6 @@ pub fn pair_triangles(tris: &[Triangle]) -> Pairing {
         }
         start = end;
     }
-    let area = |b: &Aabb| {
-        let d = b.max - b.min;
-        d.x * d.y + d.y * d.z + d.z * d.x
-    };
     let boxes: Vec<Aabb> = tris.iter().map(Triangle::bounds).collect();
     let mut paired = vec![false; tris.len()];
     let mut out = Pairing::default();
@@ -86,13 +82,15 @@ pub fn pair_triangles(tris: &[Triangle]) -> Pairing {
         let mut best: Option<(f32, u32, usize)> = None;
         for e in 0..3 {
             let (s, end) = run[3 * i + e];
+            let shared = ends(i, e);
             for x in &edges[s as usize..end as usize] {
                 let (j, f) = ((x.1 >> 2) as usize, (x.1 & 3) as usize);
                 // An equal hash of other end points (a collision) is not a shared edge.
-                if paired[j] || ends(j, f) != ends(i, e) {
+                if paired[j] || ends(j, f) != shared {
                     continue;
                 }
-                let (a, b, u) = (area(&boxes[i]), area(&boxes[j]), area(&boxes[i].union(boxes[j])));
+                let (a, b) = (boxes[i].surface_area(), boxes[j].surface_area());
+                let u = boxes[i].union(boxes[j]).surface_area();
                 if u > TIGHT * a.max(b) {
                     continue;
                 }
