@@ -287,12 +287,17 @@ fn incoherent_batches_are_packets_only_where_no_geometry_calls_back() {
         };
         assert!(bad <= allowed, "{quads:?} {triangles:?}: {bad} batch hits differ");
         assert!(single[5].is_none() && single[700].is_none() && hits[5].is_none() && hits[700].is_none());
+        // Batches are shadow rays, which skip the walls (`accel::occluders`): they agree with
+        // single shadow rays, and nothing blocks short of the first hit.
         for far in [false, true] {
             let tmax = occlusion_limits(&rays, &single, far);
             let mut occ = vec![!far; rays.len()];
             e.occluded_batch(&rays, &tmax, &mut occ);
-            let wrong = occ.iter().zip(&single).filter(|(&o, h)| o != (far && h.is_some())).count();
+            let one: Vec<bool> = rays.iter().zip(&tmax).map(|(r, &t)| e.shadowed(r, t)).collect();
+            let wrong = occ.iter().zip(&one).filter(|(o, s)| o != s).count();
             assert!(wrong <= rays.len() / 20_000, "{quads:?} {triangles:?}: {wrong} occlusions wrong, past {far}");
+            let blocked = one.iter().filter(|&&b| b).count();
+            assert!(if far { blocked > rays.len() / 20 } else { blocked == 0 }, "{blocked} blocked, past {far}");
         }
     }
 }

@@ -36,6 +36,9 @@ pub struct Bvh {
     order: Vec<u32>,
     quads: Vec<Quad>,
     triangles: Vec<Triangle>,
+    /// The primitives that can block a shadow ray between surface points
+    /// (`occluders::blockers`), for `shadowed`; `None` where that is all of them.
+    shadow: Option<Box<Bvh>>,
 }
 
 struct BuildItem {
@@ -46,7 +49,17 @@ struct BuildItem {
 
 impl Bvh {
     pub fn build(scene: &Scene) -> Bvh {
-        Self::from_parts(scene.quads.clone(), scene.triangles.clone())
+        let mut bvh = Self::from_parts(scene.quads.clone(), scene.triangles.clone());
+        let blockers = super::occluders::blockers(scene);
+        if blockers.len() < scene.prim_count() {
+            let nq = scene.quads.len() as u32;
+            let (quads, triangles): (Vec<u32>, Vec<u32>) = blockers.iter().partition(|&&p| p < nq);
+            bvh.shadow = Some(Box::new(Self::from_parts(
+                quads.iter().map(|&p| scene.quads[p as usize]).collect(),
+                triangles.iter().map(|&p| scene.triangles[(p - nq) as usize]).collect(),
+            )));
+        }
+        bvh
     }
 
     /// A BVH over `shapes`, which must list quads before triangles (the global order).
@@ -73,7 +86,7 @@ impl Bvh {
             build_node(&mut items, 0, n, &mut nodes);
         }
         let order = items.iter().map(|it| it.prim).collect();
-        Bvh { nodes, order, quads, triangles }
+        Bvh { nodes, order, quads, triangles, shadow: None }
     }
 
     #[inline]
@@ -271,6 +284,10 @@ impl Intersector for Bvh {
             }
         });
         blocked
+    }
+
+    fn shadowed(&self, ray: &Ray, tmax: f32) -> bool {
+        self.shadow.as_deref().unwrap_or(self).occluded(ray, 0.0, tmax)
     }
 
     fn name(&self) -> &'static str {

@@ -4,6 +4,7 @@
 
 pub mod bvh;
 pub mod embree;
+pub mod occluders;
 
 use crate::geometry::{Hit, Ray};
 use crate::scene::Scene;
@@ -15,6 +16,13 @@ pub trait Intersector: Send + Sync {
     fn intersect(&self, ray: &Ray, tmin: f32, tmax: f32) -> Option<Hit>;
     /// Whether anything lies along the ray with t in (tmin, tmax).
     fn occluded(&self, ray: &Ray, tmin: f32, tmax: f32) -> bool;
+    /// `occluded` with t in (0, tmax) for a shadow ray between two surface points (a shading
+    /// point, lifted off a smooth face or not, and a point on an area light): a backend may
+    /// skip the primitives that cannot block such a ray (`occluders`). So may
+    /// `occluded_batch` and `occluded_coherent`, which take only such rays.
+    fn shadowed(&self, ray: &Ray, tmax: f32) -> bool {
+        self.occluded(ray, 0.0, tmax)
+    }
     /// Closest hits (t in (0, ∞)) of coherent rays, such as camera rays through neighbouring
     /// pixels; a backend with packet traversal overrides this.
     fn intersect_coherent(&self, rays: &[Ray], hits: &mut [Option<Hit>]) {
@@ -28,10 +36,10 @@ pub trait Intersector: Send + Sync {
             *h = self.intersect(r, 0.0, f32::INFINITY);
         }
     }
-    /// Whether each ray of a batch is blocked with t in (0, `tmax`) (a wavefront's shadow rays).
+    /// `shadowed` for each ray of a batch (a wavefront's shadow rays toward area lights).
     fn occluded_batch(&self, rays: &[Ray], tmax: &[f32], blocked: &mut [bool]) {
         for ((r, &t), b) in rays.iter().zip(tmax).zip(blocked.iter_mut()) {
-            *b = self.occluded(r, 0.0, t);
+            *b = self.shadowed(r, t);
         }
     }
     /// `occluded_batch` for shadow rays that leave neighbouring pixels' first hits toward the

@@ -256,7 +256,7 @@ impl PathTracer {
             let lobes = lobes::<MIRRORS>(lights, &v);
             let nums = rng.light(path.scatters, choose_light);
             if let Some(s) = self.light_sample(scene, lights, &v, lobes.as_ref(), &path, nums) {
-                if !accel.occluded(&s.ray, 0.0, s.dist) {
+                if !accel.shadowed(&s.ray, s.dist) {
                     path.out[s.layer] += s.value;
                 }
             }

@@ -306,9 +306,16 @@ mod imp {
         settings: String,
         /// Where triangles go to Embree in pairs (as quads): each quad's two triangles.
         tri_pairs: Option<Vec<[u32; 2]>>,
-        // Buffers Embree reads while the scene lives: never touched after attachment.
-        _quads: Option<Box<PrimSet<crate::geometry::Quad>>>,
-        _triangles: Option<Box<PrimSet<crate::geometry::Triangle>>>,
+        /// The primitives that can block a shadow ray between surface points
+        /// (`occluders::blockers`), for `shadowed`, `occluded_batch` and `occluded_coherent`;
+        /// `scene` itself where that is all of them.
+        shadow_scene: RTCScene,
+        // Buffers Embree reads while the scenes live: never touched after attachment. Embree
+        // holds each PrimSet's address, which a box keeps still while its Vec grows.
+        #[allow(clippy::vec_box)]
+        _quads: Vec<Box<PrimSet<crate::geometry::Quad>>>,
+        #[allow(clippy::vec_box)]
+        _triangles: Vec<Box<PrimSet<crate::geometry::Triangle>>>,
         _buffers: Vec<Box<[u32]>>,
     }
 
@@ -392,11 +399,9 @@ mod imp {
             let callbacks = quad_mode == QuadMode::User && !scene.quads.is_empty()
                 || triangle_mode == TriangleMode::User && !scene.triangles.is_empty();
             let batch_packet = if callbacks { 1 } else { packet };
-            // SAFETY: a live device.
-            let raw = unsafe { rtcNewScene(device.raw) };
             let mut accel = EmbreeAccel {
                 device: device.clone(),
-                scene: raw,
+                scene: std::ptr::null_mut(),
                 quad_geom: INVALID_ID,
                 tri_geom: INVALID_ID,
                 quad_mode,
@@ -405,11 +410,41 @@ mod imp {
                 batch_packet,
                 settings: opts.settings(widest, !scene.triangles.is_empty()),
                 tri_pairs: None,
-                _quads: None,
-                _triangles: None,
+                shadow_scene: std::ptr::null_mut(),
+                _quads: Vec::new(),
+                _triangles: Vec::new(),
                 _buffers: Vec::new(),
             };
-            let flags = if opts.robust { RTC_SCENE_FLAG_ROBUST } else { RTC_SCENE_FLAG_NONE };
+            accel.scene = accel.new_scene(opts.robust);
+            let (quad_geom, tri_geom, tri_pairs) =
+                accel.populate(accel.scene, &scene.quads, &scene.triangles, triangle_mode);
+            (accel.quad_geom, accel.tri_geom, accel.tri_pairs) = (quad_geom, tri_geom, tri_pairs);
+            let blockers = crate::accel::occluders::blockers(scene);
+            accel.shadow_scene = if blockers.len() == scene.prim_count() {
+                accel.scene
+            } else {
+                let (quads, triangles): (Vec<u32>, Vec<u32>) = blockers.iter().partition(|&&p| p < accel.nquads);
+                let quads: Vec<_> = quads.iter().map(|&p| scene.quads[p as usize]).collect();
+                let triangles: Vec<_> =
+                    triangles.iter().map(|&p| scene.triangles[(p - accel.nquads) as usize]).collect();
+                let raw = accel.new_scene(opts.robust);
+                accel.populate(raw, &quads, &triangles, triangle_mode);
+                raw
+            };
+            for raw in [accel.scene, accel.shadow_scene] {
+                // SAFETY: a live scene whose geometries are committed and whose buffers are
+                // owned by `accel`.
+                unsafe { rtcCommitScene(raw) };
+            }
+            device.check()?;
+            Ok(accel)
+        }
+
+        /// An empty scene with the robust flag or not, at the build quality radiant uses.
+        fn new_scene(&self, robust: bool) -> RTCScene {
+            // SAFETY: a live device.
+            let raw = unsafe { rtcNewScene(self.device.raw) };
+            let flags = if robust { RTC_SCENE_FLAG_ROBUST } else { RTC_SCENE_FLAG_NONE };
             // SAFETY: a live scene; flags and quality are valid enum values.
             unsafe {
                 rtcSetSceneFlags(raw, flags);
@@ -417,72 +452,83 @@ mod imp {
                 // than MEDIUM on the 1M-triangle bench mesh, at no extra build time there.
                 rtcSetSceneBuildQuality(raw, RTC_BUILD_QUALITY_HIGH);
             }
+            raw
+        }
+
+        /// Attaches `quads` and `triangles` to `raw` in this accelerator's modes, and returns
+        /// the quads' and triangles' geometry IDs and, where triangles went in pairs, each
+        /// Embree quad's two triangles.
+        fn populate(
+            &mut self,
+            raw: RTCScene,
+            quads: &[crate::geometry::Quad],
+            triangles: &[crate::geometry::Triangle],
+            triangle_mode: TriangleMode,
+        ) -> (u32, u32, Option<Vec<[u32; 2]>>) {
+            let (mut quad_geom, mut tri_geom, mut tri_pairs) = (INVALID_ID, INVALID_ID, None);
             let f = |v: glam::Vec3A| [v.x.to_bits(), v.y.to_bits(), v.z.to_bits()];
-            if !scene.quads.is_empty() {
-                accel.quad_geom = match quad_mode {
+            if !quads.is_empty() {
+                quad_geom = match self.quad_mode {
                     QuadMode::User => {
-                        let set = Box::new(PrimSet { prims: scene.quads.clone() });
-                        let id = user::attach(&device, raw, &set);
-                        accel._quads = Some(set);
+                        let set = Box::new(PrimSet { prims: quads.to_vec() });
+                        let id = user::attach(&self.device, raw, &set);
+                        self._quads.push(set);
                         id
                     }
                     QuadMode::Native => {
-                        let verts = padded(scene.quads.iter().flat_map(|q| q.vertices().into_iter().flat_map(f)));
-                        let index = padded(0..4 * scene.quads.len() as u32);
-                        accel.attach_mesh(RTC_GEOMETRY_TYPE_QUAD, verts, index, 4, scene.quads.len())
+                        let verts = padded(quads.iter().flat_map(|q| q.vertices().into_iter().flat_map(f)));
+                        let index = padded(0..4 * quads.len() as u32);
+                        self.attach_mesh(raw, RTC_GEOMETRY_TYPE_QUAD, verts, index, 4, quads.len())
                     }
                     QuadMode::Triangles => {
-                        let tris = scene.quads.iter().flat_map(|q| q.triangles());
+                        let tris = quads.iter().flat_map(|q| q.triangles());
                         let verts = padded(tris.flat_map(|t| t.v.into_iter().flat_map(f)));
-                        let index = padded(0..6 * scene.quads.len() as u32);
-                        accel.attach_mesh(RTC_GEOMETRY_TYPE_TRIANGLE, verts, index, 3, 2 * scene.quads.len())
+                        let index = padded(0..6 * quads.len() as u32);
+                        self.attach_mesh(raw, RTC_GEOMETRY_TYPE_TRIANGLE, verts, index, 3, 2 * quads.len())
                     }
                 };
             }
-            if !scene.triangles.is_empty() {
+            if !triangles.is_empty() {
                 // Where at least half the triangles pair, all go as Embree's quads (a triangle
                 // alone as the quad (v0, v1, v2, v2)): one BVH. Elsewhere the pairs are too
                 // few to pay, and the triangles go one each, as `Native` (the same bits); a
                 // second BVH for the triangles left alone rendered a height field 0.87× as fast.
                 let pairing = (triangle_mode == TriangleMode::Pairs)
-                    .then(|| crate::geometry::pairs::pair_triangles(&scene.triangles))
+                    .then(|| crate::geometry::pairs::pair_triangles(triangles))
                     .filter(|p| 2 * p.pairs.len() >= p.alone.len());
-                accel.tri_geom = match (triangle_mode, pairing) {
+                tri_geom = match (triangle_mode, pairing) {
                     (TriangleMode::Pairs, Some(mut p)) => {
                         for &i in &p.alone {
-                            let v = scene.triangles[i as usize].v;
+                            let v = triangles[i as usize].v;
                             p.quads.push([v[0], v[1], v[2], v[2]]);
                             p.pairs.push([i; 2]);
                         }
                         let verts = padded(p.quads.iter().flat_map(|q| q.iter().flat_map(|&v| f(v))));
                         let index = padded(0..4 * p.quads.len() as u32);
-                        accel.tri_pairs = Some(p.pairs);
-                        accel.attach_mesh(RTC_GEOMETRY_TYPE_QUAD, verts, index, 4, p.quads.len())
+                        tri_pairs = Some(p.pairs);
+                        self.attach_mesh(raw, RTC_GEOMETRY_TYPE_QUAD, verts, index, 4, p.quads.len())
                     }
                     (TriangleMode::Pairs | TriangleMode::Native, _) => {
-                        let verts = padded(scene.triangles.iter().flat_map(|t| t.v.into_iter().flat_map(f)));
-                        let index = padded(0..3 * scene.triangles.len() as u32);
-                        accel.attach_mesh(RTC_GEOMETRY_TYPE_TRIANGLE, verts, index, 3, scene.triangles.len())
+                        let verts = padded(triangles.iter().flat_map(|t| t.v.into_iter().flat_map(f)));
+                        let index = padded(0..3 * triangles.len() as u32);
+                        self.attach_mesh(raw, RTC_GEOMETRY_TYPE_TRIANGLE, verts, index, 3, triangles.len())
                     }
                     (TriangleMode::User, _) => {
-                        let set = Box::new(PrimSet { prims: scene.triangles.clone() });
-                        let id = user::attach(&device, raw, &set);
-                        accel._triangles = Some(set);
+                        let set = Box::new(PrimSet { prims: triangles.to_vec() });
+                        let id = user::attach(&self.device, raw, &set);
+                        self._triangles.push(set);
                         id
                     }
                 };
             }
-            // SAFETY: a live scene whose geometries are committed and whose buffers are owned
-            // by `accel`.
-            unsafe { rtcCommitScene(raw) };
-            device.check()?;
-            Ok(accel)
+            (quad_geom, tri_geom, tri_pairs)
         }
 
         /// Attaches a native triangle or quad mesh on shared buffers (`per` vertices a
         /// primitive, one vertex per corner) and returns its geometry ID.
         fn attach_mesh(
             &mut self,
+            raw: RTCScene,
             kind: RTCGeometryType,
             verts: Box<[u32]>,
             index: Box<[u32]>,
@@ -516,7 +562,7 @@ mod imp {
                     prims,
                 );
                 rtcCommitGeometry(g);
-                let id = rtcAttachGeometry(self.scene, g);
+                let id = rtcAttachGeometry(raw, g);
                 rtcReleaseGeometry(g);
                 self._buffers.push(verts);
                 self._buffers.push(index);
@@ -558,15 +604,28 @@ mod imp {
             }
         }
 
-        /// Occlusion of `rays` with t in (0, `tmax`) in packets of `width`, or one at a time (1).
+        /// Occlusion of shadow rays between surface points with t in (0, `tmax`), in packets
+        /// of `width` or one at a time (1), past the primitives that cannot block them.
         fn occlusions(&self, width: usize, rays: &[Ray], tmax: &[f32], blocked: &mut [bool]) {
             if width == 1 {
                 for ((r, &t), b) in rays.iter().zip(tmax).zip(blocked.iter_mut()) {
-                    *b = self.occluded(r, 0.0, t);
+                    *b = self.occluded_in(self.shadow_scene, r, 0.0, t);
                 }
             } else {
-                self.occluded_packets(width, rays, 0.0, tmax, blocked);
+                self.occluded_packets_in(self.shadow_scene, width, rays, 0.0, tmax, blocked);
             }
+        }
+
+        /// `occluded` in `raw`, the scene or the shadow scene.
+        fn occluded_in(&self, raw: RTCScene, ray: &Ray, tmin: f32, tmax: f32) -> bool {
+            if !valid_ray(ray, tmin, tmax) {
+                return false;
+            }
+            let mut r = rtc_ray(ray, tmin, tmax);
+            let mut ctx = context(RTC_INTERSECT_CONTEXT_FLAG_INCOHERENT);
+            // SAFETY: a committed scene and a properly initialised RTCRay.
+            unsafe { rtcOccluded1(raw, &mut ctx, &mut r) };
+            r.tfar == f32::NEG_INFINITY
         }
 
         /// The packet width of `intersect_batch` and `occluded_batch` (1: single rays).
@@ -644,10 +703,23 @@ mod imp {
 
         /// Occlusion of `rays` up to `tmax[i]`, traced as packets of `width` lanes.
         pub fn occluded_packets(&self, width: usize, rays: &[Ray], tmin: f32, tmax: &[f32], out: &mut [bool]) {
+            self.occluded_packets_in(self.scene, width, rays, tmin, tmax, out)
+        }
+
+        /// `occluded_packets` in `raw`, the scene or the shadow scene.
+        fn occluded_packets_in(
+            &self,
+            raw: RTCScene,
+            width: usize,
+            rays: &[Ray],
+            tmin: f32,
+            tmax: &[f32],
+            out: &mut [bool],
+        ) {
             match width {
-                4 => occlusion_packet!(self, rays, tmin, tmax, out, 4, RTCRay4, Valid4, rtcOccluded4),
-                8 => occlusion_packet!(self, rays, tmin, tmax, out, 8, RTCRay8, Valid8, rtcOccluded8),
-                _ => occlusion_packet!(self, rays, tmin, tmax, out, 16, RTCRay16, Valid16, rtcOccluded16),
+                4 => occlusion_packet!(raw, rays, tmin, tmax, out, 4, RTCRay4, Valid4, rtcOccluded4),
+                8 => occlusion_packet!(raw, rays, tmin, tmax, out, 8, RTCRay8, Valid8, rtcOccluded8),
+                _ => occlusion_packet!(raw, rays, tmin, tmax, out, 16, RTCRay16, Valid16, rtcOccluded16),
             }
         }
     }
@@ -731,7 +803,7 @@ mod imp {
     }
 
     macro_rules! occlusion_packet {
-        ($self:ident, $rays:ident, $tmin:ident, $tmax:ident, $out:ident, $n:literal, $r:ident, $valid:ident, $call:ident) => {{
+        ($scene:ident, $rays:ident, $tmin:ident, $tmax:ident, $out:ident, $n:literal, $r:ident, $valid:ident, $call:ident) => {{
             // Zeroed once, as for the intersection packets.
             // SAFETY: RTCRayN is plain old data: all-zero is valid.
             let mut r: $r = unsafe { std::mem::zeroed() };
@@ -740,7 +812,7 @@ mod imp {
                 set_lanes!(r, valid, rays, $tmin, |i: usize| tmax[i]);
                 let mut ctx = context(RTC_INTERSECT_CONTEXT_FLAG_INCOHERENT);
                 // SAFETY: as for the intersection packets.
-                unsafe { $call(valid.0.as_ptr(), $self.scene, &mut ctx, &mut r) };
+                unsafe { $call(valid.0.as_ptr(), $scene, &mut ctx, &mut r) };
                 for (i, o) in out.iter_mut().enumerate() {
                     *o = r.tfar[i] == f32::NEG_INFINITY;
                 }
@@ -762,14 +834,11 @@ mod imp {
         }
 
         fn occluded(&self, ray: &Ray, tmin: f32, tmax: f32) -> bool {
-            if !valid_ray(ray, tmin, tmax) {
-                return false;
-            }
-            let mut r = rtc_ray(ray, tmin, tmax);
-            let mut ctx = context(RTC_INTERSECT_CONTEXT_FLAG_INCOHERENT);
-            // SAFETY: a committed scene and a properly initialised RTCRay.
-            unsafe { rtcOccluded1(self.scene, &mut ctx, &mut r) };
-            r.tfar == f32::NEG_INFINITY
+            self.occluded_in(self.scene, ray, tmin, tmax)
+        }
+
+        fn shadowed(&self, ray: &Ray, tmax: f32) -> bool {
+            self.occluded_in(self.shadow_scene, ray, 0.0, tmax)
         }
 
         fn intersect_coherent(&self, rays: &[Ray], hits: &mut [Option<Hit>]) {
@@ -799,9 +868,14 @@ mod imp {
 
     impl Drop for EmbreeAccel {
         fn drop(&mut self) {
-            // SAFETY: the scene is released exactly once, before the buffers it reads (fields
+            // SAFETY: each scene is released exactly once, before the buffers it reads (fields
             // drop after this body) and before the device (held by Arc).
-            unsafe { rtcReleaseScene(self.scene) };
+            unsafe {
+                if self.shadow_scene != self.scene {
+                    rtcReleaseScene(self.shadow_scene);
+                }
+                rtcReleaseScene(self.scene);
+            }
         }
     }
 

@@ -1,0 +1,126 @@
+//! Shadow rays toward area lights skip the primitives on supporting planes
+//! (`accel::occluders`): on every backend and Embree representation, each such ray between
+//! two surface points is blocked exactly when a full occlusion query says it is.
+
+mod common;
+use glam::Vec3A;
+use radiant::accel::{self, embree, Backend, BuildOptions, Intersector};
+use radiant::geometry::{offset_origin, Quad, Ray};
+use radiant::rng::Rng;
+use radiant::sampling::uniform_triangle;
+use radiant::scene::{Scene, Shape};
+
+fn shipped(name: &str) -> Scene {
+    Scene::load(&std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("scenes").join(name)).unwrap()
+}
+
+/// Mitsuba's box with a shelf under the floor, outside the room: the floor's plane then has
+/// points on both sides, and a ray from the shelf up to the light crosses it.
+fn box_over_a_shelf() -> Scene {
+    let mut s = shipped("mitsuba_cornell_box.toml");
+    let q = |x: f32, z: f32| Vec3A::new(x, -1.5, z);
+    s.quads.push(Quad::new([q(-0.5, -0.5), q(0.5, -0.5), q(0.5, 0.5), q(-0.5, 0.5)]));
+    s.quad_materials.push(s.quad_materials[0]);
+    s
+}
+
+/// `n` shadow rays between random points of the scene's surfaces, with their lengths: each end
+/// moved off its surface toward the other as the renderer does, and none in a face's plane
+/// (the renderer's shadow rays leave and arrive at a positive cosine).
+fn surface_segments(scene: &Scene, n: usize, seed: u64) -> Vec<(Ray, f32)> {
+    let mut rng = Rng::for_stream(seed, 0, 0);
+    // Primitives by area, as a light's points and (roughly) shading points fall on them.
+    let cdf: Vec<f32> = (0..scene.prim_count() as u32)
+        .scan(0.0, |acc, p| {
+            *acc += scene.shape(p).area();
+            Some(*acc)
+        })
+        .collect();
+    let total = *cdf.last().unwrap();
+    let mut end = || {
+        let pick = rng.next_f32() * total;
+        let p = cdf.partition_point(|&c| c <= pick).min(cdf.len() - 1) as u32;
+        let (u, v) = (rng.next_f32(), rng.next_f32());
+        let (x, corners) = match scene.shape(p) {
+            Shape::Quad(q) => (q.point(u, v), q.vertices().to_vec()),
+            Shape::Triangle(t) => {
+                let (b1, b2) = uniform_triangle(u, v);
+                (t.point(b1, b2), t.v.to_vec())
+            }
+        };
+        let scale = corners.iter().fold(0.0f32, |m, c| m.max(c.abs().max_element()));
+        (x, scene.shape(p).normal(), scale)
+    };
+    let mut out = Vec::with_capacity(n);
+    while out.len() < n {
+        let ((a, na, sa), (b, nb, sb)) = (end(), end());
+        let ab = b - a;
+        let grazing = |n: Vec3A| n.dot(ab).abs() <= 1e-3 * ab.length();
+        if ab.length_squared() == 0.0 || grazing(na) || grazing(nb) {
+            continue;
+        }
+        let a = offset_origin(a, if na.dot(ab) > 0.0 { na } else { -na }, sa);
+        let b = offset_origin(b, if nb.dot(ab) < 0.0 { nb } else { -nb }, sb);
+        out.push((Ray { o: a, d: (b - a).normalize() }, (b - a).length()));
+    }
+    out
+}
+
+/// Every backend and Embree representation this build has.
+fn accelerators(scene: &Scene) -> Vec<(String, Box<dyn Intersector>)> {
+    let mut out = Vec::new();
+    for backend in common::backends() {
+        let modes: &[(Option<embree::QuadMode>, bool)] = match backend {
+            Backend::Bvh => &[(None, true)],
+            Backend::Embree => &[
+                (Some(embree::QuadMode::User), true),
+                (Some(embree::QuadMode::Native), false),
+                (Some(embree::QuadMode::Triangles), false),
+                (None, false),
+            ],
+        };
+        for &(quads, robust) in modes {
+            let mut opts = BuildOptions::new(backend);
+            opts.embree.quads = quads;
+            opts.embree.robust = robust;
+            let (a, _) = accel::build(scene, &opts).unwrap();
+            out.push((format!("{} {quads:?} robust {robust}", a.name()), a));
+        }
+    }
+    out
+}
+
+#[test]
+fn shadow_rays_between_surface_points_see_every_blocker() {
+    // 100,000 segments a scene: none may change its verdict (single rays, incoherent batches,
+    // coherent packets) when the culled primitives are left out, where a blocker culled by
+    // mistake shows as a difference; and a tenth or more are blocked, so that is tested. The
+    // scenes: both boxes (walls culled), the shelf (the floor must stay), and the mesh box
+    // (triangles, in pairs where Embree pairs them).
+    let scenes = [
+        ("built-in", Scene::cornell_box()),
+        ("Mitsuba's", shipped("mitsuba_cornell_box.toml")),
+        ("shelf", box_over_a_shelf()),
+        ("mesh", shipped("cornell_mesh.toml")),
+    ];
+    for (name, scene) in scenes {
+        let segments = surface_segments(&scene, 100_000, 7);
+        let (rays, tmax): (Vec<Ray>, Vec<f32>) = segments.iter().copied().unzip();
+        for (how, accel) in accelerators(&scene) {
+            let full: Vec<bool> = segments.iter().map(|(r, t)| accel.occluded(r, 0.0, *t)).collect();
+            let single: Vec<bool> = segments.iter().map(|(r, t)| accel.shadowed(r, *t)).collect();
+            let (mut batch, mut coherent) = (vec![false; rays.len()], vec![false; rays.len()]);
+            accel.occluded_batch(&rays, &tmax, &mut batch);
+            accel.occluded_coherent(&rays, &tmax, &mut coherent);
+            let differ = |v: &[bool]| v.iter().zip(&full).filter(|(a, b)| a != b).count();
+            let blocked = full.iter().filter(|&&b| b).count();
+            assert!(blocked > segments.len() / 10, "{name}, {how}: {blocked} blocked");
+            assert_eq!(
+                (differ(&single), differ(&batch), differ(&coherent)),
+                (0, 0, 0),
+                "{name}, {how}: single, batch and coherent differences in {} segments",
+                segments.len()
+            );
+        }
+    }
+}
