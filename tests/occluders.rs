@@ -6,6 +6,8 @@ mod common;
 use glam::Vec3A;
 use radiant::accel::{self, embree, Backend, BuildOptions, Intersector};
 use radiant::geometry::{offset_origin, Quad, Ray};
+use radiant::integrator::Integrator;
+use radiant::render::{render, RenderOptions};
 use radiant::rng::Rng;
 use radiant::sampling::uniform_triangle;
 use radiant::scene::{Scene, Shape};
@@ -122,5 +124,30 @@ fn shadow_rays_between_surface_points_see_every_blocker() {
                 segments.len()
             );
         }
+    }
+}
+
+#[test]
+fn a_point_light_outside_a_closed_room_lights_nothing_inside() {
+    // Every wall of a closed room lies on a supporting plane, so shadow rays toward area
+    // lights skip them all; a point light's do not (it may sit anywhere): one outside the room
+    // must leave every layer of every pixel black, on each backend and integrator.
+    let material = "[materials.wall]\ntype = \"lambert\"\nkd = [0.5, 0.5, 0.5]\n";
+    let camera = "[camera]\nposition = [0.5, 0.5, 0.5]\nlook_at = [0.9, 0.3, 0.1]\nfov_y = 120\n";
+    let light = "[[point_lights]]\nposition = [0.5, 0.5, 3.0]\nintensity = [100, 100, 100]\n";
+    let toml = common::closed_box_toml(1.0, material, camera) + light;
+    let scene = Scene::from_toml(&toml, "room").unwrap();
+    for backend in common::backends() {
+        let (accel, _) = accel::build(&scene, &BuildOptions::new(backend)).unwrap();
+        for integrator in [Integrator::Wavefront, Integrator::Scalar] {
+            let opts = RenderOptions { width: 8, height: 8, spp: 16, integrator, ..Default::default() };
+            let film = render(&scene, accel.as_ref(), &opts).unwrap();
+            let lit = (0..3).flat_map(|k| film.layer(k)).filter(|c| c.max_element() != 0.0).count();
+            assert_eq!(lit, 0, "{backend:?} {integrator:?}");
+        }
+        // Where the walls are skipped: a ray from inside to the light is blocked, and would
+        // not be as a shadow ray toward an area light.
+        let ray = Ray { o: Vec3A::splat(0.5), d: Vec3A::Z };
+        assert!(accel.occluded(&ray, 0.0, 2.5) && !accel.shadowed(&ray, 2.5), "{backend:?}");
     }
 }
