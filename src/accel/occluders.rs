@@ -29,8 +29,8 @@ type Point = Vec4;
 /// Scenes of more primitives keep them all as blockers: the backends' second tree over the
 /// blockers, which holds the meshes again, would then cost more to build and hold than
 /// leaving a few walls out of shadow rays saves. Mitsuba's box rendered 1.05–1.08× as fast
-/// without its walls in them; the box with the 81,920-triangle blob 1.024×, for 75 ms more
-/// build (290 against 216 ms, medians of 3; docs/performance.md).
+/// without its walls in them; the box with the 81,920-triangle blob 1.024×, for about 60 ms
+/// more build (277 against 216 ms; docs/performance.md).
 pub const MAX_PRIMS: usize = 1 << 17;
 
 /// The global indices (quads first, then triangles) of the primitives that can block a ray

@@ -427,8 +427,13 @@ mod imp {
                 let quads: Vec<_> = quads.iter().map(|&p| scene.quads[p as usize]).collect();
                 let triangles: Vec<_> =
                     triangles.iter().map(|&p| scene.triangles[(p - accel.nquads) as usize]).collect();
+                // Where the scene's triangles did not pair, these (the same, or fewer) are not
+                // paired again: on the 81,920-triangle blob that took 30 ms of the build (277
+                // against 309 ms, medians of 5) and found nothing.
+                let unpaired = triangle_mode == TriangleMode::Pairs && accel.tri_pairs.is_none();
+                let mode = if unpaired { TriangleMode::Native } else { triangle_mode };
                 let raw = accel.new_scene(opts.robust);
-                accel.populate(raw, &quads, &triangles, triangle_mode);
+                accel.populate(raw, &quads, &triangles, mode);
                 raw
             };
             for raw in [accel.scene, accel.shadow_scene] {
