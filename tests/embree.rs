@@ -3,17 +3,13 @@
 #![cfg(has_embree)]
 
 mod common;
-use common::{random_rays, rel_mse};
+use common::{random_rays, rel_mse, shipped};
 use glam::Vec3A;
 use radiant::accel::bvh::Bvh;
 use radiant::accel::embree::{EmbreeAccel, EmbreeOptions, QuadMode, TriangleMode};
 use radiant::accel::Intersector;
 use radiant::geometry::{Hit, Ray};
 use radiant::scene::{Scene, Shape};
-
-fn shipped(name: &str) -> Scene {
-    Scene::load(&std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("scenes").join(name)).unwrap()
-}
 
 fn embree(scene: &Scene, quads: QuadMode, triangles: TriangleMode) -> EmbreeAccel {
     EmbreeAccel::build(

@@ -3,6 +3,7 @@
 //! two surface points is blocked exactly when a full occlusion query says it is.
 
 mod common;
+use common::shipped;
 use glam::Vec3A;
 use radiant::accel::{self, embree, Backend, BuildOptions, Intersector};
 use radiant::geometry::{offset_origin, Quad, Ray};
@@ -11,10 +12,6 @@ use radiant::render::{render, RenderOptions};
 use radiant::rng::Rng;
 use radiant::sampling::uniform_triangle;
 use radiant::scene::{Scene, Shape};
-
-fn shipped(name: &str) -> Scene {
-    Scene::load(&std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("scenes").join(name)).unwrap()
-}
 
 /// Mitsuba's box with a shelf under the floor, outside the room: the floor's plane then has
 /// points on both sides, and a ray from the shelf up to the light crosses it.

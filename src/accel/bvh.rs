@@ -50,15 +50,7 @@ struct BuildItem {
 impl Bvh {
     pub fn build(scene: &Scene) -> Bvh {
         let mut bvh = Self::from_parts(scene.quads.clone(), scene.triangles.clone());
-        let blockers = super::occluders::blockers(scene);
-        if blockers.len() < scene.prim_count() {
-            let nq = scene.quads.len() as u32;
-            let (quads, triangles): (Vec<u32>, Vec<u32>) = blockers.iter().partition(|&&p| p < nq);
-            bvh.shadow = Some(Box::new(Self::from_parts(
-                quads.iter().map(|&p| scene.quads[p as usize]).collect(),
-                triangles.iter().map(|&p| scene.triangles[(p - nq) as usize]).collect(),
-            )));
-        }
+        bvh.shadow = super::occluders::blocking_shapes(scene).map(|(q, t)| Box::new(Self::from_parts(q, t)));
         bvh
     }
 

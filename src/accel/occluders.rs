@@ -8,7 +8,7 @@
 //! it (`Intersector::shadowed`). A point light can sit anywhere and move between frames, so
 //! its shadow rays still see every primitive (`Intersector::occluded`).
 
-use crate::geometry::Aabb;
+use crate::geometry::{Aabb, Quad, Triangle};
 use crate::scene::Scene;
 use glam::{Vec3A, Vec4};
 use rayon::prelude::*;
@@ -83,6 +83,21 @@ pub fn blockers(scene: &Scene) -> Vec<u32> {
         keep[i as usize] = lo < -tol && hi > tol;
     }
     (0..n as u32).filter(|&i| keep[i as usize]).collect()
+}
+
+/// The quads and triangles of `scene` that can block a shadow ray between surface points
+/// (`blockers`), for a backend's second tree; `None` where that is all of them.
+pub fn blocking_shapes(scene: &Scene) -> Option<(Vec<Quad>, Vec<Triangle>)> {
+    let blockers = blockers(scene);
+    if blockers.len() == scene.prim_count() {
+        return None;
+    }
+    let nq = scene.quads.len() as u32;
+    let (quads, triangles): (Vec<u32>, Vec<u32>) = blockers.iter().partition(|&&p| p < nq);
+    Some((
+        quads.iter().map(|&p| scene.quads[p as usize]).collect(),
+        triangles.iter().map(|&p| scene.triangles[(p - nq) as usize]).collect(),
+    ))
 }
 
 /// How far below and above the plane normal·x = d the points reach, margins included.

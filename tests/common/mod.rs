@@ -19,6 +19,11 @@ pub fn backends() -> Vec<Backend> {
     b
 }
 
+/// A scene shipped in scenes/, by file name.
+pub fn shipped(name: &str) -> Scene {
+    Scene::load(&std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("scenes").join(name)).unwrap()
+}
+
 /// Both samplers: every property a render keeps, it keeps for each.
 pub const SAMPLERS: [SamplerKind; 2] = [SamplerKind::Sobol, SamplerKind::Independent];
 

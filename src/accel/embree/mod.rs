@@ -295,8 +295,8 @@ mod imp {
     pub struct EmbreeAccel {
         device: Arc<Device>,
         scene: RTCScene,
+        /// The quads' geometry ID; a hit on any other geometry is a triangle's.
         quad_geom: u32,
-        tri_geom: u32,
         quad_mode: QuadMode,
         nquads: u32,
         packet: usize,
@@ -403,7 +403,6 @@ mod imp {
                 device: device.clone(),
                 scene: std::ptr::null_mut(),
                 quad_geom: INVALID_ID,
-                tri_geom: INVALID_ID,
                 quad_mode,
                 nquads: scene.quads.len() as u32,
                 packet,
@@ -416,31 +415,26 @@ mod imp {
                 _buffers: Vec::new(),
             };
             accel.scene = accel.new_scene(opts.robust);
-            let (quad_geom, tri_geom, tri_pairs) =
+            (accel.quad_geom, accel.tri_pairs) =
                 accel.populate(accel.scene, &scene.quads, &scene.triangles, triangle_mode);
-            (accel.quad_geom, accel.tri_geom, accel.tri_pairs) = (quad_geom, tri_geom, tri_pairs);
-            let blockers = crate::accel::occluders::blockers(scene);
-            accel.shadow_scene = if blockers.len() == scene.prim_count() {
-                accel.scene
-            } else {
-                let (quads, triangles): (Vec<u32>, Vec<u32>) = blockers.iter().partition(|&&p| p < accel.nquads);
-                let quads: Vec<_> = quads.iter().map(|&p| scene.quads[p as usize]).collect();
-                let triangles: Vec<_> =
-                    triangles.iter().map(|&p| scene.triangles[(p - accel.nquads) as usize]).collect();
-                // Where the scene's triangles did not pair, these (the same, or fewer) are not
-                // paired again: on the 81,920-triangle blob that took 30 ms of the build (277
-                // against 309 ms, medians of 5) and found nothing.
-                let unpaired = triangle_mode == TriangleMode::Pairs && accel.tri_pairs.is_none();
-                let mode = if unpaired { TriangleMode::Native } else { triangle_mode };
-                let raw = accel.new_scene(opts.robust);
-                accel.populate(raw, &quads, &triangles, mode);
-                raw
+            // SAFETY: a live scene whose geometries are committed and whose buffers are owned
+            // by `accel`.
+            unsafe { rtcCommitScene(accel.scene) };
+            accel.shadow_scene = match crate::accel::occluders::blocking_shapes(scene) {
+                None => accel.scene,
+                Some((quads, triangles)) => {
+                    // Where the scene's triangles did not pair, these (the same, or fewer) are
+                    // not paired again: on the 81,920-triangle blob that took 30 ms of the
+                    // build (277 against 309 ms, medians of 5) and found nothing.
+                    let unpaired = triangle_mode == TriangleMode::Pairs && accel.tri_pairs.is_none();
+                    let mode = if unpaired { TriangleMode::Native } else { triangle_mode };
+                    let raw = accel.new_scene(opts.robust);
+                    accel.populate(raw, &quads, &triangles, mode);
+                    // SAFETY: as above.
+                    unsafe { rtcCommitScene(raw) };
+                    raw
+                }
             };
-            for raw in [accel.scene, accel.shadow_scene] {
-                // SAFETY: a live scene whose geometries are committed and whose buffers are
-                // owned by `accel`.
-                unsafe { rtcCommitScene(raw) };
-            }
             device.check()?;
             Ok(accel)
         }
@@ -461,16 +455,16 @@ mod imp {
         }
 
         /// Attaches `quads` and `triangles` to `raw` in this accelerator's modes, and returns
-        /// the quads' and triangles' geometry IDs and, where triangles went in pairs, each
-        /// Embree quad's two triangles.
+        /// the quads' geometry ID and, where triangles went in pairs, each Embree quad's two
+        /// triangles.
         fn populate(
             &mut self,
             raw: RTCScene,
             quads: &[crate::geometry::Quad],
             triangles: &[crate::geometry::Triangle],
             triangle_mode: TriangleMode,
-        ) -> (u32, u32, Option<Vec<[u32; 2]>>) {
-            let (mut quad_geom, mut tri_geom, mut tri_pairs) = (INVALID_ID, INVALID_ID, None);
+        ) -> (u32, Option<Vec<[u32; 2]>>) {
+            let (mut quad_geom, mut tri_pairs) = (INVALID_ID, None);
             let f = |v: glam::Vec3A| [v.x.to_bits(), v.y.to_bits(), v.z.to_bits()];
             if !quads.is_empty() {
                 quad_geom = match self.quad_mode {
@@ -501,7 +495,8 @@ mod imp {
                 let pairing = (triangle_mode == TriangleMode::Pairs)
                     .then(|| crate::geometry::pairs::pair_triangles(triangles))
                     .filter(|p| 2 * p.pairs.len() >= p.alone.len());
-                tri_geom = match (triangle_mode, pairing) {
+                // The triangles' geometry ID is not kept: every other hit is theirs.
+                let _ = match (triangle_mode, pairing) {
                     (TriangleMode::Pairs, Some(mut p)) => {
                         for &i in &p.alone {
                             let v = triangles[i as usize].v;
@@ -526,7 +521,7 @@ mod imp {
                     }
                 };
             }
-            (quad_geom, tri_geom, tri_pairs)
+            (quad_geom, tri_pairs)
         }
 
         /// Attaches a native triangle or quad mesh on shared buffers (`per` vertices a
