@@ -321,6 +321,31 @@ fn info_says_how_each_kind_of_ray_is_traced() {
 }
 
 #[test]
+fn info_says_which_primitives_shadow_rays_skip() {
+    // The built-in box's floor, ceiling, back and left walls have the whole scene on one
+    // side (its right wall leans: the floor's corner pokes out past it).
+    let o = radiant().arg("info").output().unwrap();
+    let text = String::from_utf8_lossy(&o.stdout);
+    let line = text.lines().find(|l| l.starts_with("shadows:")).unwrap_or_else(|| panic!("{text}"));
+    assert!(line.contains("skip 4 of 16 primitives"), "{line}");
+    // Two triangles through each other's planes: either can block the other's shadow rays.
+    let dir = tempfile::tempdir().unwrap();
+    let obj = dir.path().join("cross.obj");
+    std::fs::write(&obj, "v 0 0 0\nv 2 0 0\nv 0 2 0\nv 1 0 -1\nv 1 0 1\nv 1 1 0\nf 1 2 3\nf 4 5 6\n").unwrap();
+    let toml = dir.path().join("cross.toml");
+    std::fs::write(
+        &toml,
+        "[camera]\nposition = [2, 2, 2]\nlook_at = [0, 0, 0]\nfov_y = 40\n\n[materials.white]\ntype = \"lambert\"\nkd = [0.5, 0.5, 0.5]\n\n[[meshes]]\nfile = \"cross.obj\"\nmaterial = \"white\"\n\n[[point_lights]]\nposition = [3, 3, 3]\nintensity = [10, 10, 10]\n",
+    )
+    .unwrap();
+    let o = radiant().arg("info").arg(&toml).output().unwrap();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let text = String::from_utf8_lossy(&o.stdout);
+    let line = text.lines().find(|l| l.starts_with("shadows:")).unwrap_or_else(|| panic!("{text}"));
+    assert!(line.contains("test all 2 primitives"), "{line}");
+}
+
+#[test]
 fn closed_stdout_is_not_a_panic() {
     // `radiant info | head -1`: the reader is gone before radiant writes.
     let mut child = radiant()

@@ -43,6 +43,7 @@ pub fn run(args: InfoArgs) -> Result<()> {
     if let Some(r) = scene.camera_region {
         out!("rrf eyes:   {}, looking into {}", box_text(&r.eye), box_text(&r.target));
     }
+    out!("shadows:    {}", shadow_text(&scene));
     out!("materials:  {}", scene.materials.len());
     out!("bounds:     {}", box_text(&b));
     let s = scene.settings;
@@ -119,6 +120,24 @@ fn describe_image(path: &Path) -> Result<()> {
         out!("header:     {k} = {v}");
     }
     Ok(())
+}
+
+/// Which primitives shadow rays toward area lights test (`accel::occluders`).
+fn shadow_text(scene: &radiant::scene::Scene) -> String {
+    use radiant::accel::occluders;
+    let n = scene.prim_count();
+    if n > occluders::MAX_PRIMS {
+        return format!(
+            "rays toward area lights test all {n} primitives (past {} the scene keeps one tree)",
+            occluders::MAX_PRIMS
+        );
+    }
+    match n - occluders::blockers(scene).len() {
+        0 => format!("rays toward area lights test all {n} primitives (none lies on a plane with the whole scene on one side)"),
+        skip => format!(
+            "rays toward area lights skip {skip} of {n} primitives (on planes with the whole scene on one side, such as a room's walls: they can block no such ray)"
+        ),
+    }
 }
 
 fn box_text(b: &radiant::geometry::Aabb) -> String {
