@@ -17,8 +17,14 @@ fn scene(name: &str) -> Scene {
 /// The PLY box with its Phong torus made Lambertian: a plain scene (`PathTracer::fused`) with
 /// vertex normals, whose shading normals and lifted shadow origins the fused turn must take.
 fn lambertian_ply() -> Scene {
+    lambertian("cornell_ply.toml")
+}
+
+/// The scene file with every Phong material made Lambertian (of the same kd), so that it takes
+/// the fused turn.
+fn lambertian(file: &str) -> Scene {
     use radiant::bsdf::{Bsdf, Lambert};
-    let mut s = scene("cornell_ply.toml");
+    let mut s = scene(file);
     for m in &mut s.materials {
         if let Bsdf::Phong(p) = m.bsdf {
             m.bsdf = Bsdf::Lambert(Lambert { kd: p.kd });
@@ -56,6 +62,7 @@ fn wavefront_equals_scalar_bit_for_bit_with_sobol() {
         ("ply", scene("cornell_ply.toml")),
         ("ply, Lambertian", lambertian_ply()),
         ("two lights", scene("stability/both.toml")),
+        ("two lights, Lambertian", lambertian("stability/both.toml")),
     ];
     for (name, s) in &scenes {
         for b in backends() {
@@ -140,6 +147,8 @@ fn fused_turns_equal_the_stages_bit_for_bit() {
         ("mitsuba", scene("mitsuba_cornell_box.toml")),
         ("built-in", Scene::cornell_box()),
         ("ply, Lambertian", lambertian_ply()),
+        // Two lights: each lane's own choice, where one light is every lane's.
+        ("two lights, Lambertian", lambertian("stability/both.toml")),
     ] {
         let lights = Lights::new(&s);
         let cam = Camera::new(&s.camera, 64, 64);

@@ -216,7 +216,11 @@ impl PathTracer {
             };
 
             // light_sample, as `light_samples_simd`.
-            let chosen: [usize; W] = std::array::from_fn(|j| lights.choose(num[j].0));
+            // (One light is every lane's choice: `parallelogram_samples` does not look.)
+            let chosen: [usize; W] = match lights.emitters() {
+                [_] => [0; W],
+                _ => std::array::from_fn(|j| lights.choose(num[j].0)),
+            };
             let (u, v) = (simd::gather(|j| num[j].1), simd::gather(|j| num[j].2));
             let LightLanes { wi, pdf, mut ok, target, le } = self.parallelogram_samples(lights, chosen, x, u, v);
             let cos = ns.dot(wi);
@@ -300,7 +304,10 @@ impl PathTracer {
     /// shading lane by lane.
     #[inline(always)]
     fn touch_prims(&self, hits: &[Hit]) {
-        std::hint::black_box(hits.iter().fold(0, |a, h| a ^ self.prims[h.prim as usize].material));
+        // A table that fits in a core's L2 (256 KiB of 32-byte records) misses nothing.
+        if self.prims.len() > 1 << 13 {
+            std::hint::black_box(hits.iter().fold(0, |a, h| a ^ self.prims[h.prim as usize].material));
+        }
     }
 
     /// Stage 1 for every live path: emission, then the vertex and its mirror lobes; paths
@@ -436,6 +443,21 @@ impl PathTracer {
     /// (u, v), seen from x, with the shadow ray's target just off the light (`offset_origin`).
     #[inline(always)]
     fn parallelogram_samples(&self, lights: &Lights, chosen: [usize; W], x: V3, u: Vf, v: Vf) -> LightLanes {
+        // One light (a Cornell box's): its values once for every lane, not gathered lane by lane.
+        if let [e] = lights.emitters() {
+            let [c0, c1, c2] = e.parallelogram().expect("a parallelogram light");
+            let p = V3::splat(c0).add(V3::splat(c1).scale(u)).add(V3::splat(c2).scale(v));
+            let to = p.sub(x);
+            let d2 = to.dot(to);
+            let dist = d2.sqrt();
+            let wi = to.div(dist);
+            let ne = V3::splat(e.normal);
+            let cos_l = -ne.dot(wi);
+            let pdf = Vf::splat(lights.pmf(0) / e.area) * d2 / cos_l;
+            let ok = simd::not_le_zero(cos_l) & simd::nonzero(dist) & pdf.is_finite();
+            let target = simd::offset_origin(p, ne, Vf::splat(self.prims[e.prim as usize].scale));
+            return LightLanes { wi, pdf, ok, target, le: V3::splat(e.le) };
+        }
         let es: [&Emitter; W] = std::array::from_fn(|j| &lights.emitters()[chosen[j]]);
         let corners: [[Vec3A; 3]; W] = std::array::from_fn(|j| es[j].parallelogram().expect("a parallelogram light"));
         let p = V3::gather(|j| corners[j][0])
