@@ -444,6 +444,8 @@ impl PathTracer {
     #[inline(always)]
     fn parallelogram_samples(&self, lights: &Lights, chosen: [usize; W], x: V3, u: Vf, v: Vf) -> LightLanes {
         // One light (a Cornell box's): its values once for every lane, not gathered lane by lane.
+        // Written out apart from the gathered form below (the same operations): merged into one
+        // path through the light's values, the turn ran 0.4% more instructions (callgrind).
         if let [e] = lights.emitters() {
             let [c0, c1, c2] = e.parallelogram().expect("a parallelogram light");
             let p = V3::splat(c0).add(V3::splat(c1).scale(u)).add(V3::splat(c2).scale(v));
