@@ -216,11 +216,7 @@ impl PathTracer {
             };
 
             // light_sample, as `light_samples_simd`.
-            // (One light is every lane's choice: `parallelogram_samples` does not look.)
-            let chosen: [usize; W] = match lights.emitters() {
-                [_] => [0; W],
-                _ => std::array::from_fn(|j| lights.choose(num[j].0)),
-            };
+            let chosen: [usize; W] = std::array::from_fn(|j| lights.choose(num[j].0));
             let (u, v) = (simd::gather(|j| num[j].1), simd::gather(|j| num[j].2));
             let LightLanes { wi, pdf, mut ok, target, le } = self.parallelogram_samples(lights, chosen, x, u, v);
             let cos = ns.dot(wi);

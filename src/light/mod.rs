@@ -173,6 +173,10 @@ impl Lights {
     /// The area light `sample` chooses with `u_sel` (there must be one).
     #[inline]
     pub fn choose(&self, u_sel: f32) -> usize {
+        // One light (a Cornell box's) is every choice: no search, in every lane of a batch.
+        if self.emitters.len() == 1 {
+            return 0;
+        }
         self.cdf.partition_point(|&c| c <= u_sel).min(self.emitters.len() - 1)
     }
 
