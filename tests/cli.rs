@@ -346,6 +346,43 @@ fn info_says_which_primitives_shadow_rays_skip() {
 }
 
 #[test]
+fn info_and_render_name_the_backend_a_scene_gets() {
+    // The built-in box is 20 flat pieces (12 parallelograms, 4 quads that are not): the flat
+    // backend's where its lanes are vectorised; the mesh box is past its 64.
+    let default = if radiant::accel::flat::vectorised() { "flat" } else { "embree" };
+    let o = radiant().arg("info").output().unwrap();
+    let text = String::from_utf8_lossy(&o.stdout);
+    let line = text.lines().find(|l| l.starts_with("backends:")).unwrap_or_else(|| panic!("{text}"));
+    assert!(line.contains("20 flat pieces") && line.contains(&format!("{default} (default")), "{line}");
+    let mesh = concat!(env!("CARGO_MANIFEST_DIR"), "/scenes/cornell_mesh.toml");
+    let o = radiant().args(["info", mesh]).output().unwrap();
+    let text = String::from_utf8_lossy(&o.stdout);
+    let line = text.lines().find(|l| l.starts_with("backends:")).unwrap_or_else(|| panic!("{text}"));
+    assert!(line.contains("not for this scene: 1294 flat pieces, past 64"), "{line}");
+    // A render says which it used; `--quads` asks for Embree.
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("x.exr");
+    let render = |extra: &[&str]| {
+        let o = radiant()
+            .args(["render", "--resolution", "8x8", "--spp", "1", "-o"])
+            .arg(&out)
+            .args(extra)
+            .output()
+            .unwrap();
+        assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+        String::from_utf8_lossy(&o.stderr).into_owned()
+    };
+    assert!(render(&[]).contains(&format!("{default} backend")));
+    if radiant::accel::embree::AVAILABLE {
+        assert!(render(&["--quads", "native"]).contains("embree backend"));
+    }
+    // The flat backend by name on a scene past it: an error that says so, not a panic.
+    let o = radiant().args(["render", mesh, "--backend", "flat", "-o"]).arg(&out).output().unwrap();
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(!o.status.success() && err.contains("at most 64 flat pieces") && !err.contains("panicked"), "{err}");
+}
+
+#[test]
 fn closed_stdout_is_not_a_panic() {
     // `radiant info | head -1`: the reader is gone before radiant writes.
     let mut child = radiant()

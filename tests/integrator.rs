@@ -2,7 +2,7 @@
 //! must give the same image.
 
 mod common;
-use common::backends;
+use common::{backends, backends_for};
 use radiant::accel::{self, Backend};
 use radiant::film::Film;
 use radiant::integrator::{Estimator, Integrator};
@@ -65,7 +65,7 @@ fn wavefront_equals_scalar_bit_for_bit_with_sobol() {
         ("two lights, Lambertian", lambertian("stability/both.toml")),
     ];
     for (name, s) in &scenes {
-        for b in backends() {
+        for b in backends_for(s) {
             for (what, opts) in &variants {
                 let scalar = render_opts(s, b, &RenderOptions { integrator: Integrator::Scalar, ..*opts });
                 let wave = render_opts(s, b, &RenderOptions { integrator: Integrator::Wavefront, ..*opts });
@@ -154,7 +154,7 @@ fn fused_turns_equal_the_stages_bit_for_bit() {
         let cam = Camera::new(&s.camera, 64, 64);
         // Two sample indices of every pixel of the image, in batches of a 16x16 tile.
         let seeds: Vec<PixelSeeds> = (0..64 * 64).map(|i| PixelSeeds::new(5, i % 64, i / 64, 0)).collect();
-        for b in backends() {
+        for b in backends_for(&s) {
             for robust in [true, false] {
                 let mut o = accel::BuildOptions::new(b);
                 o.embree.robust = robust;

@@ -70,7 +70,8 @@ fn accelerators(scene: &Scene) -> Vec<(String, Box<dyn Intersector>)> {
     let mut out = Vec::new();
     for backend in common::backends() {
         let modes: &[(Option<embree::QuadMode>, bool)] = match backend {
-            Backend::Bvh => &[(None, true)],
+            _ if !backend.takes(scene) => &[],
+            Backend::Bvh | Backend::Flat => &[(None, true)],
             Backend::Embree => &[
                 (Some(embree::QuadMode::User), true),
                 (Some(embree::QuadMode::Native), false),

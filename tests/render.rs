@@ -1,7 +1,7 @@
 //! Properties of whole renders: determinism across thread counts, the layer split, depth.
 
 mod common;
-use common::{backends, render_sampled, render_with, SAMPLERS};
+use common::{backends, backends_for, render_sampled, render_with, SAMPLERS};
 use radiant::image_io::{read_exr, write_exr};
 use radiant::scene::Scene;
 
@@ -77,7 +77,7 @@ fn shipped_scenes_render_without_nan() {
         "cornell_glossy_point.toml",
     ] {
         let scene = Scene::load(&dir.join(name)).unwrap();
-        for b in backends() {
+        for b in backends_for(&scene) {
             let film = render_with(&scene, b, 32, 32, 16, 1, 0, 0);
             assert_eq!(film.discarded, 0, "{name} {b:?}");
             let mean: f32 = film.beauty().iter().map(|c| c.x + c.y + c.z).sum();

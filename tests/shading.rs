@@ -4,7 +4,7 @@
 
 mod common;
 
-use common::{backends, render_with};
+use common::{backends_for, render_with};
 use glam::Vec3A;
 use radiant::scene::Scene;
 
@@ -157,7 +157,7 @@ fn smooth_sphere_of_few_triangles_shades_like_the_true_sphere() {
     let smooth = scene_with_mesh(dir.path(), &sphere_obj(1, |p, _| p), LIT_SPHERE, "");
     let flat = scene_with_mesh(dir.path(), &sphere_obj(1, |p, _| p), LIT_SPHERE, "smooth = false");
     assert!(!smooth.vertex_normals.is_empty() && flat.vertex_normals.is_empty());
-    for b in backends() {
+    for b in backends_for(&smooth) {
         let err = |scene: &Scene| {
             let direct = render_with(scene, b, res, res, 16, 1, 0, 1).layer(1);
             let (mut sum_err, mut sum, mut ring, mut ring_true) = (0.0f64, 0.0f64, 0.0f64, 0.0f64);
@@ -195,7 +195,7 @@ fn furnace_holds_with_smooth_normals() {
     // the other way round: the shading normal turns to the side being shaded.
     let scene = scene_with_mesh(dir.path(), &sphere_obj_wound(2, true, |p, _| p), head, "");
     assert_eq!(scene.vertex_normals.len(), 320);
-    for b in backends() {
+    for b in backends_for(&scene) {
         let beauty = render_with(&scene, b, 4, 4, 10240, 1, 0, 0).beauty();
         let mean = beauty.iter().map(|c| c.x as f64).sum::<f64>() / beauty.len() as f64;
         println!("{b:?}: furnace mean {mean:.5}");
@@ -214,7 +214,7 @@ fn vertex_normals_equal_to_face_normals_change_nothing() {
     let with = scene_with_mesh(dir.path(), &sphere_obj(1, face_normal), LIT_SPHERE, "");
     let without = scene_with_mesh(dir.path(), &sphere_obj(1, face_normal), LIT_SPHERE, "smooth = false");
     assert!(!with.vertex_normals.is_empty());
-    for b in backends() {
+    for b in backends_for(&with) {
         let a = render_with(&with, b, res, res, 64, 1, 0, 0).beauty();
         let f = render_with(&without, b, res, res, 64, 1, 0, 0).beauty();
         let other_seed = render_with(&without, b, res, res, 64, 2, 0, 0).beauty();

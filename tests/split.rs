@@ -110,7 +110,7 @@ fn merge_command_equals_one_render_and_refuses_bad_sets() {
         assert_eq!(fast.attributes["radiant:backend"], "embree, quads native, robust off");
         // Without the robust flag the quads default to Embree's quads or triangles (by the
         // CPU: `EmbreeOptions::quad_mode`), and the header says which.
-        assert_eq!(part("20..48", "no_robust.exr", &["--no-robust"]).0, Some(0));
+        assert_eq!(part("20..48", "no_robust.exr", &["--no-robust", "--backend", "embree"]).0, Some(0));
         let no_robust = radiant::image_io::read_exr(dir.path().join("no_robust.exr").as_path()).unwrap();
         let mut opts = BuildOptions::new(radiant::accel::Backend::Embree);
         opts.embree.robust = false;
@@ -118,8 +118,10 @@ fn merge_command_equals_one_render_and_refuses_bad_sets() {
         let made = acc.settings();
         assert!(["embree, quads native, robust off", "embree, quads triangles, robust off"].contains(&made.as_str()));
         assert_eq!(no_robust.attributes["radiant:backend"], made);
+        // The default for the built-in box: the flat backend where this CPU vectorises it.
         let a = radiant::image_io::read_exr(dir.path().join("a.exr").as_path()).unwrap();
-        assert_eq!(a.attributes["radiant:backend"], "embree");
+        let default = if radiant::accel::flat::vectorised() { "flat" } else { "embree" };
+        assert_eq!(a.attributes["radiant:backend"], default);
     }
     let glossy = concat!(env!("CARGO_MANIFEST_DIR"), "/scenes/cornell_glossy.toml");
     let g = p("glossy.exr");

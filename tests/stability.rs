@@ -256,6 +256,20 @@ fn closed_meshes_are_watertight_on_every_backend() {
     }
 }
 
+#[test]
+fn small_closed_meshes_are_watertight_on_the_flat_backend() {
+    // The flat backend takes scenes of at most 64 pieces: a cube of 3×3 quads a face (54
+    // parallelograms) and of 2×2×2 triangles a face (48), 1e7 rays each, half of them aimed
+    // exactly at the shared edges and vertices of the faces' grid. Its edge margin makes
+    // neighbours overlap, so none may escape.
+    for (n, triangles) in [(3, false), (2, true)] {
+        let s = closed_cube(n, triangles);
+        let (acc, _) = accel::build(&s, &BuildOptions::new(Backend::Flat)).unwrap();
+        let lost = escapes(acc.as_ref(), n, 10_000_000, 1);
+        assert_eq!(lost, 0, "flat, {n}x{n} {}", if triangles { "triangles" } else { "quads" });
+    }
+}
+
 /// `s` moved far from the origin and shrunk, where fixed ray offsets would fail.
 fn moved_and_scaled(s: &Scene) -> [(&'static str, Scene); 2] {
     [("translated by 1e5", s.transformed(|p| p + Vec3A::splat(1e5))), ("scaled by 1e-3", s.transformed(|p| p * 1e-3))]

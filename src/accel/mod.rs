@@ -1,9 +1,11 @@
 //! Ray intersection backends behind one trait: `embree` (Intel Embree 3, the default where
 //! this build has it) and `bvh`, radiant's own binned-SAH BVH over the same triangle and
-//! Lagae–Dutré quad tests, which validates Embree and stands in where Embree is absent.
+//! Lagae–Dutré quad tests, which validates Embree and stands in where Embree is absent; and
+//! `flat`, no tree at all, every primitive of a small scene tested 16 rays at a time.
 
 pub mod bvh;
 pub mod embree;
+pub mod flat;
 pub mod occluders;
 
 use crate::geometry::{Hit, Ray};
@@ -64,9 +66,28 @@ pub enum Backend {
     Embree,
     /// radiant's own BVH (pure Rust).
     Bvh,
+    /// No tree: every primitive tested against 16 rays at once (scenes of at most
+    /// `flat::MAX_RECORDS` flat pieces).
+    Flat,
 }
 
 impl Backend {
+    /// Whether this backend can trace `scene` (the flat one takes only small scenes).
+    pub fn takes(self, scene: &Scene) -> bool {
+        self != Backend::Flat || flat::record_count(scene) <= flat::MAX_RECORDS
+    }
+
+    /// The default for `scene`: the flat backend where it takes the scene and its lanes run
+    /// in vector registers (`flat::vectorised`), else `default_available`. On Mitsuba's box
+    /// it rendered 1.31–1.33× as fast as Embree (docs/performance.md, "A flat backend").
+    pub fn default_for(scene: &Scene) -> Backend {
+        if Backend::Flat.takes(scene) && flat::vectorised() {
+            Backend::Flat
+        } else {
+            Backend::default_available()
+        }
+    }
+
     /// Embree where this build has it, else the BVH.
     pub fn default_available() -> Backend {
         if embree::AVAILABLE {
@@ -95,6 +116,7 @@ impl BuildOptions {
 pub fn build(scene: &Scene, opts: &BuildOptions) -> anyhow::Result<(Box<dyn Intersector>, Option<&'static str>)> {
     match opts.backend {
         Backend::Bvh => Ok((Box::new(bvh::Bvh::build(scene)), None)),
+        Backend::Flat => Ok((Box::new(flat::Flat::build(scene)?), None)),
         #[cfg(has_embree)]
         Backend::Embree => Ok((Box::new(embree::EmbreeAccel::build(scene, opts.embree)?), None)),
         #[cfg(not(has_embree))]

@@ -22,7 +22,7 @@ pub struct ConvergeArgs {
     /// Sample counts to render, e.g. 1,2,4,8,16.
     #[arg(long, value_name = "N,N,...", value_delimiter = ',', required = true, value_parser = clap::value_parser!(u32).range(1..))]
     pub spp: Vec<u32>,
-    /// Backends to compare (repeat or comma-separate) [default: embree where built, else bvh].
+    /// Backends to compare (repeat or comma-separate) [default: render's default for the scene].
     #[arg(long, value_enum, value_delimiter = ',')]
     pub backend: Vec<Backend>,
     /// Direct-light estimators to compare (repeat or comma-separate).
@@ -62,7 +62,7 @@ pub fn run(args: ConvergeArgs) -> Result<()> {
     use radiant::converge::{self, Config};
     let scene = move_light(load_scene(args.scene.as_deref())?, args.light)?;
     let reference = image_io::read_exr(&args.reference).map_err(|e| InputError(format!("{e:#}")))?;
-    let backends = if args.backend.is_empty() { vec![Backend::default_available()] } else { args.backend.clone() };
+    let backends = if args.backend.is_empty() { vec![Backend::default_for(&scene)] } else { args.backend.clone() };
     let mut configs = Vec::new();
     for &backend in &backends {
         // The packet width only means something for Embree.

@@ -57,7 +57,7 @@ pub fn run(args: InfoArgs) -> Result<()> {
         s.sampler.name(),
         s.rr_depth
     );
-    out!("backends:   {}bvh (radiant's own BVH, pure Rust)", if embree::AVAILABLE { "embree (default), " } else { "" });
+    out!("backends:   {}", backends_text(&scene));
     print_embree()
 }
 
@@ -120,6 +120,24 @@ fn describe_image(path: &Path) -> Result<()> {
         out!("header:     {k} = {v}");
     }
     Ok(())
+}
+
+/// The backends this build has for `scene`, the default marked.
+fn backends_text(scene: &radiant::scene::Scene) -> String {
+    use radiant::accel::{flat, Backend};
+    let default = Backend::default_for(scene);
+    let mark = |b: Backend| if b == default { " (default)" } else { "" };
+    let pieces = flat::record_count(scene);
+    let flat = if !Backend::Flat.takes(scene) {
+        format!("flat (not for this scene: {pieces} flat pieces, past {})", flat::MAX_RECORDS)
+    } else if flat::vectorised() {
+        let default = if default == Backend::Flat { "default; " } else { "" };
+        format!("flat ({default}no tree: {pieces} flat pieces, each tested against 16 rays at once)")
+    } else {
+        format!("flat ({pieces} flat pieces, but this CPU has no AVX2 for its lanes)")
+    };
+    let embree = if embree::AVAILABLE { format!("embree{}, ", mark(Backend::Embree)) } else { String::new() };
+    format!("{flat}, {embree}bvh{} (radiant's own BVH, pure Rust)", mark(Backend::Bvh))
 }
 
 /// Which primitives shadow rays toward area lights test (`accel::occluders`).

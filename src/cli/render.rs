@@ -78,7 +78,9 @@ pub struct RenderArgs {
     /// Image size, e.g. 512x512 [default: the scene's].
     #[arg(long, value_name = "WxH", value_parser = parse_resolution)]
     pub resolution: Option<(u32, u32)>,
-    /// Ray intersection backend [default: embree where this build has it, else bvh].
+    /// Ray intersection backend [default: flat for a scene of at most 64 flat pieces on a CPU
+    /// with AVX2, else embree where this build has it, else bvh; embree where --quads or
+    /// --triangles is given].
     #[arg(long, value_enum)]
     pub backend: Option<Backend>,
     /// How paths are scheduled: a tile's paths stage by stage (wavefront) or one at a time
@@ -231,7 +233,10 @@ pub fn run(mut args: RenderArgs) -> Result<()> {
     let frames = Frames::new(&scene, args.frames.as_deref(), &exr, &png)?;
 
     let t0 = Instant::now();
-    let mut build = BuildOptions::new(args.backend.unwrap_or_else(Backend::default_available));
+    // Asking for one of Embree's representations asks for Embree.
+    let embree_asked = args.quads.is_some() || args.triangles.is_some();
+    let default = if embree_asked { Backend::default_available() } else { Backend::default_for(&scene) };
+    let mut build = BuildOptions::new(args.backend.unwrap_or(default));
     build.embree.quads = args.quads;
     build.embree.triangles = args.triangles;
     build.embree.packet = args.packet;

@@ -54,6 +54,7 @@ pub struct RrfTrainArgs {
     /// Worker threads (at most 1024); 0 = one per core.
     #[arg(long, value_name = "N", default_value_t = 0, value_parser = parse_threads)]
     pub threads: usize,
+    /// Ray intersection backend [default: render's default for the scene].
     #[arg(long, value_enum)]
     pub backend: Option<Backend>,
     /// Train through the scene's camera alone, ignoring its `[rrf]` camera region: a model for
@@ -88,6 +89,7 @@ pub struct RrfRenderArgs {
     pub seed: u64,
     #[arg(long, value_name = "N", default_value_t = 0, value_parser = parse_threads)]
     pub threads: usize,
+    /// Ray intersection backend [default: render's default for the scene].
     #[arg(long, value_enum)]
     pub backend: Option<Backend>,
     /// Output EXR [default: <scene name>_rrf.exr].
@@ -135,7 +137,8 @@ fn rrf_train(args: RrfTrainArgs) -> Result<()> {
     };
     check_folder(&args.output)?;
     let pool = rayon::ThreadPoolBuilder::new().num_threads(args.threads).build()?;
-    let (accel, _) = accel::build(&scene, &BuildOptions::new(args.backend.unwrap_or_else(Backend::default_available)))?;
+    let (accel, _) =
+        accel::build(&scene, &BuildOptions::new(args.backend.unwrap_or_else(|| Backend::default_for(&scene))))?;
     let draw =
         || if std::io::stderr().is_terminal() { ProgressDrawTarget::stderr() } else { ProgressDrawTarget::hidden() };
     let style =
@@ -225,7 +228,8 @@ fn rrf_render(args: RrfRenderArgs) -> Result<()> {
     render::check_limits(&opts).map_err(|m| InputError(format!("--resolution {m}")))?;
     let (exr, png) = output_paths(args.output, args.png, &format!("{}_rrf", scene_stem(args.scene.as_deref())))?;
     let frames = Frames::new(&scene, args.frames.as_deref(), &exr, &png)?;
-    let (accel, _) = accel::build(&scene, &BuildOptions::new(args.backend.unwrap_or_else(Backend::default_available)))?;
+    let (accel, _) =
+        accel::build(&scene, &BuildOptions::new(args.backend.unwrap_or_else(|| Backend::default_for(&scene))))?;
     let (lo, hi) = (Vec3A::from(model.light_min), Vec3A::from(model.light_max));
     let mut times = Vec::new();
     for f in frames.iter() {

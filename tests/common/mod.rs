@@ -10,13 +10,20 @@ use radiant::rng::Rng;
 use radiant::sampler::SamplerKind;
 use radiant::scene::Scene;
 
-/// The backends this build has: every render test runs on each.
+/// The backends this build has: every render test runs on each (the flat one takes only
+/// small scenes, which is what these tests render).
 pub fn backends() -> Vec<Backend> {
     let mut b = vec![Backend::Bvh];
     if accel::embree::AVAILABLE {
         b.push(Backend::Embree);
     }
+    b.push(Backend::Flat);
     b
+}
+
+/// `backends()` that can trace `scene`.
+pub fn backends_for(scene: &Scene) -> Vec<Backend> {
+    backends().into_iter().filter(|b| b.takes(scene)).collect()
 }
 
 /// A scene shipped in scenes/, by file name.
