@@ -1,4 +1,4 @@
-//! Ray throughput per backend, quad path and packet width; BVH build time for a 1M-triangle
+//! Ray throughput per backend (the flat one on the Cornell box), quad path and packet width; BVH build time for a 1M-triangle
 //! mesh; samples per second of a full render of the default scene.
 //!
 //! `cargo bench --bench rays` (about 3 minutes on 2 cores). Throughput is rays (or samples)
@@ -68,6 +68,23 @@ fn bench_scene(c: &mut Criterion, label: &str, scene: &Scene, quad_modes: bool) 
     for (kind, rays) in &sets {
         g.bench_function(BenchmarkId::new(format!("{kind}/bvh"), 1), |b| {
             b.iter(|| trace_single(&bvh, rays, &mut hits))
+        });
+    }
+    // The flat backend where it takes the scene: single rays and its 16-ray lanes (what the
+    // wavefront's batches call), closest hits and the first shadow rays.
+    if let Ok(flat) = radiant::accel::flat::Flat::build(scene) {
+        use radiant::accel::Intersector;
+        for (kind, rays) in &sets {
+            g.bench_function(BenchmarkId::new(format!("{kind}/flat"), 1), |b| {
+                b.iter(|| trace_single(&flat, rays, &mut hits))
+            });
+            g.bench_function(BenchmarkId::new(format!("{kind}/flat"), 16), |b| {
+                b.iter(|| flat.intersect_batch(rays, &mut hits))
+            });
+        }
+        let mut blocked = vec![false; shadow.len()];
+        g.bench_function(BenchmarkId::new("shadow-first/flat", 16), |b| {
+            b.iter(|| flat.occluded_batch(&shadow, &shadow_tmax, &mut blocked))
         });
     }
     #[cfg(has_embree)]
@@ -172,7 +189,7 @@ fn render(c: &mut Criterion) {
     let mut g = c.benchmark_group("render/cornell-64x64-16spp");
     g.sample_size(10);
     g.throughput(Throughput::Elements(64 * 64 * 16));
-    let mut backends = vec![Backend::Bvh];
+    let mut backends = vec![Backend::Bvh, Backend::Flat];
     if radiant::accel::embree::AVAILABLE {
         backends.push(Backend::Embree);
     }
