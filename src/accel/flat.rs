@@ -206,14 +206,19 @@ impl Flat {
     }
 }
 
-/// Sixteen rays' origins and directions as lanes, coordinate by coordinate (a short chunk
-/// repeats its last ray).
+/// Sixteen rays' origins and directions as lanes, one array a coordinate (a short chunk
+/// repeats its last ray): six arrays, where three pairs of [[f32; 16]; 3] ran 1.1–1.2× slower.
 #[inline(always)]
-fn lanes(rays: &[Ray]) -> ([[f32; LANES]; 3], [[f32; LANES]; 3]) {
+fn lanes(rays: &[Ray]) -> [[f32; LANES]; 6] {
     let r = |j: usize| &rays[j.min(rays.len() - 1)];
-    let o = std::array::from_fn(|k| std::array::from_fn(|j| r(j).o[k]));
-    let d = std::array::from_fn(|k| std::array::from_fn(|j| r(j).d[k]));
-    (o, d)
+    [
+        std::array::from_fn(|j| r(j).o.x),
+        std::array::from_fn(|j| r(j).o.y),
+        std::array::from_fn(|j| r(j).o.z),
+        std::array::from_fn(|j| r(j).d.x),
+        std::array::from_fn(|j| r(j).d.y),
+        std::array::from_fn(|j| r(j).d.z),
+    ]
 }
 
 /// `Records::closest` for each of `rays` with t in (0, ∞): compiled a second time for AVX2,
@@ -221,22 +226,22 @@ fn lanes(rays: &[Ray]) -> ([[f32; LANES]; 3], [[f32; LANES]; 3]) {
 #[multiversion::multiversion(targets("x86_64+avx2"))]
 fn closest_batch(recs: &Records, rays: &[Ray], hits: &mut [Option<Hit>]) {
     for (rs, hs) in rays.chunks(LANES).zip(hits.chunks_mut(LANES)) {
-        let (o, d) = lanes(rs);
+        let [ox, oy, oz, dx, dy, dz] = lanes(rs);
         let mut far = [f32::INFINITY; LANES];
         let mut which = [u32::MAX; LANES];
         let (mut bu, mut bv) = ([0f32; LANES], [0f32; LANES]);
-        for (k, r) in recs.recs.iter().enumerate() {
+        for (r, &prim) in recs.recs.iter().zip(&recs.prims) {
             for j in 0..LANES {
-                let (t, u, v, inside) = r.test([o[0][j], o[1][j], o[2][j]], [d[0][j], d[1][j], d[2][j]]);
+                let (t, u, v, inside) = r.test([ox[j], oy[j], oz[j]], [dx[j], dy[j], dz[j]]);
                 let m = inside & (t > 0.0) & (t < far[j]);
                 far[j] = if m { t } else { far[j] };
-                which[j] = if m { k as u32 } else { which[j] };
+                which[j] = if m { prim } else { which[j] };
                 bu[j] = if m { u } else { bu[j] };
                 bv[j] = if m { v } else { bv[j] };
             }
         }
         for (j, h) in hs.iter_mut().enumerate() {
-            *h = recs.prims.get(which[j] as usize).map(|&prim| Hit { t: far[j], prim, u: bu[j], v: bv[j] });
+            *h = (which[j] != u32::MAX).then(|| Hit { t: far[j], prim: which[j], u: bu[j], v: bv[j] });
         }
     }
 }
@@ -245,12 +250,12 @@ fn closest_batch(recs: &Records, rays: &[Ray], hits: &mut [Option<Hit>]) {
 #[multiversion::multiversion(targets("x86_64+avx2"))]
 fn any_batch(recs: &Records, rays: &[Ray], tmax: &[f32], blocked: &mut [bool]) {
     for ((rs, ts), bs) in rays.chunks(LANES).zip(tmax.chunks(LANES)).zip(blocked.chunks_mut(LANES)) {
-        let (o, d) = lanes(rs);
+        let [ox, oy, oz, dx, dy, dz] = lanes(rs);
         let far: [f32; LANES] = std::array::from_fn(|j| ts[j.min(ts.len() - 1)]);
         let mut hit = [false; LANES];
         for r in &recs.recs {
             for j in 0..LANES {
-                let (t, _, _, inside) = r.test([o[0][j], o[1][j], o[2][j]], [d[0][j], d[1][j], d[2][j]]);
+                let (t, _, _, inside) = r.test([ox[j], oy[j], oz[j]], [dx[j], dy[j], dz[j]]);
                 hit[j] |= inside & (t > 0.0) & (t < far[j]);
             }
         }
