@@ -175,8 +175,9 @@ fn print_embree() -> Result<()> {
                 d.widest_native_packet()
             );
             out!(
-                "bounces:    bounce and later shadow rays in packets of {} where Embree's own kernels test \
-                 every primitive (--no-robust's default), one at a time through radiant's callbacks (the default)",
+                "bounces:    on the embree backend, bounce and later shadow rays in packets of {} where Embree's own \
+                 kernels test every primitive (--no-robust's default), one at a time through radiant's callbacks \
+                 (the default); on the flat backend, 16 at a time",
                 d.widest_native_packet()
             );
             // What `--no-robust` hands the quads to on this CPU (`EmbreeOptions::quad_mode`).
@@ -185,7 +186,11 @@ fn print_embree() -> Result<()> {
                 embree::QuadMode::Native => "Embree's own quads (its AVX-512 kernels)",
                 _ => "two Embree triangles each",
             };
-            out!("quad test:  radiant's Lagae–Dutré test in Embree's callbacks (the default); with --no-robust {mode}");
+            out!(
+                "quad test:  on the embree backend radiant's Lagae–Dutré test in Embree's callbacks (the default), with \
+                 --no-robust {mode}; on the flat backend a parallelogram's plane and edges, any other quad as \
+                 Lagae–Dutré's two triangles"
+            );
         }
         Err(e) => out!("embree:     unavailable: {e}"),
     }
