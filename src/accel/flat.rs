@@ -21,8 +21,9 @@ use crate::geometry::{Hit, Quad, Ray};
 use crate::scene::Scene;
 use glam::DVec3;
 
-/// The most records a scene may have for this backend to take it. Past about this many a
-/// tree's traversal costs less than testing everything (docs/performance.md).
+/// The most records a scene may have for this backend to take it. Bounce rays in closed cubes
+/// cost it about as much as Embree's tree at ~100 records, 1.3–1.6× less at 54
+/// (docs/performance.md, "A flat backend for small scenes").
 pub const MAX_RECORDS: usize = 64;
 
 /// Rays tested together: one AVX-512 register of f32, two AVX2 ones.
