@@ -63,7 +63,7 @@ fn lights_and_paths(c: &mut Criterion) {
     });
     let tracer = PathTracer::new(&scene, 0);
     let cam = Camera::new(&scene.camera, 64, 64);
-    let mut backends = vec![Backend::Bvh];
+    let mut backends = vec![Backend::Bvh, Backend::Flat];
     if radiant::accel::embree::AVAILABLE {
         backends.push(Backend::Embree);
     }
@@ -93,7 +93,8 @@ fn lights_and_paths(c: &mut Criterion) {
 /// The wavefront's stages, each on the same batch: 256 camera rays of the tile at the centre
 /// of Mitsuba's Cornell box (256×256), Sobol sample 0, advanced to the stage by the stages
 /// before it; and the whole batch, wavefront against one path at a time. The bounce rays'
-/// trace and the whole batch also without the robust flag, where they go in packets.
+/// trace and the whole batch also without the robust flag, where they go in packets, and on
+/// the flat backend.
 fn wavefront(c: &mut Criterion) {
     use radiant::integrator::wavefront::Batch;
     use radiant::sampler::{Lanes, PixelSeeds, Sobol};
@@ -110,6 +111,9 @@ fn wavefront(c: &mut Criterion) {
     fast.embree.robust = false;
     let (acc_fast, _) = build(&scene, &fast).unwrap();
     let acc_fast = acc_fast.as_ref();
+    // And the flat backend, the default for this scene (no tree, 16 rays a step).
+    let (acc_flat, _) = build(&scene, &BuildOptions::new(Backend::Flat)).unwrap();
+    let acc_flat = acc_flat.as_ref();
     let cam = Camera::new(&scene.camera, 256, 256);
     let (x0, y0) = (128, 128);
     let seeds: Vec<PixelSeeds> = (0..256).map(|i| PixelSeeds::new(0, x0 + i % 16, y0 + i / 16, 0)).collect();
@@ -165,6 +169,8 @@ fn wavefront(c: &mut Criterion) {
     stage("bounce", &mut g, &before_bounce, &|b| tracer.stage_bounce(&scene, &lights, &mut lanes(), b));
     stage("trace", &mut g, &before_trace, &|b| tracer.stage_trace(acc, b));
     stage("trace/no-robust", &mut g, &before_trace, &|b| tracer.stage_trace(acc_fast, b));
+    stage("trace/flat", &mut g, &before_trace, &|b| tracer.stage_trace(acc_flat, b));
+    stage("shadows/flat", &mut g, &before_shadows, &|b| tracer.stage_shadows(acc_flat, b));
     // arrive, light and bounce in one pass: what this plain scene runs in place of the three.
     stage("fused", &mut g, &before_arrive, &|b| assert!(tracer.stage_fused(&scene, &lights, &mut lanes(), b)));
     let mut staged = tracer.clone();
@@ -175,6 +181,9 @@ fn wavefront(c: &mut Criterion) {
     });
     g.bench_function("batch/wavefront-no-robust", |bench| {
         bench.iter(|| tracer.li_batch(&scene, &lights, acc_fast, &rays, &hits, &mut lanes(), black_box(&mut out)))
+    });
+    g.bench_function("batch/wavefront-flat", |bench| {
+        bench.iter(|| tracer.li_batch(&scene, &lights, acc_flat, &rays, &hits, &mut lanes(), black_box(&mut out)))
     });
     g.bench_function("batch/staged-no-robust", |bench| {
         bench.iter(|| staged.li_batch(&scene, &lights, acc_fast, &rays, &hits, &mut lanes(), black_box(&mut out)))
