@@ -112,15 +112,22 @@ fn embree_user_native_and_bvh_agree_on_random_rays() {
         let bvh = Bvh::build(&scene);
         let reference = trace(&bvh);
         let tol = 1e-4 * scene.bounds().extent().length();
-        // (quads, triangles): the default (user, pairs), then native/pairs, user/native and
-        // user/user. Paired triangles must hit as the mesh's own: each hit names the
+        // (quads, triangles): the default (user, pairs), then native/pairs, user/native,
+        // user/user, and the quads flat (outside Embree, traced first) with both kinds of
+        // Embree triangles. Paired triangles must hit as the mesh's own: each hit names the
         // triangle of its quad that it lies in.
         for (mode, tris) in [
             (QuadMode::User, TriangleMode::Pairs),
             (QuadMode::Native, TriangleMode::Pairs),
             (QuadMode::User, TriangleMode::Native),
             (QuadMode::User, TriangleMode::User),
+            (QuadMode::Flat, TriangleMode::Pairs),
+            (QuadMode::Flat, TriangleMode::Native),
         ] {
+            let flat_fits = radiant::accel::flat::quad_record_count(&scene) <= radiant::accel::flat::MAX_RECORDS;
+            if mode == QuadMode::Flat && !flat_fits {
+                continue;
+            }
             if tris != TriangleMode::Pairs && scene.triangles.is_empty() {
                 continue;
             }
@@ -156,6 +163,7 @@ fn packets_of_4_8_16_agree_with_single_rays() {
         (QuadMode::Native, TriangleMode::Pairs),
         (QuadMode::Triangles, TriangleMode::Native),
         (QuadMode::User, TriangleMode::User),
+        (QuadMode::Flat, TriangleMode::Pairs),
     ] {
         let e = embree(&scene, mode, tris);
         for (kind, rays) in [("camera", &camera_rays), ("random", &random)] {
@@ -266,6 +274,7 @@ fn incoherent_batches_are_packets_only_where_no_geometry_calls_back() {
         (QuadMode::Triangles, TriangleMode::Pairs, 1, 1),
         (QuadMode::User, TriangleMode::Pairs, 16, 1),
         (QuadMode::Triangles, TriangleMode::User, 16, 1),
+        (QuadMode::Flat, TriangleMode::Pairs, 16, 16),
     ] {
         let opts = EmbreeOptions { quads: Some(quads), triangles: Some(triangles), robust: false, packet };
         let e = EmbreeAccel::build(&scene, opts).unwrap();
@@ -309,6 +318,7 @@ fn ray_streams_equal_single_rays() {
         (QuadMode::User, TriangleMode::Pairs),
         (QuadMode::Native, TriangleMode::Native),
         (QuadMode::User, TriangleMode::User),
+        (QuadMode::Flat, TriangleMode::Native),
     ] {
         let e = embree(&scene, mode, tris);
         let user_tris = tris == TriangleMode::User;
@@ -364,4 +374,31 @@ fn embree_and_bvh_render_the_same_image() {
         eprintln!("relMSE {what} vs bvh {got:e}, independent renders {independent:e}");
         assert!(got < independent, "relMSE {what} vs bvh {got:e}, independent renders {independent:e}");
     }
+}
+
+#[test]
+fn quads_go_flat_by_default_only_beside_triangles_and_when_few() {
+    // The mesh box (12 quads, 1,280 triangles): its quads outside Embree where the lanes are
+    // vectorised; Mitsuba's box has no triangles (the flat backend takes it whole), and a
+    // mode asked for is kept.
+    use radiant::accel::flat;
+    let mesh = shipped("cornell_mesh.toml");
+    let d = EmbreeOptions::default();
+    let want = if flat::vectorised() { QuadMode::Flat } else { d.quad_mode(16) };
+    assert_eq!(d.quad_mode_for(&mesh, 16), want);
+    assert_eq!(d.quad_mode_for(&shipped("mitsuba_cornell_box.toml"), 16), d.quad_mode(16));
+    let native = EmbreeOptions { quads: Some(QuadMode::Native), ..d };
+    assert_eq!(native.quad_mode_for(&mesh, 16), QuadMode::Native);
+    // The header names it.
+    let e = EmbreeAccel::build(&mesh, EmbreeOptions { quads: Some(QuadMode::Flat), ..d }).unwrap();
+    assert!(e.settings().contains("quads flat"), "{}", e.settings());
+    // Asked for where the quads are too many: an error that says why.
+    let mut big = mesh.clone();
+    while flat::quad_record_count(&big) <= flat::MAX_RECORDS {
+        big.quads.extend_from_slice(&mesh.quads);
+        big.quad_materials.extend_from_slice(&mesh.quad_materials);
+    }
+    assert_eq!(EmbreeOptions::default().quad_mode_for(&big, 16), d.quad_mode(16));
+    let err = EmbreeAccel::build(&big, EmbreeOptions { quads: Some(QuadMode::Flat), ..d }).err().expect("too many");
+    assert!(err.to_string().contains("--quads flat takes"), "{err}");
 }

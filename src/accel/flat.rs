@@ -179,6 +179,11 @@ pub fn vectorised() -> bool {
     return false;
 }
 
+/// How many records `scene`'s quads have: what `MAX_RECORDS` bounds for `Flat::quads`.
+pub fn quad_record_count(scene: &Scene) -> usize {
+    (0..scene.quads.len() as u32).map(|p| pieces(scene, p).len()).sum()
+}
+
 /// How many records `scene` has: what `MAX_RECORDS` bounds.
 pub fn record_count(scene: &Scene) -> usize {
     (0..scene.prim_count() as u32).map(|p| pieces(scene, p).len()).sum()
@@ -204,6 +209,18 @@ impl Flat {
         let all = Records::of(scene, 0..scene.prim_count() as u32);
         let shadow = Records::of(scene, crate::accel::occluders::blockers(scene).into_iter());
         Ok(Flat { all, shadow })
+    }
+
+    /// `scene`'s quads alone (at most `MAX_RECORDS` records: the caller checks
+    /// `quad_record_count`), for a tree that holds its triangles (the Embree backend's
+    /// `QuadMode::Flat`). The shadow records are those of the quads among the whole scene's
+    /// blockers.
+    pub fn quads(scene: &Scene) -> Flat {
+        let nq = scene.quads.len() as u32;
+        let all = Records::of(scene, 0..nq);
+        let blockers = crate::accel::occluders::blockers(scene);
+        let shadow = Records::of(scene, blockers.into_iter().filter(|&p| p < nq));
+        Flat { all, shadow }
     }
 }
 

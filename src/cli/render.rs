@@ -110,8 +110,10 @@ pub struct RenderArgs {
     /// AVX-512, 8 with AVX2, else 4)
     #[arg(long, value_name = "W", default_value = "auto", value_parser = parse_packet)]
     pub packet: usize,
-    /// How the embree backend represents quads [default: user; with --no-robust native
-    /// where Embree runs AVX-512 kernels, else triangles: the faster exact one for each]
+    /// How the embree backend represents quads [default: flat (outside Embree, 16 rays at a
+    /// time) beside triangles where the quads are at most 64 pieces and the CPU has AVX2,
+    /// else user; with --no-robust native where Embree runs AVX-512 kernels, else triangles:
+    /// the faster exact one for each]
     #[arg(long, value_enum)]
     pub quads: Option<QuadMode>,
     /// How the embree backend represents triangles: Embree's own, two that share an edge

@@ -77,6 +77,11 @@ pub enum QuadMode {
     /// Each quad as two native triangles in the triangles' BVH (the default without
     /// RTC_SCENE_FLAG_ROBUST elsewhere, where Embree's fast triangle kernel beats the rest).
     Triangles,
+    /// The quads outside Embree, every one tested against 16 rays at once as the flat
+    /// backend tests them, and Embree's tree holding the triangles alone, traced up to the
+    /// nearest quad's hit: the default where the quads are at most `flat::MAX_RECORDS`
+    /// pieces and the CPU vectorises them (`EmbreeOptions::quad_mode_for`).
+    Flat,
 }
 
 /// How the backend represents triangles.
@@ -123,6 +128,20 @@ impl EmbreeOptions {
         })
     }
 
+    /// The quads' representation for `scene`: the one asked for, else `Flat` where the quads
+    /// are few enough and vectorised and the scene has triangles (without them the flat
+    /// backend takes it whole), else `quad_mode`. On Mitsuba's box with the 81,920-triangle
+    /// blob bounce rays cost 17 + 50–68 ns this way against 131–140 ns with the quads in
+    /// Embree's tree (docs/performance.md, "A flat backend for small scenes").
+    pub fn quad_mode_for(&self, scene: &crate::scene::Scene, widest: usize) -> QuadMode {
+        use crate::accel::flat;
+        let few = flat::quad_record_count(scene) <= flat::MAX_RECORDS && flat::vectorised();
+        match self.quads {
+            None if few && !scene.quads.is_empty() && !scene.triangles.is_empty() => QuadMode::Flat,
+            _ => self.quad_mode(widest),
+        }
+    }
+
     /// The triangles' representation on a CPU whose widest native Embree packet is `widest`:
     /// the one asked for, else two triangles a quad without the robust flag where Embree's
     /// AVX-512 kernels run (a 500,000-triangle height field 1.245× one Embree triangle each;
@@ -136,14 +155,16 @@ impl EmbreeOptions {
     }
 
     /// "embree", then each option that changes the bits and is not the default: how images
-    /// and parts record the backend (`Intersector::settings`), with the quads of `quad_mode`
-    /// and, for a scene with triangles (`triangles`), those of `triangle_mode`.
-    pub fn settings(&self, widest: usize, triangles: bool) -> String {
+    /// and parts record the backend (`Intersector::settings`), with the quads of `quads`
+    /// (`quad_mode_for`) and, for a scene with triangles (`triangles`), those of
+    /// `triangle_mode`.
+    pub fn settings(&self, quads: QuadMode, widest: usize, triangles: bool) -> String {
         let mut s = String::from("embree");
-        match self.quad_mode(widest) {
+        match quads {
             QuadMode::User => {}
             QuadMode::Native => s += ", quads native",
             QuadMode::Triangles => s += ", quads triangles",
+            QuadMode::Flat => s += ", quads flat",
         }
         match self.triangle_mode(widest) {
             _ if !triangles => {}
@@ -306,6 +327,8 @@ mod imp {
         settings: String,
         /// Where triangles go to Embree in pairs (as quads): each quad's two triangles.
         tri_pairs: Option<Vec<[u32; 2]>>,
+        /// The quads, where they stay outside Embree (`QuadMode::Flat`).
+        flat: Option<crate::accel::flat::Flat>,
         /// The primitives that can block a shadow ray between surface points
         /// (`occluders::blockers`), for `shadowed`, `occluded_batch` and `occluded_coherent`;
         /// `scene` itself where that is all of them.
@@ -388,7 +411,15 @@ mod imp {
             }
             let device = Device::new()?;
             let widest = device.widest_native_packet();
-            let quad_mode = opts.quad_mode(widest);
+            let quad_mode = opts.quad_mode_for(scene, widest);
+            let pieces = crate::accel::flat::quad_record_count(scene);
+            if quad_mode == QuadMode::Flat && pieces > crate::accel::flat::MAX_RECORDS {
+                return Err(EmbreeError(format!(
+                    "--quads flat takes scenes whose quads are at most {} flat pieces (a parallelogram is one, any \
+                     other quad two); this one's are {pieces}",
+                    crate::accel::flat::MAX_RECORDS
+                )));
+            }
             let triangle_mode = opts.triangle_mode(widest);
             let packet = if opts.packet == AUTO_PACKET { widest } else { opts.packet };
             // Incoherent rays go as packets only where Embree's own kernels test every
@@ -407,8 +438,9 @@ mod imp {
                 nquads: scene.quads.len() as u32,
                 packet,
                 batch_packet,
-                settings: opts.settings(widest, !scene.triangles.is_empty()),
+                settings: opts.settings(quad_mode, widest, !scene.triangles.is_empty()),
                 tri_pairs: None,
+                flat: (quad_mode == QuadMode::Flat).then(|| crate::accel::flat::Flat::quads(scene)),
                 shadow_scene: std::ptr::null_mut(),
                 _quads: Vec::new(),
                 _triangles: Vec::new(),
@@ -466,7 +498,7 @@ mod imp {
         ) -> (u32, Option<Vec<[u32; 2]>>) {
             let (mut quad_geom, mut tri_pairs) = (INVALID_ID, None);
             let f = |v: glam::Vec3A| [v.x.to_bits(), v.y.to_bits(), v.z.to_bits()];
-            if !quads.is_empty() {
+            if !quads.is_empty() && self.quad_mode != QuadMode::Flat {
                 quad_geom = match self.quad_mode {
                     QuadMode::User => {
                         let set = Box::new(PrimSet { prims: quads.to_vec() });
@@ -485,6 +517,7 @@ mod imp {
                         let index = padded(0..6 * quads.len() as u32);
                         self.attach_mesh(raw, RTC_GEOMETRY_TYPE_TRIANGLE, verts, index, 3, 2 * quads.len())
                     }
+                    QuadMode::Flat => unreachable!("flat quads stay out of Embree"),
                 };
             }
             if !triangles.is_empty() {
@@ -594,25 +627,35 @@ mod imp {
         }
 
         /// Closest hits (t in (0, ∞)) of `rays` in packets of `width`, or one at a time (1).
+        /// With flat quads, those first; Embree's rays then end at the quads' hits.
         fn closest_hits(&self, width: usize, rays: &[Ray], hits: &mut [Option<Hit>], coherent: bool) {
             if width == 1 {
                 for (r, h) in rays.iter().zip(hits.iter_mut()) {
                     *h = self.intersect(r, 0.0, f32::INFINITY);
                 }
-            } else {
-                self.intersect_packets(width, rays, 0.0, hits, coherent);
+                return;
             }
+            match &self.flat {
+                Some(f) => f.intersect_batch(rays, hits),
+                None => hits.fill(None),
+            }
+            self.closer_packets(width, rays, 0.0, hits, coherent);
         }
 
         /// Occlusion of shadow rays between surface points with t in (0, `tmax`), in packets
-        /// of `width` or one at a time (1), past the primitives that cannot block them.
+        /// of `width` or one at a time (1), past the primitives that cannot block them. With
+        /// flat quads, those first; Embree traces only the rays they leave unblocked.
         fn occlusions(&self, width: usize, rays: &[Ray], tmax: &[f32], blocked: &mut [bool]) {
+            match &self.flat {
+                Some(f) => f.occluded_batch(rays, tmax, blocked),
+                None => blocked.fill(false),
+            }
             if width == 1 {
                 for ((r, &t), b) in rays.iter().zip(tmax).zip(blocked.iter_mut()) {
-                    *b = self.occluded_in(self.shadow_scene, r, 0.0, t);
+                    *b = *b || self.occluded_in(self.shadow_scene, r, 0.0, t);
                 }
             } else {
-                self.occluded_packets_in(self.shadow_scene, width, rays, 0.0, tmax, blocked);
+                self.unblocked_packets_in(self.shadow_scene, width, rays, 0.0, tmax, blocked);
             }
         }
 
@@ -633,7 +676,8 @@ mod imp {
             self.batch_packet
         }
 
-        /// Closest hits of `rays` traced as packets of `width` (4, 8 or 16) lanes.
+        /// Closest hits of `rays` traced as packets of `width` (4, 8 or 16) lanes (flat quads,
+        /// where the scene has them, one ray at a time first).
         pub fn intersect_packets(
             &self,
             width: usize,
@@ -642,6 +686,15 @@ mod imp {
             hits: &mut [Option<Hit>],
             coherent: bool,
         ) {
+            for (r, h) in rays.iter().zip(hits.iter_mut()) {
+                *h = self.flat.as_ref().and_then(|f| f.intersect(r, tmin, f32::INFINITY));
+            }
+            self.closer_packets(width, rays, tmin, hits, coherent);
+        }
+
+        /// `intersect_packets` for rays that may have a hit already (a flat quad's): each ends
+        /// there, and Embree's hit, which is then closer, replaces it.
+        fn closer_packets(&self, width: usize, rays: &[Ray], tmin: f32, hits: &mut [Option<Hit>], coherent: bool) {
             let flags =
                 if coherent { RTC_INTERSECT_CONTEXT_FLAG_COHERENT } else { RTC_INTERSECT_CONTEXT_FLAG_INCOHERENT };
             match width {
@@ -662,7 +715,9 @@ mod imp {
                 for (i, (r, h)) in rs.iter().zip(hs.iter_mut()).enumerate() {
                     *h = None;
                     if valid_ray(r, 0.0, f32::INFINITY) {
-                        buf[m] = rtc_rayhit(r, 0.0, f32::INFINITY);
+                        // Flat quads first: the ray ends at their hit.
+                        *h = self.flat.as_ref().and_then(|f| f.intersect(r, 0.0, f32::INFINITY));
+                        buf[m] = rtc_rayhit(r, 0.0, h.map_or(f32::INFINITY, |h| h.t));
                         at[m] = i;
                         m += 1;
                     }
@@ -672,7 +727,7 @@ mod imp {
                 // RTCRayHit structs at a stride of their size.
                 unsafe { rtcIntersect1M(self.scene, &mut ctx, buf.as_mut_ptr(), m as u32, size_of::<RTCRayHit>()) };
                 for (b, &i) in buf[..m].iter().zip(&at[..m]) {
-                    hs[i] = self.hit_of(b.hit.geomID, b.hit.primID, b.ray.tfar, b.hit.u, b.hit.v);
+                    hs[i] = self.hit_of(b.hit.geomID, b.hit.primID, b.ray.tfar, b.hit.u, b.hit.v).or(hs[i]);
                 }
             }
         }
@@ -684,8 +739,9 @@ mod imp {
             for ((rs, ts), os) in rays.chunks(STREAM).zip(tmax.chunks(STREAM)).zip(out.chunks_mut(STREAM)) {
                 let mut m = 0;
                 for (i, ((r, &t), o)) in rs.iter().zip(ts).zip(os.iter_mut()).enumerate() {
-                    *o = false;
-                    if valid_ray(r, 0.0, t) {
+                    // Flat quads first: a ray they block stays out of the stream.
+                    *o = self.flat.as_ref().is_some_and(|f| f.occluded(r, 0.0, t));
+                    if !*o && valid_ray(r, 0.0, t) {
                         buf[m] = rtc_ray(r, 0.0, t);
                         at[m] = i;
                         m += 1;
@@ -701,13 +757,18 @@ mod imp {
             }
         }
 
-        /// Occlusion of `rays` up to `tmax[i]`, traced as packets of `width` lanes.
+        /// Occlusion of `rays` up to `tmax[i]`, traced as packets of `width` lanes (flat quads,
+        /// where the scene has them, one ray at a time first).
         pub fn occluded_packets(&self, width: usize, rays: &[Ray], tmin: f32, tmax: &[f32], out: &mut [bool]) {
-            self.occluded_packets_in(self.scene, width, rays, tmin, tmax, out)
+            for ((r, &t), o) in rays.iter().zip(tmax).zip(out.iter_mut()) {
+                *o = self.flat.as_ref().is_some_and(|f| f.occluded(r, tmin, t));
+            }
+            self.unblocked_packets_in(self.scene, width, rays, tmin, tmax, out)
         }
 
-        /// `occluded_packets` in `raw`, the scene or the shadow scene.
-        fn occluded_packets_in(
+        /// `occluded_packets` in `raw`, the scene or the shadow scene, for the rays not already
+        /// `out` (blocked by a flat quad): those stay out of the packets.
+        fn unblocked_packets_in(
             &self,
             raw: RTCScene,
             width: usize,
@@ -788,7 +849,8 @@ mod imp {
             let mut rh: $rh = unsafe { std::mem::zeroed() };
             for (rays, hits) in $rays.chunks($n).zip($hits.chunks_mut($n)) {
                 let mut valid = $valid([0; $n]);
-                set_lanes!(rh.ray, valid, rays, $tmin, |_| f32::INFINITY);
+                // A lane with a hit already (a flat quad's) ends there.
+                set_lanes!(rh.ray, valid, rays, $tmin, |i: usize| hits[i].map_or(f32::INFINITY, |h: Hit| h.t));
                 rh.hit.geomID = [INVALID_ID; $n];
                 let mut ctx = context($flags);
                 // SAFETY: `valid` and `rh` have the alignment Embree requires for this width
@@ -796,7 +858,10 @@ mod imp {
                 // masked off by `valid`.
                 unsafe { $call(valid.0.as_ptr(), $self.scene, &mut ctx, &mut rh) };
                 for (i, h) in hits.iter_mut().enumerate() {
-                    *h = $self.hit_of(rh.hit.geomID[i], rh.hit.primID[i], rh.ray.tfar[i], rh.hit.u[i], rh.hit.v[i]);
+                    let e = $self.hit_of(rh.hit.geomID[i], rh.hit.primID[i], rh.ray.tfar[i], rh.hit.u[i], rh.hit.v[i]);
+                    if e.is_some() {
+                        *h = e;
+                    }
                 }
             }
         }};
@@ -809,12 +874,14 @@ mod imp {
             let mut r: $r = unsafe { std::mem::zeroed() };
             for ((rays, tmax), out) in $rays.chunks($n).zip($tmax.chunks($n)).zip($out.chunks_mut($n)) {
                 let mut valid = $valid([0; $n]);
-                set_lanes!(r, valid, rays, $tmin, |i: usize| tmax[i]);
+                // A lane blocked already (by a flat quad) gets a far end below its near one,
+                // which `set_lanes` turns off.
+                set_lanes!(r, valid, rays, $tmin, |i: usize| if out[i] { -1.0 } else { tmax[i] });
                 let mut ctx = context(RTC_INTERSECT_CONTEXT_FLAG_INCOHERENT);
                 // SAFETY: as for the intersection packets.
                 unsafe { $call(valid.0.as_ptr(), $scene, &mut ctx, &mut r) };
                 for (i, o) in out.iter_mut().enumerate() {
-                    *o = r.tfar[i] == f32::NEG_INFINITY;
+                    *o = *o || r.tfar[i] == f32::NEG_INFINITY;
                 }
             }
         }};
@@ -826,19 +893,23 @@ mod imp {
             if !valid_ray(ray, tmin, tmax) {
                 return None;
             }
-            let mut rh = rtc_rayhit(ray, tmin, tmax);
+            // Flat quads first; Embree's ray then ends at their hit, and a hit of its is closer.
+            let quad = self.flat.as_ref().and_then(|f| f.intersect(ray, tmin, tmax));
+            let mut rh = rtc_rayhit(ray, tmin, quad.map_or(tmax, |h| h.t));
             let mut ctx = context(RTC_INTERSECT_CONTEXT_FLAG_INCOHERENT);
             // SAFETY: a committed scene and properly initialised, 16-byte-aligned RTCRayHit.
             unsafe { rtcIntersect1(self.scene, &mut ctx, &mut rh) };
-            self.hit_of(rh.hit.geomID, rh.hit.primID, rh.ray.tfar, rh.hit.u, rh.hit.v)
+            self.hit_of(rh.hit.geomID, rh.hit.primID, rh.ray.tfar, rh.hit.u, rh.hit.v).or(quad)
         }
 
         fn occluded(&self, ray: &Ray, tmin: f32, tmax: f32) -> bool {
-            self.occluded_in(self.scene, ray, tmin, tmax)
+            self.flat.as_ref().is_some_and(|f| f.occluded(ray, tmin, tmax))
+                || self.occluded_in(self.scene, ray, tmin, tmax)
         }
 
         fn shadowed(&self, ray: &Ray, tmax: f32) -> bool {
-            self.occluded_in(self.shadow_scene, ray, 0.0, tmax)
+            self.flat.as_ref().is_some_and(|f| f.shadowed(ray, tmax))
+                || self.occluded_in(self.shadow_scene, ray, 0.0, tmax)
         }
 
         fn intersect_coherent(&self, rays: &[Ray], hits: &mut [Option<Hit>]) {
@@ -948,10 +1019,13 @@ mod imp {
                     assert_eq!(EmbreeOptions { triangles: Some(m), ..o }.triangle_mode(8), m);
                 }
             }
-            assert_eq!(fast.settings(16, true), "embree, quads native, triangles in pairs, robust off");
-            assert_eq!(fast.settings(16, false), "embree, quads native, robust off");
-            assert_eq!(fast.settings(8, true), "embree, quads triangles, robust off");
-            assert_eq!(d.settings(16, true), "embree");
+            assert_eq!(
+                fast.settings(fast.quad_mode(16), 16, true),
+                "embree, quads native, triangles in pairs, robust off"
+            );
+            assert_eq!(fast.settings(fast.quad_mode(16), 16, false), "embree, quads native, robust off");
+            assert_eq!(fast.settings(fast.quad_mode(8), 8, true), "embree, quads triangles, robust off");
+            assert_eq!(d.settings(d.quad_mode(16), 16, true), "embree");
         }
     }
 }
