@@ -188,7 +188,8 @@ fn print_embree() -> Result<()> {
             };
             out!(
                 "quad test:  on the embree backend radiant's Lagae–Dutré test in Embree's callbacks (the default), with \
-                 --no-robust {mode}; on the flat backend a parallelogram's plane and edges, any other quad as \
+                 --no-robust {mode}, and beside triangles, where the quads are at most 64 pieces, the flat test outside \
+                 Embree (--quads flat); on the flat backend a parallelogram's plane and edges, any other quad as \
                  Lagae–Dutré's two triangles"
             );
         }
