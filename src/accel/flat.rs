@@ -179,14 +179,15 @@ pub fn vectorised() -> bool {
     return false;
 }
 
-/// How many records `scene`'s quads have: what `MAX_RECORDS` bounds for `Flat::quads`.
+/// How many records `scene`'s quads have (`pieces` without building them): what
+/// `MAX_RECORDS` bounds for `Flat::quads`.
 pub fn quad_record_count(scene: &Scene) -> usize {
-    (0..scene.quads.len() as u32).map(|p| pieces(scene, p).len()).sum()
+    scene.quads.iter().map(|q| if is_parallelogram(q) { 1 } else { 2 }).sum()
 }
 
-/// How many records `scene` has: what `MAX_RECORDS` bounds.
+/// How many records `scene` has, a triangle's one: what `MAX_RECORDS` bounds.
 pub fn record_count(scene: &Scene) -> usize {
-    (0..scene.prim_count() as u32).map(|p| pieces(scene, p).len()).sum()
+    quad_record_count(scene) + scene.triangles.len()
 }
 
 /// The flat backend: every record tested against every ray, sixteen rays at a time.
@@ -213,13 +214,12 @@ impl Flat {
 
     /// `scene`'s quads alone (at most `MAX_RECORDS` records: the caller checks
     /// `quad_record_count`), for a tree that holds its triangles (the Embree backend's
-    /// `QuadMode::Flat`). The shadow records are those of the quads among the whole scene's
-    /// blockers.
-    pub fn quads(scene: &Scene) -> Flat {
+    /// `QuadMode::Flat`). The shadow records are those of the quads among `blockers`, the
+    /// whole scene's (`occluders::blockers`, which the caller has for its own tree too).
+    pub fn quads(scene: &Scene, blockers: &[u32]) -> Flat {
         let nq = scene.quads.len() as u32;
         let all = Records::of(scene, 0..nq);
-        let blockers = crate::accel::occluders::blockers(scene);
-        let shadow = Records::of(scene, blockers.into_iter().filter(|&p| p < nq));
+        let shadow = Records::of(scene, blockers.iter().copied().filter(|&p| p < nq));
         Flat { all, shadow }
     }
 }

@@ -74,7 +74,9 @@ pub enum Backend {
 impl Backend {
     /// Whether this backend can trace `scene` (the flat one takes only small scenes).
     pub fn takes(self, scene: &Scene) -> bool {
-        self != Backend::Flat || flat::record_count(scene) <= flat::MAX_RECORDS
+        // Every primitive is a record or more: a large mesh is refused without counting.
+        self != Backend::Flat
+            || scene.prim_count() <= flat::MAX_RECORDS && flat::record_count(scene) <= flat::MAX_RECORDS
     }
 
     /// The default for `scene`: the flat backend where it takes the scene and its lanes run

@@ -88,7 +88,11 @@ pub fn blockers(scene: &Scene) -> Vec<u32> {
 /// The quads and triangles of `scene` that can block a shadow ray between surface points
 /// (`blockers`), for a backend's second tree; `None` where that is all of them.
 pub fn blocking_shapes(scene: &Scene) -> Option<(Vec<Quad>, Vec<Triangle>)> {
-    let blockers = blockers(scene);
+    shapes_of(scene, &blockers(scene))
+}
+
+/// `blocking_shapes` from `blockers(scene)` already found.
+pub fn shapes_of(scene: &Scene, blockers: &[u32]) -> Option<(Vec<Quad>, Vec<Triangle>)> {
     if blockers.len() == scene.prim_count() {
         return None;
     }

@@ -135,7 +135,9 @@ impl EmbreeOptions {
     /// Embree's tree (docs/performance.md, "A flat backend for small scenes").
     pub fn quad_mode_for(&self, scene: &crate::scene::Scene, widest: usize) -> QuadMode {
         use crate::accel::flat;
-        let few = flat::quad_record_count(scene) <= flat::MAX_RECORDS && flat::vectorised();
+        let few = scene.quads.len() <= flat::MAX_RECORDS
+            && flat::quad_record_count(scene) <= flat::MAX_RECORDS
+            && flat::vectorised();
         match self.quads {
             None if few && !scene.quads.is_empty() && !scene.triangles.is_empty() => QuadMode::Flat,
             _ => self.quad_mode(widest),
@@ -412,14 +414,18 @@ mod imp {
             let device = Device::new()?;
             let widest = device.widest_native_packet();
             let quad_mode = opts.quad_mode_for(scene, widest);
-            let pieces = crate::accel::flat::quad_record_count(scene);
-            if quad_mode == QuadMode::Flat && pieces > crate::accel::flat::MAX_RECORDS {
-                return Err(EmbreeError(format!(
-                    "--quads flat takes scenes whose quads are at most {} flat pieces (a parallelogram is one, any \
-                     other quad two); this one's are {pieces}",
-                    crate::accel::flat::MAX_RECORDS
-                )));
+            if quad_mode == QuadMode::Flat {
+                let pieces = crate::accel::flat::quad_record_count(scene);
+                if pieces > crate::accel::flat::MAX_RECORDS {
+                    return Err(EmbreeError(format!(
+                        "--quads flat takes scenes whose quads are at most {} flat pieces (a parallelogram is one, \
+                         any other quad two); this one's are {pieces}",
+                        crate::accel::flat::MAX_RECORDS
+                    )));
+                }
             }
+            // Found once for both shadow sets: the flat quads' and the shadow tree's.
+            let blockers = crate::accel::occluders::blockers(scene);
             let triangle_mode = opts.triangle_mode(widest);
             let packet = if opts.packet == AUTO_PACKET { widest } else { opts.packet };
             // Incoherent rays go as packets only where Embree's own kernels test every
@@ -440,7 +446,7 @@ mod imp {
                 batch_packet,
                 settings: opts.settings(quad_mode, widest, !scene.triangles.is_empty()),
                 tri_pairs: None,
-                flat: (quad_mode == QuadMode::Flat).then(|| crate::accel::flat::Flat::quads(scene)),
+                flat: (quad_mode == QuadMode::Flat).then(|| crate::accel::flat::Flat::quads(scene, &blockers)),
                 shadow_scene: std::ptr::null_mut(),
                 _quads: Vec::new(),
                 _triangles: Vec::new(),
@@ -452,7 +458,7 @@ mod imp {
             // SAFETY: a live scene whose geometries are committed and whose buffers are owned
             // by `accel`.
             unsafe { rtcCommitScene(accel.scene) };
-            accel.shadow_scene = match crate::accel::occluders::blocking_shapes(scene) {
+            accel.shadow_scene = match crate::accel::occluders::shapes_of(scene, &blockers) {
                 None => accel.scene,
                 Some((quads, triangles)) => {
                     // Where the scene's triangles did not pair, these (the same, or fewer) are
